@@ -1,0 +1,43 @@
+"""Domain exceptions.
+
+Every error that reaches a user names the field, the rule, the value received and a fix.
+They subclass the built-ins so that ``except ValueError`` keeps working for library users;
+the CLI turns every :class:`FlexmechError` into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+
+class FlexmechError(Exception):
+    """Base class of every error flexmech raises on purpose."""
+
+
+class ConfigError(FlexmechError, ValueError):
+    """A configuration value or command-line option is invalid.
+
+    ``problems`` holds one line per problem so that a config with five mistakes reports five.
+    """
+
+    def __init__(self, problems: str | list[str]):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+class ModelError(FlexmechError, ValueError):
+    """A model cannot be built from the given parameters (e.g. a loop that cannot close)."""
+
+
+class DesignError(FlexmechError, ValueError):
+    """A controller or estimator cannot be designed (uncontrollable, undetectable, ...)."""
+
+
+class SimulationError(FlexmechError, RuntimeError):
+    """A simulation diverged or could not continue; the message names the time and quantity."""
+
+
+def field_error(field: str, rule: str, value: object, fix: str | None = None) -> str:
+    """Format one problem line: ``field: rule (got value); fix``."""
+    text = f"`{field}` {rule} (got {value!r})"
+    if fix:
+        text += f"; {fix}"
+    return text

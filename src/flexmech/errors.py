@@ -41,3 +41,8 @@ def field_error(field: str, rule: str, value: object, fix: str | None = None) ->
     if fix:
         text += f"; {fix}"
     return text
+
+
+def prefixed(problems: list[str], prefix: str) -> list[str]:
+    """Qualify problem lines from a nested object: "`length` ..." -> "`beam.length` ..."."""
+    return [f"`{prefix}.{p[1:]}" if p.startswith("`") else f"{prefix}: {p}" for p in problems]

@@ -1,0 +1,5 @@
+import sys
+
+from flexmech.cli import main
+
+sys.exit(main())

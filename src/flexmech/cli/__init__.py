@@ -1,0 +1,69 @@
+"""The ``flexmech`` command: a thin layer over the library.
+
+Each command lives in its own module of this package and exposes ``register(subparsers)``, which
+adds its parser and sets ``handler``: a function ``(args) -> (data, text)`` returning the JSON
+payload and the human-readable text. ``main`` prints one or the other (``--json``) and turns every
+:class:`~flexmech.errors.FlexmechError` into a one-line message with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from flexmech.errors import FlexmechError
+
+#: Command modules, in the order ``--help`` lists them.
+COMMAND_MODULES = ("demo", "beam", "design", "study", "preset")
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, as for every bad input
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from flexmech import __version__
+
+    parser = _Parser(prog="flexmech", description="Model, simulate and control planar "
+                     "mechanisms with structurally flexible links (after Cho 1995).")
+    parser.add_argument("--version", action="version", version=f"flexmech {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"flexmech.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        data, text = args.handler(args)
+    except FlexmechError as exc:
+        print(f"flexmech {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("flexmech: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal fault: say so in one line unless debugging
+        if os.environ.get("FLEXMECH_DEBUG"):
+            raise
+        print(f"flexmech {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(set FLEXMECH_DEBUG=1 for the traceback and please report it)", file=sys.stderr)
+        return 1
+    from flexmech.io.results import dumps_json
+
+    try:
+        print(dumps_json(data) if getattr(args, "json", False) else text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. `flexmech design --json | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0

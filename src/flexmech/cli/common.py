@@ -1,0 +1,39 @@
+"""Options shared by several commands."""
+
+from __future__ import annotations
+
+import argparse
+
+from flexmech.io.config import load_config
+
+
+def add_json(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+
+
+def add_config_options(parser: argparse.ArgumentParser, default_preset: str) -> None:
+    group = parser.add_argument_group("configuration")
+    group.add_argument("--preset", help=f"shipped preset to start from (default {default_preset}; "
+                       "see `flexmech preset list`)")
+    group.add_argument("--config", metavar="FILE", help="TOML config file (fields of the preset; "
+                       "`preset = NAME` chooses the base)")
+    group.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="PATH=VALUE", help="override one field, e.g. --set beam.nodes=9 "
+                       "(repeatable)")
+
+
+def config_from_args(args: argparse.Namespace, model: str, default_preset: str,
+                     extra: list[str] | None = None) -> dict:
+    """Resolve --preset/--config/--set (plus command-specific overrides ``extra``)."""
+    preset = args.preset or (None if args.config else default_preset)
+    return load_config(preset=preset, config=args.config,
+                       overrides=list(args.overrides) + list(extra or []), model=model)
+
+
+def table(rows: list[tuple[str, str]]) -> str:
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"{name:<{width}}  {value}" for name, value in rows)
+
+
+def fmt(values, digits: int = 4) -> str:
+    return "[" + ", ".join(f"{v:.{digits}f}" for v in values) + "]"

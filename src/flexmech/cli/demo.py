@@ -1,0 +1,57 @@
+"""``flexmech demo``: the README's main command — run the studies and print headline numbers."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from flexmech.cli.common import add_json, table
+from flexmech.io.config import SCHEMA_PRESETS, load_config
+from flexmech.studies import get_study, write_study
+
+HELP = "run the thesis studies into ./flexmech-out and print a table of headline numbers"
+
+#: Studies the demo runs, in order (each takes seconds at most).
+DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help=HELP, description=HELP)
+    p.add_argument("--out", default="flexmech-out", metavar="DIR",
+                   help="output folder (default ./flexmech-out)")
+    p.add_argument("--only", nargs="*", metavar="STUDY", help="run only these studies")
+    add_json(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace):
+    from flexmech.studies.ch5 import published_gain_check
+
+    out = Path(args.out)
+    results = {}
+    for name in args.only or DEMO_STUDIES:
+        study = get_study(name)
+        config = load_config(model=study.model) if study.model else None
+        start = time.perf_counter()
+        data = study.compute(config)
+        paths = write_study(study, data, study.plot(data), out)
+        results[name] = {"summary": data.summary, "files": [str(p) for p in paths],
+                         "seconds": time.perf_counter() - start}
+    check = published_gain_check(load_config(preset=SCHEMA_PRESETS["rotating-beam"]))
+    rows = [("spline LQ gain vs eq. (5.35)",
+             f"max relative error {check['max_relative_error']:.2e}")]
+    if "fig5.6" in results:
+        s = results["fig5.6"]["summary"]
+        rows.append(("zeta spline / modes (Fig. 5.6)",
+                     f"{s['zeta_ratio_spline_over_modes_min']:.3g} .. "
+                     f"{s['zeta_ratio_spline_over_modes_max']:.3g} over v in [0.01, 1]"))
+    if "fig5.4" in results:
+        s = results["fig5.4"]["summary"]
+        rows.append(("fraction of 1-1e4 rad/s with |S| < 0.5 (Fig. 5.4)",
+                     f"splines {s['spline']['fraction_of_band_abs_S_below_0.5']:.2f}, "
+                     f"modes {s['modes']['fraction_of_band_abs_S_below_0.5']:.2f}"))
+    for name, result in results.items():
+        rows.append((f"{name}", f"{len(result['files'])} files, {result['seconds']:.2f} s"))
+    rows.append(("output folder", str(out.resolve())))
+    return {"gain_check": check, "studies": results, "out": str(out.resolve())}, table(rows)

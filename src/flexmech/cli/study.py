@@ -1,0 +1,37 @@
+"""``flexmech study``: reproduce a figure of the thesis as PNG + CSV + JSON."""
+
+from __future__ import annotations
+
+import argparse
+
+from flexmech.cli.common import add_config_options, add_json, config_from_args
+from flexmech.io.config import SCHEMA_PRESETS
+from flexmech.studies import all_studies, get_study, write_study
+
+HELP = "run a thesis study (figure) and write PNG, CSV and JSON"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help=HELP, description=HELP + "; `--list` shows them.")
+    p.add_argument("name", nargs="?", help="study name, e.g. fig5.6")
+    p.add_argument("--list", action="store_true", help="list the studies")
+    p.add_argument("--out", default="flexmech-out", metavar="DIR",
+                   help="output folder (default ./flexmech-out)")
+    add_config_options(p, "the study's model preset")
+    add_json(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace):
+    if args.list or not args.name:
+        studies = all_studies()
+        rows = [{"name": s.name, "title": s.title, "model": s.model} for s in studies.values()]
+        return {"studies": rows}, "\n".join(f"{r['name']:<12} {r['title']}" for r in rows)
+    study = get_study(args.name)
+    config = None
+    if study.model is not None:
+        config = config_from_args(args, study.model, SCHEMA_PRESETS[study.model])
+    data = study.compute(config)
+    paths = write_study(study, data, study.plot(data), args.out)
+    payload = {"study": study.name, "files": [str(p) for p in paths], "summary": data.summary}
+    return payload, f"{study.name}: {study.title}\n" + "\n".join(f"  wrote {p}" for p in paths)

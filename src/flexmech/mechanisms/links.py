@@ -310,7 +310,7 @@ class LinkModel:
         return rotation(theta) @ g
 
     # ------------------------------------------------------------------ dynamics
-    def _state_arrays(self, q: np.ndarray):
+    def _state_arrays(self, q: np.ndarray):  # used by angular_momentum
         Q = self._quad
         Sq = Q.S @ q                       # (K, nq): S(x_k) q
         s = 0.5 * (Sq @ q)                 # (K,)
@@ -322,25 +322,7 @@ class LinkModel:
 
         Symmetric positive definite; units mix kg, kg m, kg m^2 by block.
         """
-        p, theta, q = self._split(z)
-        Q = self._quad
-        Sq, s, u = self._state_arrays(q)
-        w = Q.w
-        xs = Q.x - s                                          # (K,) axial coordinate of r
-        R = rotation(theta)
-        nq = self.num_elastic
-        M = np.empty((3 + nq, 3 + nq))
-        M[:2, :2] = Q.mass * np.eye(2)
-        int_r = np.array([w @ xs, w @ u])
-        M[:2, 2] = R @ (_E @ int_r)
-        int_B = np.vstack([-(w @ Sq), Q.int_Phi])             # (2, nq)
-        M[:2, 3:] = R @ int_B
-        M[2, 2] = w @ (xs**2 + u**2)
-        M[2, 3:] = (w * u) @ Sq + (w * xs) @ Q.Phi
-        M[3:, 3:] = Q.Gamma + (Sq * w[:, None]).T @ Sq
-        M[2:, :2] = M[:2, 2:].T
-        M[3:, 2] = M[2, 3:]
-        return M
+        return self._inertia(z, None)[0]
 
     def velocity_forces(self, z: np.ndarray, zdot: np.ndarray) -> np.ndarray:
         """``h = M_dot z_dot - dT/dz = int m J^T (J_dot z_dot)`` (eqs. 4.43-4.45), (nz,).
@@ -348,24 +330,63 @@ class LinkModel:
         Centrifugal, Coriolis and gyroscopic terms, including those of the shortening
         (``-q_dot^T S q_dot`` and ``-2 theta_dot s_dot``), which carry the centrifugal stiffening.
         """
+        return self._inertia(z, zdot, mass=False)[1]
+
+    def inertia_terms(self, z: np.ndarray, zdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(mass_matrix(z), velocity_forces(z, zdot))`` sharing one pass over the points."""
+        return self._inertia(z, zdot)
+
+    def _inertia(self, z: np.ndarray, zdot: np.ndarray | None,
+                 mass: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
         p, theta, q = self._split(z)
-        zdot = np.asarray(zdot, dtype=float)
-        omega, qdot = float(zdot[2]), zdot[3:]
         Q = self._quad
-        Sq, s, u = self._state_arrays(q)
         w = Q.w
-        xs = Q.x - s
-        sdot = Sq @ qdot
-        udot = Q.Phi @ qdot
-        qSq = np.einsum("kij,i,j->k", Q.S, qdot, qdot) if self.axial_shortening else 0.0
-        # g = -omega^2 r + 2 omega E r_dot + [-qdot^T S qdot, 0], r_dot = [-sdot, udot].
-        g1 = -omega**2 * xs - 2 * omega * udot - qSq
-        g2 = -omega**2 * u - 2 * omega * sdot
-        h = np.empty(self.num_coordinates)
-        h[:2] = rotation(theta) @ np.array([w @ g1, w @ g2])
-        h[2] = w @ (-u * g1 + xs * g2)                        # (E r)^T g
-        h[3:] = -(w * g1) @ Sq + (w * g2) @ Q.Phi             # B^T g
-        return h
+        shortening = self.axial_shortening
+        if shortening:
+            Sq = Q.S @ q                   # (K, nq): S(x_k) q
+            xs = Q.x - 0.5 * (Sq @ q)      # (K,): x - s(x)
+        else:
+            Sq, xs = None, Q.x
+        u = Q.Phi @ q                      # (K,)
+        R = rotation(theta)
+        nz = self.num_coordinates
+        M = h = None
+        if mass:
+            M = np.empty((nz, nz))
+            M[:2, :2] = Q.mass * np.eye(2)
+            wxs, wu = w * xs, w * u
+            M[:2, 2] = R @ np.array([-wu.sum(), wxs.sum()])           # R E int m r
+            M[2, 2] = wxs @ xs + wu @ u                               # int m |r|^2
+            M[2, 3:] = wxs @ Q.Phi                                    # int m (E r)^T B
+            M[3:, 3:] = Q.Gamma                                       # int m B^T B
+            if shortening:
+                M[:2, 3:] = R @ np.vstack([-(w @ Sq), Q.int_Phi])     # R int m B
+                M[2, 3:] += wu @ Sq
+                M[3:, 3:] += (Sq * w[:, None]).T @ Sq
+            else:
+                M[:2, 3:] = R[:, 1:] * Q.int_Phi
+            M[2:, :2] = M[:2, 2:].T
+            M[3:, 2] = M[2, 3:]
+        if zdot is not None:
+            zdot = np.asarray(zdot, dtype=float)
+            omega, qdot = float(zdot[2]), zdot[3:]
+            udot = Q.Phi @ qdot
+            # g = J_dot z_dot in the link frame:
+            # -omega^2 r + 2 omega E r_dot + [-qdot^T S qdot, 0], r_dot = [-sdot, udot].
+            g1 = -omega**2 * xs - 2 * omega * udot
+            g2 = -omega**2 * u
+            if shortening:
+                sdot = Sq @ qdot
+                g1 = g1 - (Q.S @ qdot) @ qdot
+                g2 = g2 - 2 * omega * sdot
+            wg1, wg2 = w * g1, w * g2
+            h = np.empty(nz)
+            h[:2] = R @ np.array([wg1.sum(), wg2.sum()])
+            h[2] = wg2 @ xs - wg1 @ u                                 # (E r)^T g
+            h[3:] = wg2 @ Q.Phi                                       # B^T g
+            if shortening:
+                h[3:] -= wg1 @ Sq
+        return M, h
 
     def elastic_forces(self, z: np.ndarray, zdot: np.ndarray) -> np.ndarray:
         """``[0, 0, 0, Omega q + Lambda q_dot]`` = dV/dz + dD/dz_dot (eqs. 4.23-4.30), (nz,)."""

@@ -1,0 +1,454 @@
+"""Equations of motion of the flexible four-bar with the NOC (Sec. 4.2, eqs. 4.42-4.67).
+
+Decoupled equations (eqs. 4.46-4.50). Each link is a free body with the per-link model of
+:mod:`flexmech.mechanisms.links` (Tables 4.1-4.2, all rigid-elastic couplings kept):
+``M_i(z_i) z_i_ddot + h_i(z_i, z_i_dot) + f_i = w_i`` with ``h_i = M_i_dot z_i_dot - dT_i/dz_i``
+(the ``C_i q_dot`` of eqs. 4.43-4.45 without damping) and ``f_i = [0, 0, 0, Omega_i q_i +
+Lambda_i q_i_dot]``. Stacked: ``M Z_ddot + h + f = w^E + w^C``, ``M = diag(M2, M3, M4)``.
+
+Coupled equations (eqs. 4.57-4.65). With ``Z_dot = N v`` and ``N^T w^C = 0`` (eq. 4.60)
+
+    M'' v_dot = tau - N^T (M N_dot v + h + f),      M'' = N^T M N,      tau = N^T w^E,
+
+which is eq. (4.61) with ``C'' v + K'' phi = N^T (M N_dot v + h + f)``. Written this way the
+velocity-dependent terms are exactly those of the link model (eq. 4.64's ``N^T M N_dot`` plus
+``N^T h``), with no symmetric-matrix factorization of the quadratic terms. The only applied force
+is the crank torque on ``theta2`` (gravity is absent, Sec. 4.2: the linkage moves in the
+horizontal plane), so ``tau = [torque, 0, ...]``.
+
+Two drives:
+
+* torque-driven: state ``x = [phi, v]``, input ``u`` = crank torque [N m];
+* motion-prescribed: ``theta2(t)`` given; the state is the elastic part ``x = [q, q_dot]`` and
+  the first row of the coupled equations returns the driving torque (the thesis' inverse problem
+  of Sec. 7.5.1 for the flexible model).
+
+Chord shortening (issue 4, item 5). ``FourBar.chord_shortening = True`` gives the coupler and
+rocker the axial shortening ``s_i(x) = 1/2 q^T S_i(x) q`` in both the loop closure
+(``a_i' = a_i - s_i(a_i)``) and their kinetic energy, as the thesis does for the crank. The joint
+reactions then do work through the chord shortening, and an axial load ``P`` adds the geometric
+stiffness ``-P Upsilon`` (compression softens, tension stiffens) to the bending equations;
+with ``a_i' = a_i`` (the thesis, ``False``) that coupling is absent. The difference matters
+when the axial joint loads are a sizeable fraction of the Euler load ``pi^2 EI / a^2`` of a link
+(about 92 N for the Table 7.1 coupler, 100 N for the rocker): the first bending frequency of a
+pinned-pinned link under axial load P shifts by the factor ``sqrt(1 + P / P_Euler)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.integrate
+import scipy.linalg
+
+from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
+from flexmech.mechanisms.fourbar.geometry import FourBar
+from flexmech.mechanisms.fourbar.kinematics import (
+    Configuration,
+    Layout,
+    configuration,
+    constraint_bias,
+    constraint_jacobian,
+)
+from flexmech.mechanisms.fourbar.noc import noc, noc_rate
+from flexmech.mechanisms.links import LinkModel
+
+#: Crank motion at one instant: (theta2 [rad], theta2_dot [rad/s], theta2_ddot [rad/s^2]).
+CrankMotion = tuple[float, float, float]
+
+
+def link_models(fourbar: FourBar) -> tuple[LinkModel, LinkModel, LinkModel]:
+    """The per-link models of crank, coupler and rocker (eqs. 4.1-4.45)."""
+    models = []
+    for spec, beam, shortening in zip(fourbar.links, fourbar.beams, fourbar.shortening):
+        models.append(LinkModel(length=spec.length, beam=beam,
+                                mass_per_length=spec.mass_per_length,
+                                axial_shortening=shortening, proximal_mass=spec.proximal_mass,
+                                distal_mass=spec.distal_mass))
+    return tuple(models)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class CoupledTerms:
+    """The coupled equations at one state: ``mass @ v_dot = torque_vector + rhs`` (eq. 4.61).
+
+    Attributes
+    ----------
+    mass : (r, r) array
+        ``M'' = N^T M N`` (eq. 4.63), symmetric positive definite.
+    rhs : (r,) array
+        ``-N^T (M N_dot v + h + f)`` (eqs. 4.64-4.65 moved to the right).
+    config : Configuration
+    N, Ndot : (N, r) arrays
+    """
+
+    mass: np.ndarray
+    rhs: np.ndarray
+    config: Configuration
+    N: np.ndarray
+    Ndot: np.ndarray
+
+
+@dataclass(frozen=True)
+class FourBarModel:
+    """Dynamics of the flexible four-bar (parameters only; states are passed in).
+
+    Parameters
+    ----------
+    fourbar : FourBar
+        The mechanism description (validated).
+    include_damping : bool
+        Keep the structural damping ``Lambda_i`` (eqs. 4.26-4.30, 4.41).
+    """
+
+    fourbar: FourBar
+    include_damping: bool = True
+    links: tuple[LinkModel, LinkModel, LinkModel] = field(init=False, repr=False,
+                                                          compare=False)
+    layout: Layout = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.fourbar, FourBar):
+            raise ConfigError(field_error("fourbar", "must be a FourBar", self.fourbar))
+        object.__setattr__(self, "links", link_models(self.fourbar))
+        object.__setattr__(self, "layout", Layout.of(self.fourbar))
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def num_dof(self) -> int:
+        """``r = 1 + sum nq_i``."""
+        return self.layout.num_dof
+
+    @property
+    def num_elastic(self) -> int:
+        return self.layout.num_dof - 1
+
+    # ------------------------------------------------------------------ decoupled (4.46-4.50)
+    def decoupled(self, Z: np.ndarray, Zdot: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M, h, f)`` of the decoupled equations ``M Z_ddot + h + f = w`` (eqs. 4.46-4.50).
+
+        Returns
+        -------
+        M : (N, N) array
+            Block-diagonal ``diag(M2, M3, M4)`` (eq. 4.47).
+        h : (N,) array
+            Stacked velocity forces ``M_i_dot z_i_dot - dT_i/dz_i``.
+        f : (N,) array
+            Stacked elastic and damping forces ``[0, 0, 0, Omega q + Lambda q_dot]``.
+        """
+        size = self.layout.size
+        M = np.zeros((size, size))
+        h = np.zeros(size)
+        f = np.zeros(size)
+        for i, link in enumerate(self.links):
+            block = self.layout.block(i)
+            z, zd = Z[block], Zdot[block]
+            Mi, hi = link.inertia_terms(z, zd)
+            M[block, block] = Mi
+            h[block] = hi
+            fi = link.elastic_forces(z, zd if self.include_damping else np.zeros_like(zd))
+            f[block] = fi
+        return M, h, f
+
+    def applied_force(self, torque: float) -> np.ndarray:
+        """``w^E`` (N,): the crank torque on ``theta2``."""
+        w = np.zeros(self.layout.size)
+        w[self.layout.angle(0)] = torque
+        return w
+
+    # ------------------------------------------------------------------ coupled (4.56-4.65)
+    def coupled(self, phi: np.ndarray, v: np.ndarray) -> CoupledTerms:
+        """``M''`` and the right-hand side of eq. (4.61) at ``(phi, v)``."""
+        config = configuration(self.fourbar, phi)
+        N = noc(self.fourbar, config)
+        Ndot = noc_rate(self.fourbar, config, v, N)
+        v = np.asarray(v, dtype=float)
+        Zdot = N @ v
+        M, h, f = self.decoupled(config.Z, Zdot)
+        MN = M @ N
+        mass = N.T @ MN
+        mass = 0.5 * (mass + mass.T)
+        rhs = -(N.T @ (M @ (Ndot @ v) + h + f))
+        return CoupledTerms(mass, rhs, config, N, Ndot)
+
+    def accelerations(self, phi: np.ndarray, v: np.ndarray, torque: float) -> np.ndarray:
+        """``v_dot`` under a crank torque [N m] (eq. 4.61 solved), (r,)."""
+        terms = self.coupled(phi, v)
+        rhs = terms.rhs.copy()
+        rhs[0] += torque
+        return scipy.linalg.solve(terms.mass, rhs, assume_a="pos")
+
+    def prescribed_accelerations(self, crank: CrankMotion, q: np.ndarray, qdot: np.ndarray
+                                 ) -> tuple[np.ndarray, float]:
+        """Elastic accelerations and the driving torque for a prescribed crank motion.
+
+        Parameters
+        ----------
+        crank : (theta2, theta2_dot, theta2_ddot)
+            [rad, rad/s, rad/s^2].
+        q, qdot : (r - 1,) arrays
+            Curvatures ``[q2, q3, q4]`` [1/m] and their rates [1/(m s)].
+
+        Returns
+        -------
+        qddot : (r - 1,) array
+        torque : float
+            The crank torque [N m] that produces ``theta2_ddot``.
+        """
+        theta2, rate, acc = (float(c) for c in crank)
+        phi = np.concatenate([[theta2], q])
+        v = np.concatenate([[rate], qdot])
+        terms = self.coupled(phi, v)
+        Mee = terms.mass[1:, 1:]
+        rhs_e = terms.rhs[1:] - terms.mass[1:, 0] * acc
+        qddot = scipy.linalg.solve(Mee, rhs_e, assume_a="pos") if rhs_e.size else rhs_e
+        torque = float(terms.mass[0, 0] * acc + terms.mass[0, 1:] @ qddot - terms.rhs[0])
+        return qddot, torque
+
+    # ------------------------------------------------------------------ integrator RHS
+    def torque_dynamics(self, t: float, x: np.ndarray, u: float,
+                        params: object = None) -> np.ndarray:
+        """``x_dot`` for ``x = [phi, v]`` under crank torque ``u`` [N m] (eq. 4.67)."""
+        r = self.num_dof
+        return np.concatenate([x[r:], self.accelerations(x[:r], x[r:], float(u))])
+
+    def prescribed_dynamics(self, t: float, x: np.ndarray, u: CrankMotion,
+                            params: object = None) -> np.ndarray:
+        """``x_dot`` for the elastic state ``x = [q, q_dot]`` with the crank motion ``u``."""
+        ne = self.num_elastic
+        qddot, _ = self.prescribed_accelerations(u, x[:ne], x[ne:])
+        return np.concatenate([x[ne:], qddot])
+
+    def prescribed_torque(self, t: float, x: np.ndarray, u: CrankMotion,
+                          params: object = None) -> float:
+        """The crank torque [N m] that drives the prescribed motion ``u`` at state ``x``."""
+        ne = self.num_elastic
+        return self.prescribed_accelerations(u, x[:ne], x[ne:])[1]
+
+    # ------------------------------------------------------------------ invariants
+    def energy(self, phi: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """``(T, V)``: kinetic and strain energy [J] (eqs. 4.1-4.2)."""
+        config = configuration(self.fourbar, phi)
+        Zdot = noc(self.fourbar, config) @ np.asarray(v, dtype=float)
+        T = V = 0.0
+        for i, link in enumerate(self.links):
+            block = self.layout.block(i)
+            T += link.kinetic_energy(config.Z[block], Zdot[block])
+            V += link.potential_energy(config.Z[block])
+        return T, V
+
+    def constraint_forces(self, phi: np.ndarray, v: np.ndarray, vdot: np.ndarray,
+                          torque: float) -> np.ndarray:
+        """``w^C = M Z_ddot + h + f - w^E`` (N,) from the decoupled equations (eq. 4.46)."""
+        terms = self.coupled(phi, v)
+        Zddot = terms.N @ vdot + terms.Ndot @ v
+        M, h, f = self.decoupled(terms.config.Z, terms.N @ v)
+        return M @ Zddot + h + f - self.applied_force(torque)
+
+    def lagrange_accelerations(self, Z: np.ndarray, Zdot: np.ndarray, torque: float
+                               ) -> tuple[np.ndarray, np.ndarray]:
+        """Decoupled equations with Lagrange multipliers: ``(Z_ddot, w^C)``.
+
+        Solves ``[[M, A^T], [A, 0]] [Z_ddot, -lambda] = [w^E - h - f, -A_dot Z_dot]`` with the
+        constraint Jacobian ``A`` of eq. (3.77); ``w^C = A^T lambda``. An alternative to the NOC
+        (eqs. 4.58-4.61) used to check it, and the source of the joint reactions.
+        """
+        M, h, f = self.decoupled(Z, Zdot)
+        A = constraint_jacobian(self.fourbar, Z)
+        bias = constraint_bias(self.fourbar, Z, Zdot)
+        n, m = M.shape[0], A.shape[0]
+        K = np.block([[M, A.T], [A, np.zeros((m, m))]])
+        rhs = np.concatenate([self.applied_force(torque) - h - f, -bias])
+        sol = np.linalg.solve(K, rhs)
+        return sol[:n], -A.T @ sol[n:]
+
+    def joint_reactions(self, phi: np.ndarray, v: np.ndarray, torque: float) -> np.ndarray:
+        """Forces [N] on the links at the joints, (4, 2): rows ``O2, A, B, O4``.
+
+        Row ``A`` is the force of the crank on the coupler, row ``B`` that of the rocker on the
+        coupler (inertial frame). The axial load of a pinned-pinned link is the component along
+        its chord.
+        """
+        config = configuration(self.fourbar, phi)
+        N = noc(self.fourbar, config)
+        Z, Zdot = config.Z, N @ np.asarray(v, dtype=float)
+        M, h, f = self.decoupled(Z, Zdot)
+        A = constraint_jacobian(self.fourbar, Z)
+        bias = constraint_bias(self.fourbar, Z, Zdot)
+        m = A.shape[0]
+        K = np.block([[M, A.T], [A, np.zeros((m, m))]])
+        sol = np.linalg.solve(K, np.concatenate([self.applied_force(torque) - h - f, -bias]))
+        lam = -sol[M.shape[0]:]
+        # Rows of A: 0-1 O2 on crank, 2-3 A (on coupler p3 +, crank -), 4-5 O4 on rocker,
+        # 6-7 B (on coupler +, rocker -). lambda_k is the force on the link with the + sign.
+        return np.array([lam[0:2], lam[2:4], lam[6:8], lam[4:6]])
+
+    def nodal_curvatures(self, phi: np.ndarray) -> list[np.ndarray]:
+        """Curvatures [1/m] at every node (ends included) of each flexible link.
+
+        Parameters
+        ----------
+        phi : (..., r) array
+            Independent coordinates.
+
+        Returns
+        -------
+        list of (..., n_i) arrays, one per flexible link in the order crank, coupler, rocker.
+        """
+        phi = np.asarray(phi, dtype=float)
+        return [phi[..., self.layout.elastic_in_phi(i)] @ beam.nodal_curvature.T
+                for i, beam in enumerate(self.fourbar.beams) if beam is not None]
+
+
+# ---------------------------------------------------------------------------- simulation
+@dataclass(frozen=True)
+class CrankTrajectory:
+    """A prescribed crank angle: ``theta2(t) = initial_angle + profile(t)``.
+
+    ``profile`` returns ``(angle, rate, acceleration)`` (e.g.
+    :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`).
+    """
+
+    profile: Callable[[float], tuple[float, float, float]]
+    initial_angle: float = 0.0
+
+    def __call__(self, t: float) -> CrankMotion:
+        angle, rate, acc = self.profile(t)
+        return (self.initial_angle + angle, rate, acc)
+
+
+@dataclass(frozen=True)
+class FourBarResponse:
+    """Result of :func:`simulate`.
+
+    Attributes
+    ----------
+    time : (K,) array [s]
+    phi, v : (K, r) arrays
+        Independent coordinates ``[theta2, q2, q3, q4]`` and speeds.
+    theta : (K, 3) array
+        ``[theta2, theta3, theta4]`` [rad] (frame angles; theta3, theta4 are the ERLS angles).
+    torque : (K,) array
+        Crank torque [N m] (applied or, for a prescribed drive, required).
+    loop_residual : (K,) array
+        Max |constraint residual| [m] at each output time (rounding level when closed).
+    drive : str
+    nfev : int
+    status : int
+    message : str
+    """
+
+    time: np.ndarray
+    phi: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    torque: np.ndarray
+    loop_residual: np.ndarray
+    drive: str
+    nfev: int
+    status: int
+    message: str
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+
+DRIVES = ("torque", "prescribed")
+
+
+def simulate(model: FourBarModel, *, drive: str, duration: float,
+             initial_phi: np.ndarray | None = None, initial_v: np.ndarray | None = None,
+             torque: Callable[[float, np.ndarray], float] | None = None,
+             crank: Callable[[float], CrankMotion] | None = None,
+             output_times: np.ndarray | None = None, method: str = "DOP853",
+             rtol: float = 1e-8, atol: float = 1e-10,
+             max_step: float = math.inf) -> FourBarResponse:
+    """Integrate the coupled equations (eq. 4.67) open loop.
+
+    Parameters
+    ----------
+    drive : {"torque", "prescribed"}
+        ``"torque"``: ``torque(t, x)`` [N m] drives the crank, the state is ``[phi, v]``.
+        ``"prescribed"``: ``crank(t)`` gives ``(theta2, theta2_dot, theta2_ddot)``, the state is
+        ``[q, q_dot]`` and the response carries the required torque.
+    initial_phi, initial_v : (r,) arrays
+        Initial coordinates and speeds (for ``"prescribed"`` their crank entries are replaced
+        by ``crank(0)``). Default: undeformed, at rest, ``theta2 = 0``.
+    method : str
+        A :func:`scipy.integrate.solve_ivp` method. The default DOP853 (explicit, 8th order)
+        suits the Table 7.1 discretizations, whose elastic modes are stiff only mildly; use
+        ``"Radau"`` for many nodes (Gear's method in the thesis, Sec. 7.2).
+
+    Raises
+    ------
+    SimulationError
+        When the loop cannot close or the state stops being finite; the message names the time.
+    """
+    if drive not in DRIVES:
+        raise ConfigError(field_error("drive", f"must be one of {DRIVES}", drive))
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ConfigError(field_error("duration", "must be a positive finite number", duration))
+    r = model.num_dof
+    ne = model.num_elastic
+    phi0 = np.zeros(r) if initial_phi is None else np.asarray(initial_phi, dtype=float).copy()
+    v0 = np.zeros(r) if initial_v is None else np.asarray(initial_v, dtype=float).copy()
+    if drive == "torque":
+        if torque is None:
+            raise ConfigError(field_error("torque", "is needed for drive='torque'", None))
+        x0 = np.concatenate([phi0, v0])
+
+        def rhs(t, x):
+            return model.torque_dynamics(t, x, torque(t, x))
+    else:
+        if crank is None:
+            raise ConfigError(field_error("crank", "is needed for drive='prescribed'", None))
+        x0 = np.concatenate([phi0[1:], v0[1:]])
+
+        def rhs(t, x):
+            return model.prescribed_dynamics(t, x, crank(t))
+
+    def safe_rhs(t, x):
+        try:
+            out = rhs(t, x)
+        except ModelError as exc:
+            raise SimulationError(f"at t = {t:.6g} s: {exc}") from None
+        if not np.all(np.isfinite(out)):
+            raise SimulationError(f"at t = {t:.6g} s the state derivative is not finite "
+                                  f"(|x| = {np.linalg.norm(x):.3g})")
+        return out
+
+    t_eval = None if output_times is None else np.asarray(output_times, dtype=float)
+    sol = scipy.integrate.solve_ivp(safe_rhs, (0.0, float(duration)), x0, method=method,
+                                    t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    if sol.status < 0:
+        raise SimulationError(f"integration stopped at t = {sol.t[-1]:.6g} s: {sol.message}")
+    K = sol.t.size
+    phi = np.zeros((K, r))
+    v = np.zeros((K, r))
+    torques = np.zeros(K)
+    for k, t in enumerate(sol.t):
+        x = sol.y[:, k]
+        if drive == "torque":
+            phi[k], v[k] = x[:r], x[r:]
+            torques[k] = torque(t, x)
+        else:
+            a, w, _ = crank(t)
+            phi[k] = np.concatenate([[a], x[:ne]])
+            v[k] = np.concatenate([[w], x[ne:]])
+            torques[k] = model.prescribed_torque(t, x, crank(t))
+    theta = np.zeros((K, 3))
+    residual = np.zeros(K)
+    from flexmech.mechanisms.fourbar.kinematics import constraint_residual
+
+    for k in range(K):
+        config = configuration(model.fourbar, phi[k])
+        theta[k] = config.theta
+        residual[k] = np.max(np.abs(constraint_residual(model.fourbar, config.Z)))
+    return FourBarResponse(time=sol.t, phi=phi, v=v, theta=theta, torque=torques,
+                           loop_residual=residual, drive=drive, nfev=int(sol.nfev),
+                           status=int(sol.status), message=str(sol.message))

@@ -36,11 +36,15 @@ class StateSpaceModel:
                                self.input_names, tuple(names))
 
     def to_control(self):
-        """Export as a ``control.StateSpace`` with the signal names attached."""
+        """Export as a ``control.StateSpace`` with the signal names attached.
+
+        python-control forbids '.' in signal names, so ``curvature@0.5`` becomes ``curvature@0_5``.
+        """
         import control
 
-        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
-                          inputs=list(self.input_names), outputs=list(self.output_names))
+        clean = lambda names: [name.replace(".", "_") for name in names]
+        return control.ss(self.A, self.B, self.C, self.D, states=clean(self.state_names),
+                          inputs=clean(self.input_names), outputs=clean(self.output_names))
 
 
 def second_order_state_space(M: np.ndarray, K: np.ndarray, C_damp: np.ndarray, P: np.ndarray

@@ -53,6 +53,9 @@ class RotatingBeam:
         Abscissae [m] where curvature outputs ``curvature@x`` are added to C.
     include_damping : bool
         Add the structural damping matrix (uses ``beam.damping``).
+    free_end : {"zero-moment", "zero-shear"}
+        Spline free-end condition; ``"zero-shear"`` is the thesis' printed (wrong) eq. (2.53),
+        kept to reproduce the discrepancy (see :mod:`flexmech.beams.splines`).
     """
 
     beam: BeamProperties
@@ -62,6 +65,7 @@ class RotatingBeam:
     modes: int = 4
     strain_gauges: tuple[float, ...] = ()
     include_damping: bool = True
+    free_end: str = "zero-moment"
 
     def __post_init__(self) -> None:
         problems = []
@@ -83,7 +87,7 @@ class RotatingBeam:
     def discretized(self) -> CubicSplineBeam | NormalModeBeam:
         """The clamped-free beam discretization (spline or modal)."""
         if self.discretization == "spline":
-            return CubicSplineBeam(self.beam, "clamped-free", self.nodes)
+            return CubicSplineBeam(self.beam, "clamped-free", self.nodes, free_end=self.free_end)
         return NormalModeBeam(self.beam, "clamped-free", self.modes)
 
     @property

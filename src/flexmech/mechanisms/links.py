@@ -14,7 +14,7 @@ when ``axial_shortening`` is on, and ``s = 0`` otherwise.
 
 Kinetic energy (eq. 4.1 with point masses). With ``E = [[0, -1], [1, 0]]`` (``dR/dtheta = R E``)
 
-    rho_dot = J(x, z) z_dot,   J = [ I_2 ,  R E r ,  R B ],   B(x, q) = dr/dq = [[-q^T S(x)], [Phi(x)]],
+    rho_dot = J(x, z) z_dot,  J = [I_2, R E r, R B],  B(x, q) = dr/dq = [[-q^T S(x)], [Phi(x)]],
 
 so ``T = 1/2 z_dot^T M(z) z_dot`` with ``M = int m J^T J dx + sum_j m_j J(x_j)^T J(x_j)``:
 
@@ -280,7 +280,7 @@ class LinkModel:
         return np.array([x - self.shortening(x, q), self.deflection(x, q)])
 
     def point_position(self, x: float, z: np.ndarray) -> np.ndarray:
-        """Inertial position ``rho(x) = p + R(theta) r(x)`` of the point at abscissa ``x``, (2,) [m]."""
+        """Inertial position ``rho(x) = p + R(theta) r(x)`` of the point at ``x``, (2,) [m]."""
         p, theta, q = self._split(z)
         return p + rotation(theta) @ self.local_position(x, q)
 
@@ -362,7 +362,8 @@ class LinkModel:
             if shortening:
                 M[:2, 3:] = R @ np.vstack([-(w @ Sq), Q.int_Phi])     # R int m B
                 M[2, 3:] += wu @ Sq
-                M[3:, 3:] += (Sq * w[:, None]).T @ Sq
+                SwS = (Sq * w[:, None]).T @ Sq
+                M[3:, 3:] += 0.5 * (SwS + SwS.T)   # exactly symmetric, not just to rounding
             else:
                 M[:2, 3:] = R[:, 1:] * Q.int_Phi
             M[2:, :2] = M[:2, 2:].T

@@ -1,4 +1,4 @@
-"""A hub-driven clamped-free beam with prescribed hub angle: the spin-up benchmark (issue 4, item 6).
+"""A hub-driven clamped-free beam with prescribed hub angle: the spin-up benchmark (issue 4).
 
 The beam is the four-bar crank's link model, :class:`~flexmech.mechanisms.links.LinkModel`
 (clamped-free spline, Table 4.1 terms), with its proximal joint ``p`` fixed at the origin and the

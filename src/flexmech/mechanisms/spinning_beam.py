@@ -43,7 +43,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from flexmech.beams import BeamProperties, CubicSplineBeam
-from flexmech.errors import ConfigError, field_error
+from flexmech.errors import ConfigError, field_error, prefixed
 from flexmech.mechanisms.links import LinkModel
 
 #: Kane, Ryan and Banerjee (1987): L = 10 m, E = 7e10 Pa, rho = 3000 kg/m^3, A = 4e-4 m^2,
@@ -365,6 +365,84 @@ def simulate_spinup(model: SpinningBeam, profile: SpinUpProfile, duration: float
         nlu=int(counters[2]), method=method, rtol=float(rtol), atol=float(atol),
         nodes=model.beam.num_nodes, stiffening=bool(model.stiffening),
         final_speed=float(profile.final_speed), spin_up_time=float(profile.spin_up_time))
+
+
+@dataclass(frozen=True)
+class SpinUpCase:
+    """A complete spin-up run: model, manoeuvre and integrator settings (from a config)."""
+
+    model: SpinningBeam
+    profile: SpinUpProfile
+    duration: float
+    method: str = "DOP853"
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    samples_per_second: int = 100
+
+    def run(self) -> SpinUpResult:
+        count = int(round(self.samples_per_second * self.duration)) + 1
+        return simulate_spinup(self.model, self.profile, self.duration, num_output=count,
+                               method=self.method, rtol=self.rtol, atol=self.atol)
+
+
+def from_config(config: dict) -> SpinUpCase:
+    """Build a :class:`SpinUpCase` from a validated ``spinning-beam`` config.
+
+    See ``presets/kane1987-spinup.toml`` for the fields. Every problem is reported in one
+    ConfigError, each naming its config field.
+    """
+    problems: list[str] = []
+    b = config["beam"]
+    try:
+        props = BeamProperties(b["length"], b["mass_per_length"], b["flexural_rigidity"],
+                               b["damping"])
+    except ConfigError as exc:
+        problems += prefixed(exc.problems, "beam")
+        props = None
+    if not _finite(b["tip_mass"]) or b["tip_mass"] < 0:
+        problems.append(field_error("beam.tip_mass", "must be a non-negative finite number",
+                                    b["tip_mass"]))
+    hub_inertia = config["hub"]["inertia"]
+    if not _finite(hub_inertia) or hub_inertia < 0:
+        problems.append(field_error("hub.inertia", "must be a non-negative finite number",
+                                    hub_inertia))
+    disc = config["discretization"]
+    nodes = disc["nodes"]
+    if isinstance(nodes, int) and nodes < 3:
+        problems.append(field_error("discretization.nodes", "must be an integer >= 3", nodes,
+                                    "a cubic spline needs at least three supporting points"))
+    man = config["manoeuvre"]
+    try:
+        profile = SpinUpProfile(man["omega_s"], man["spin_up_time"])
+    except ConfigError as exc:
+        problems += prefixed(exc.problems, "manoeuvre")
+        profile = None
+    if not _finite(man["duration"]) or man["duration"] <= 0:
+        problems.append(field_error("manoeuvre.duration", "must be a positive finite number",
+                                    man["duration"]))
+    integ = config["integrator"]
+    if integ["method"] not in METHODS:
+        problems.append(field_error("integrator.method", f"must be one of {METHODS}",
+                                    integ["method"]))
+    for name in ("rtol", "atol"):
+        if not _finite(integ[name]) or integ[name] <= 0:
+            problems.append(field_error(f"integrator.{name}", "must be a positive finite number",
+                                        integ[name]))
+    if integ["samples_per_second"] < 1:
+        problems.append(field_error("integrator.samples_per_second", "must be an integer >= 1",
+                                    integ["samples_per_second"]))
+    model = None
+    if props is not None and not problems:
+        try:
+            model = SpinningBeam(props, tuple(nodes) if isinstance(nodes, list) else nodes,
+                                 disc["stiffening"], hub_inertia, b["tip_mass"])
+        except ConfigError as exc:
+            problems += prefixed(exc.problems, "discretization")
+    if problems or model is None or profile is None:
+        raise ConfigError(problems)
+    return SpinUpCase(model, profile, float(man["duration"]), integ["method"],
+                      float(integ["rtol"]), float(integ["atol"]),
+                      int(integ["samples_per_second"]))
 
 
 def _finite(value: object) -> bool:

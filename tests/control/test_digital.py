@@ -1,0 +1,308 @@
+"""Tests of the sampled LQ regulator and Kalman filter in shift and Euler form (Secs. 6.3-6.4).
+
+Reference values and where they come from:
+
+* dlqr case A = [[0.9, 0.2], [0, 0.8]], B = [0, 2]^T, Q = 4 I, R = 3 -> K = [0.2146, 0.3964]
+  (issue 3 cross-check list, MATLAB ``dlqr`` convention); reproduced here also with
+  python-control's ``dlqr`` as a second implementation.
+* kalmd-style filter: A = [[1, 2], [3, 4]], G = diag(6, 7), C = I, Q = diag(5, 4),
+  R = diag(2, 3), T = 0.002 s -> M = [[0.0214, 0.0049], [0.0074, 0.0263]],
+  P = [[21.9116, 7.7515], [7.7515, 40.5364]] (MATLAB-compatible test suite of the Nelson project,
+  modules/control_system/tests/test_lqed.m, as quoted in issue 3; 4 printed decimals).
+* lqrd-style: the fictitious-input route against SciPy's DARE with the cross term ``s=N``.
+* The sampled closed loop's continuous cost, integrated by quadrature, equals x0^T S x0.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+
+import control
+from flexmech.beams import BeamProperties
+from flexmech.control.digital import (
+    SamplingWarning,
+    aliases,
+    check_sampling,
+    digital_kalman,
+    digital_lqr,
+    dlqr,
+    euler_riccati_residual,
+    nyquist_sample_time,
+    resonances,
+    sampling_guidance,
+    solve_euler_are,
+)
+from flexmech.control.lq import kalman, lqr
+from flexmech.errors import DesignError
+from flexmech.mechanisms.rotating_beam import RotatingBeam
+
+Q51 = np.diag([100.0] * 5 + [0.1] * 5)  # eq. (5.36) with p = 100, v = 0.1
+
+
+@pytest.fixture(scope="module")
+def table51():
+    """Spline rotating beam of Table 5.1 (5 nodes, I_h = 2.0927e-4 kg m^2)."""
+    return RotatingBeam(BeamProperties(1.0, 0.6697, 14.8535), 2.0927e-4).state_space()
+
+
+def test_dlqr_reference_case():
+    # Reference: issue 3 (MATLAB dlqr) K = [0.2146, 0.3964], 4 decimals -> tolerance 5e-5;
+    # python-control's dlqr (SLICOT/SciPy) as an independent implementation to 1e-10.
+    A = np.array([[0.9, 0.2], [0.0, 0.8]])
+    B = np.array([[0.0], [2.0]])
+    K, S = dlqr(A, B, 4 * np.eye(2), 3.0)
+    np.testing.assert_allclose(K.ravel(), [0.2146, 0.3964], atol=5e-5)
+    K_ref, S_ref, _ = control.dlqr(A, B, 4 * np.eye(2), 3.0)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-10)
+    np.testing.assert_allclose(S, S_ref, rtol=1e-10)
+
+
+def test_kalmd_reference_case():
+    # Reference: Nelson test_lqed.m (4 printed decimals -> tolerance 5e-5 absolute).
+    A = np.array([[1.0, 2.0], [3.0, 4.0]])
+    args = (A, np.eye(2), np.diag([5.0, 4.0]), np.diag([2.0, 3.0]), 0.002)
+    shift = digital_kalman(*args, G=np.diag([6.0, 7.0]), operator="shift")
+    np.testing.assert_allclose(shift.M, [[0.0214, 0.0049], [0.0074, 0.0263]], atol=5e-5)
+    np.testing.assert_allclose(shift.P, [[21.9116, 7.7515], [7.7515, 40.5364]], atol=5e-5)
+    # Euler form (eqs. 6.14-6.16): same covariance, H_e = H_q / T.
+    euler = digital_kalman(*args, G=np.diag([6.0, 7.0]), operator="euler")
+    np.testing.assert_allclose(euler.P, shift.P, rtol=1e-10)
+    np.testing.assert_allclose(euler.H * 0.002, shift.H, rtol=1e-9, atol=1e-14)
+
+
+def _lqrd_case():
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(4, 4))
+    B = rng.normal(size=(4, 2))
+    L = rng.normal(size=(4, 4))
+    return A, B, L @ L.T + np.eye(4), np.diag([1.0, 0.3])
+
+
+@pytest.mark.parametrize("T", [0.01, 0.1, 0.5])
+def test_fictitious_input_matches_cross_term_dare(T):
+    # Reference: SciPy solve_discrete_are with the cross term s = N directly,
+    # K = (R + B^T S B)^-1 (B^T S A + N^T); agreement to 1e-9 relative (two DARE solves).
+    A, B, Q, R = _lqrd_case()
+    design = digital_lqr(A, B, Q, R, T, operator="shift", check=False)
+    p, c = design.plant, design.cost
+    S = scipy.linalg.solve_discrete_are(p.A_q, p.B_q, c.Q, c.R, s=c.N)
+    K = np.linalg.solve(c.R + p.B_q.T @ S @ p.B_q, p.B_q.T @ S @ p.A_q + c.N.T)
+    np.testing.assert_allclose(design.S, S, rtol=1e-9, atol=1e-12 * np.abs(S).max())
+    np.testing.assert_allclose(design.K, K, rtol=1e-9, atol=1e-12 * np.abs(K).max())
+    # python-control's dlqr with N as a third opinion.
+    K_pc, _, _ = control.dlqr(p.A_q, p.B_q, c.Q, c.R, c.N)
+    np.testing.assert_allclose(design.K, K_pc, rtol=1e-8, atol=1e-12 * np.abs(K).max())
+
+
+def test_printed_fictitious_riccati_is_not_the_optimum():
+    # Eqs. (6.35)-(6.36) as printed keep A_q instead of A_q - B_q sigma. That gain gives a
+    # larger discrete cost than the corrected one (cost of a gain: x0^T P x0 with P from the
+    # closed-loop Lyapunov equation of the full weight W).
+    A, B, Q, R = _lqrd_case()
+    T = 0.1
+    design = digital_lqr(A, B, Q, R, T, operator="shift", check=False)
+    p, c = design.plant, design.cost
+    S_printed = scipy.linalg.solve_discrete_are(p.A_q, p.B_q, design.Psi, c.R)
+    K_printed = np.linalg.solve(c.R + p.B_q.T @ S_printed @ p.B_q,
+                                p.B_q.T @ S_printed @ p.A_q) + design.sigma
+
+    def cost_matrix(K):
+        Phi = p.A_q - p.B_q @ K
+        Ik = np.vstack([np.eye(4), -K])
+        return scipy.linalg.solve_discrete_lyapunov(Phi.T, Ik.T @ c.joint @ Ik)
+
+    assert np.abs(K_printed - design.K).max() > 1e-3 * np.abs(design.K).max()
+    gap = np.linalg.eigvalsh(cost_matrix(K_printed) - cost_matrix(design.K))
+    assert gap.min() > -1e-9 * np.abs(design.S).max() and gap.max() > 1e-6
+
+
+def test_sampled_closed_loop_cost_is_x0_S_x0():
+    # The discrete-equivalent design must give the continuous cost int x^T Q x + u^T R u dt of
+    # the ZOH closed loop = x0^T S x0. Reference: exact interval propagation plus quadrature
+    # of the cost over each interval (quad_vec), summed over 400 steps (the tail is < 1e-12).
+    A = np.array([[0.0, 1.0], [-4.0, -0.2]])
+    B = np.array([[0.0], [1.0]])
+    Q, R, T = np.diag([3.0, 0.5]), np.array([[0.2]]), 0.15
+    design = digital_lqr(A, B, Q, R, T, operator="euler")
+    x0 = np.array([1.0, -0.4])
+    total, x = 0.0, x0
+    for _ in range(400):
+        u = -design.K @ x
+        F = np.block([[A, B], [np.zeros((1, 3))]])
+        z0 = np.concatenate([x, u])
+
+        def integrand(t, z0=z0, F=F):
+            z = scipy.linalg.expm(F * t) @ z0
+            return z[:2] @ Q @ z[:2] + z[2:] @ R @ z[2:]
+
+        total += scipy.integrate.quad(integrand, 0, T, epsabs=1e-14, epsrel=1e-12)[0]
+        x = design.plant.A_q @ x + design.plant.B_q @ u
+    assert total == pytest.approx(x0 @ design.S @ x0, rel=1e-9)
+
+
+def test_shift_and_euler_are_the_same_closed_loop(table51):
+    # Derived in control/digital.py: S_e = S_q, k_e = k_q, Phi_q = 1 + T Phi_e. At T = 1e-3 the
+    # shift DARE is well conditioned; tolerance 1e-7 relative (DARE vs Newton-Lyapunov).
+    T = 1e-3
+    shift = digital_lqr(table51.A, table51.B, Q51, 1.0, T, operator="shift")
+    euler = digital_lqr(table51.A, table51.B, Q51, 1.0, T, operator="euler")
+    np.testing.assert_allclose(euler.K, shift.K, rtol=1e-7, atol=1e-9 * np.abs(shift.K).max())
+    np.testing.assert_allclose(euler.S, shift.S, rtol=1e-7, atol=1e-9 * np.abs(shift.S).max())
+    np.testing.assert_allclose(np.eye(10) + T * euler.Phi, shift.Phi, atol=1e-9)
+    np.testing.assert_allclose(euler.D * T, shift.D, rtol=1e-7, atol=1e-9 * np.abs(shift.D).max())
+    np.testing.assert_allclose(euler.Psi * T, shift.Psi, rtol=1e-12, atol=1e-16)
+
+
+def test_lyapunov_definitions_of_D(table51):
+    # D computed from the cost, [1; -K]^T W [1; -K], equals the definitions (6.39) and (6.50)
+    # at the Riccati solution. Tolerance: cancellation in S - Phi^T S Phi at T = 1e-3,
+    # ~ eps ||S|| / (T sigma_min(D_e)) ~ 1e-8 relative.
+    T = 1e-3
+    shift = digital_lqr(table51.A, table51.B, Q51, 1.0, T, operator="shift")
+    D_q = shift.S - shift.Phi.T @ shift.S @ shift.Phi
+    np.testing.assert_allclose(shift.D, D_q, atol=1e-8 * np.abs(shift.D).max())
+    euler = digital_lqr(table51.A, table51.B, Q51, 1.0, T, operator="euler")
+    P, S = euler.Phi, euler.S
+    D_e = -(P.T @ S + S @ P + T * P.T @ S @ P)
+    np.testing.assert_allclose(euler.D, D_e, atol=1e-8 * np.abs(euler.D).max())
+
+
+@pytest.mark.parametrize("T", [1e-7, 1e-4, 1e-2])
+def test_euler_riccati_residual_small(table51, T):
+    # Eq. (6.49) residual of the returned solution, relative to ||Psi_e|| + ||K^T R K||.
+    d = digital_lqr(table51.A, table51.B, Q51, 1.0, T, operator="euler", check=False)
+    A_f = d.plant.A_e - d.plant.B_e @ d.sigma
+    res = euler_riccati_residual(d.S, A_f, d.plant.B_e, d.Psi, d.R_f, T)
+    scale = np.abs(d.Psi).max() + np.abs(d.K_f.T @ d.R_f @ d.K_f).max()
+    assert np.abs(res).max() < 1e-8 * scale
+
+
+def test_euler_lq_gain_converges_to_continuous(table51):
+    # Eqs. (6.17)-(6.21): k_e -> k as T -> 0 with an O(T) error (slope 1 on a log-log plot).
+    # The error constant is set by the fastest closed-loop pole (-1.4e4 rad/s), so the
+    # asymptotic range is T << 1e-4 s.
+    K_c = lqr(table51.A, table51.B, Q51, 1.0).K
+    Ts = np.array([1e-6, 1e-7, 1e-8])
+    errors = [np.abs(digital_lqr(table51.A, table51.B, Q51, 1.0, T).K - K_c).max()
+              / np.abs(K_c).max() for T in Ts]
+    assert errors[0] < 1e-2
+    assert errors[0] > errors[1] > errors[2]
+    np.testing.assert_allclose(np.diff(np.log10(errors)), -1.0, atol=0.05)
+
+
+def test_euler_kalman_gain_converges_to_continuous(table51):
+    # H_e -> H = S C^T R^-1 (eqs. 6.17-6.18), first order in T. Measurements: the five
+    # position coordinates (hub angle and nodal curvatures); process noise on the torque
+    # channel, W = 1; V = 1e-4 I.
+    A, G = table51.A, table51.B
+    C = np.hstack([np.eye(5), np.zeros((5, 5))])
+    W, V = np.array([[1.0]]), 1e-4 * np.eye(5)
+    H = kalman(A, C, W, V, G=G).L
+    Ts = np.array([1e-5, 1e-6, 1e-7])
+    errors = [np.abs(digital_kalman(A, C, W, V, T, G=G).H - H).max() / np.abs(H).max()
+              for T in Ts]
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[-1] < 1e-3
+    np.testing.assert_allclose(np.diff(np.log10(errors)), -1.0, atol=0.1)
+
+
+def test_solve_euler_are_small_T_matches_continuous_are():
+    # At T -> 0 the Euler ARE becomes the continuous ARE (Middleton and Goodwin 1990):
+    # |S_e - S| = O(T). Double integrator, Q = I, R = 1.
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    S_c = scipy.linalg.solve_continuous_are(A, B, np.eye(2), np.eye(1))
+    K, S = solve_euler_are(A, B, np.eye(2), np.eye(1), 1e-9)
+    np.testing.assert_allclose(S, S_c, rtol=1e-7)
+
+
+# ------------------------------------------------------------------------- sampling checks
+def test_resonances_and_nyquist_limit(table51):
+    # Elastic frequencies of hub + beam (the lead's RotatingBeam.frequencies, an independent
+    # generalized eigenproblem) are the imaginary parts of eig(A).
+    w = resonances(table51.A)
+    beam = RotatingBeam(BeamProperties(1.0, 0.6697, 14.8535), 2.0927e-4)
+    np.testing.assert_allclose(w, beam.frequencies(), rtol=1e-8)
+    assert nyquist_sample_time(table51.A) == pytest.approx(np.pi / w[-1])
+
+
+def _oscillators():
+    # Two undamped modes, 3 and 5 rad/s, both driven by the one input; controllable.
+    A = scipy.linalg.block_diag([[0, 1], [-9, 0]], [[0, 1], [-25, 0]])
+    B = np.array([[0.0], [1.0], [0.0], [1.0]])
+    return A, B
+
+
+@pytest.mark.parametrize("T, pattern", [
+    (np.pi / 5, r"T = 0\.628319 s .* resonance 5 rad/s .* own mirror image"),
+    (2 * np.pi / 8, r"T = 0\.785398 s .* resonance 5 rad/s .* onto the resonance 3 rad/s"),
+])
+def test_pathological_sampling_raises_named_error(T, pattern):
+    # Kalman-Ho-Narendra: e^{j5T} = e^{-j5T} at T = pi/5; e^{j5T} = e^{-j3T} at T = 2 pi/8.
+    A, B = _oscillators()
+    with pytest.raises(DesignError, match=pattern):
+        digital_lqr(A, B, np.eye(4), 1.0, T)
+    with pytest.raises(DesignError, match=r"not detectable"):
+        digital_kalman(A, B.T, np.eye(4), 1.0, T)
+
+
+def test_rigid_body_alias_named():
+    # Rigid-body mode (double 0) plus a 4 rad/s mode: e^{j4T} = 1 at T = 2 pi / 4.
+    A = scipy.linalg.block_diag([[0, 1], [0, 0]], [[0, 1], [-16, 0]])
+    B = np.array([[0.0], [1.0], [0.0], [1.0]])
+    found = aliases(A, np.pi / 2)
+    assert any(a.onto == 0 and a.mode == pytest.approx(4) for a in found)
+    with pytest.raises(DesignError, match="rigid-body"):
+        digital_lqr(A, B, np.eye(4), 1.0, np.pi / 2)
+
+
+def test_slow_sampling_warns_and_never_returns_nan(table51):
+    # Between Nyquist and the pathological points the design exists: a SamplingWarning names
+    # the resonances; close to a pathological T the gain is large but finite, or the design
+    # raises DesignError; it is never NaN.
+    w = resonances(table51.A)
+    with pytest.warns(SamplingWarning, match=r"T = 0\.005 s .*899\.762 rad/s"):
+        d = digital_lqr(table51.A, table51.B, Q51, 1.0, 5e-3)
+    assert np.all(np.isfinite(d.K))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)
+        for factor in (1 - 1e-3, 1 - 1e-7, 1.0, 1 + 1e-9):
+            for operator in ("shift", "euler"):
+                try:
+                    d = digital_lqr(table51.A, table51.B, Q51, 1.0, factor * np.pi / w[-1],
+                                    operator=operator)
+                except DesignError as exc:
+                    assert "aliased" in str(exc) or "stabiliz" in str(exc)
+                else:
+                    assert np.all(np.isfinite(d.K)) and np.all(np.isfinite(d.S))
+
+
+def test_fast_sampling_does_not_warn(table51):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SamplingWarning)
+        check_sampling(table51.A, table51.B, 1e-3)
+
+
+def test_invalid_operator_named(table51):
+    with pytest.raises(DesignError, match="`operator` must be one of"):
+        digital_lqr(table51.A, table51.B, Q51, 1.0, 1e-3, operator="tustin")
+
+
+def test_sampling_guidance(table51):
+    # The recommendation satisfies its own definition: zeta_e(T_rec) = target zeta (bisection
+    # to < 1e-6 in log T), T_rec below the admissible limit pi / w_max, zeta_shift = T zeta_e.
+    g = sampling_guidance(table51.A, table51.B, Q51, 1.0, target=0.5)
+    assert g.max_sample_time == pytest.approx(np.pi / 899.762, rel=1e-5)
+    assert 0 < g.recommended_sample_time < g.max_sample_time
+    assert g.limited_by == "bound"
+    assert g.zeta_euler / g.zeta_continuous == pytest.approx(0.5, rel=1e-4)
+    assert g.zeta_shift == pytest.approx(g.recommended_sample_time * g.zeta_euler, rel=1e-12)
+    with pytest.raises(DesignError, match="`target` must lie"):
+        sampling_guidance(table51.A, table51.B, Q51, 1.0, target=1.5)
+    with pytest.raises(DesignError, match="singular"):
+        sampling_guidance(table51.A, table51.B, np.diag([100.0] * 5 + [0.0] * 5), 1.0)

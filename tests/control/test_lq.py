@@ -85,3 +85,19 @@ def test_lqg_and_tracking():
     N = tracking_gain(A, B, C, K)
     x_ss = np.linalg.solve(-(A - B @ K), B @ N @ [[2.5]])
     assert (C @ x_ss)[0, 0] == pytest.approx(2.5)
+
+
+def test_pbh_handles_repeated_modes_and_weak_coupling():
+    from flexmech.control.lq import uncontrollable_modes
+
+    # two identical oscillators driven by one input: the difference mode (+-2j) is unreachable,
+    # although each eigenvector alone has a non-zero input component.
+    A = np.zeros((4, 4))
+    A[0, 2] = A[1, 3] = 1
+    A[2, 0] = A[3, 1] = -4
+    B = np.array([[0], [0], [1], [1.0]])
+    np.testing.assert_allclose(np.sort(uncontrollable_modes(A, B).imag), [-2, 2])
+    # a weakly but truly coupled fast mode (coupling 1e-6, frequency 1e3) is reachable
+    A = np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1], [0, 0, -1e6, 0]])
+    B = np.array([[0], [1], [0], [1e-6]])
+    assert uncontrollable_modes(A, B).size == 0

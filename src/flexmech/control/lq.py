@@ -53,18 +53,32 @@ def _as_matrix(value: np.ndarray | float, name: str, shape: tuple[int, int]) -> 
 
 
 def uncontrollable_modes(A: np.ndarray, B: np.ndarray, *, stable_ok: bool = True,
-                         tol: float = 1e-9) -> np.ndarray:
-    """Eigenvalues of A at which the PBH test ``rank [A - lambda I, B] < n`` fails.
+                         tol: float = 1e-10) -> np.ndarray:
+    """Eigenvalues of A that the input cannot reach (PBH eigenvector test).
 
-    With ``stable_ok`` only modes with Re(lambda) >= 0 are returned (stabilizability).
+    For each eigenvalue the left null space ``W`` of ``A - lambda I`` (its left eigenvectors) is
+    taken from an SVD; the mode is unreachable when ``W^H B / ||B||`` loses rank (smallest
+    singular value below ``tol``). Testing the unit eigenvectors rather than the rank of
+    ``[A - lambda I, B]`` keeps the test independent of the scale of A: the hub-beam's 900 rad/s
+    mode is reached through a coupling of 1e-6 relative, which a rank tolerance relative to
+    ``||A|| ~ 1e6`` would call zero. With ``stable_ok`` modes with Re(lambda) < 0 are skipped
+    (stabilizability).
     """
+    A = np.asarray(A, dtype=float)
     n = A.shape[0]
-    bad = []
+    B_unit = B / max(np.linalg.norm(B, 2), np.finfo(float).tiny)
+    scale = max(np.linalg.norm(A, 2), np.finfo(float).tiny)
+    bad: list[complex] = []
     for lam in np.linalg.eigvals(A):
-        if stable_ok and lam.real < -tol * max(1.0, abs(lam)):
+        if stable_ok and lam.real < -1e-9 * max(1.0, abs(lam)):
             continue
-        s = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
-        if s[-1] <= tol * max(1.0, s[0]):
+        if any(abs(lam - other) <= 1e-9 * scale for other in bad):
+            continue
+        U, s, _ = np.linalg.svd(A - lam * np.eye(n))
+        multiplicity = max(1, int(np.sum(s <= 1e-9 * scale)))
+        W = U[:, n - multiplicity:]
+        reach = np.linalg.svd(W.conj().T @ B_unit, compute_uv=False)
+        if reach.size < multiplicity or reach.min() <= tol:
             bad.append(lam)
     return np.array(bad)
 

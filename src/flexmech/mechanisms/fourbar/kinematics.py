@@ -32,7 +32,7 @@ Corrections to the printed thesis (checked in tests/mechanisms/fourbar/test_kine
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -113,19 +113,19 @@ class Layout:
 
     @staticmethod
     def of(fourbar: FourBar) -> Layout:
-        return Layout(fourbar.num_elastic)
+        return _layout_of(fourbar)
 
-    @property
+    @cached_property
     def offsets(self) -> tuple[int, int, int]:
         n2, n3, _ = self.num_elastic
         return (0, 3 + n2, 6 + n2 + n3)
 
-    @property
+    @cached_property
     def size(self) -> int:
         """``N = 9 + sum nq`` extended coordinates."""
         return 9 + sum(self.num_elastic)
 
-    @property
+    @cached_property
     def num_dof(self) -> int:
         """``r = 1 + sum nq`` (eq. 3.78)."""
         return 1 + sum(self.num_elastic)
@@ -155,13 +155,18 @@ class Layout:
         phi = np.asarray(phi, dtype=float)
         return float(phi[0]), tuple(phi[self.elastic_in_phi(i)] for i in range(3))  # type: ignore
 
-    @property
+    @cached_property
     def independent(self) -> np.ndarray:
         """Indices in ``Z`` of ``phi``'s entries."""
         idx = [self.angle(0)]
         for link in range(3):
             idx += list(range(self.elastic(link).start, self.elastic(link).stop))
         return np.array(idx, dtype=int)
+
+
+@lru_cache(maxsize=64)
+def _layout_of(fourbar: FourBar) -> Layout:
+    return Layout(fourbar.num_elastic)
 
 
 # ---------------------------------------------------------------------------- ERLS crank

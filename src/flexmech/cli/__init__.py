@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from flexmech.errors import FlexmechError
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup")
+COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampling")
 
 EXIT_USAGE = 2
 

@@ -367,6 +367,7 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
         raise DesignError(f"no stabilizing gain found for the Euler-form design at T = {T:.6g} s;"
                           " the sampled plant is not stabilizable or (Q, A) not detectable")
     S = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
+    previous = np.inf
     for _ in range(max_iterations):
         K = gain(S)
         if not _euler_stable(A - B @ K, T):
@@ -375,8 +376,11 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
         S_new = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
         change = np.abs(S_new - S).max() / max(np.abs(S_new).max(), 1e-300)
         S = S_new
-        if change < 1e-13:
+        # Newton converges quadratically, then the change stalls at the rounding level of the
+        # Lyapunov solve: stop at 1e-13 or as soon as it no longer halves.
+        if change < 1e-13 or (change < 1e-9 and change > 0.5 * previous):
             break
+        previous = change
     K = gain(S)
     _finite("Euler LQ design", K, S)
     residual = np.abs(euler_riccati_residual(S, A, B, Q, R, T)).max()

@@ -334,3 +334,41 @@ def test_invalid_parameters_report_every_problem():
         LinkModel(-1.0, None, 0.3)
     with pytest.raises(ValueError, match=r"`z` must have shape \(7,\)"):
         make_link("clamped-free", True).mass_matrix(np.zeros(3))
+
+
+def test_nodal_shortening_profile_is_the_thesis_piecewise_constant_s():
+    # Reference: the brute-force energy with s(x) replaced on each interval by its value at
+    # the interval's left node (eq. 4.11); s at the nodes by the trapezoid rule on a grid that
+    # contains the nodes, each interval integrated on its own (the integrand jumps at nodes).
+    beam = CubicSplineBeam(PROPS, "clamped-free", 4)
+    link = LinkModel(PROPS.length, beam, PROPS.mass_per_length, axial_shortening=True,
+                     distal_mass=0.05, shortening_profile="nodal")
+    z, zdot = random_state(link, 8)
+    per = 1000
+    x = np.linspace(0.0, link.length, 3 * per + 1)   # nodes at indices 0, 1000, 2000, 3000
+
+    def segment_positions(zz, r):
+        q = zz[3:]
+        slope2 = (beam.shape(x, 1) @ q) ** 2
+        s = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (slope2[1:] + slope2[:-1]))]) / 2
+        xs = x[per * r: per * (r + 1) + 1]
+        c, sn = np.cos(zz[2]), np.sin(zz[2])
+        local = np.stack([xs - s[per * r], beam.shape(xs) @ q], axis=1)
+        return xs, zz[:2] + local @ np.array([[c, -sn], [sn, c]]).T
+
+    line = 0.0
+    for r in range(3):
+        xs, _ = segment_positions(z, r)
+        v = segment_positions(z + 1e-30j * zdot, r)[1].imag / 1e-30
+        speed2 = np.sum(v**2, axis=1)
+        line += np.sum(0.5 * np.diff(xs) * (speed2[1:] + speed2[:-1]))
+    # The distal mass sits at x = L with the exact s(L) (a node: both profiles agree there).
+    tip = (link.distal_joint(z + 1e-7 * zdot) - link.distal_joint(z - 1e-7 * zdot)) / 2e-7
+    reference = 0.5 * (PROPS.mass_per_length * line + 0.05 * tip @ tip)
+    assert link.kinetic_energy(z, zdot) == pytest.approx(reference, rel=1e-6)
+    exact = LinkModel(PROPS.length, beam, PROPS.mass_per_length, axial_shortening=True,
+                      distal_mass=0.05)
+    assert abs(exact.kinetic_energy(z, zdot) - reference) > 1e-4 * reference
+    np.testing.assert_allclose(link.distal_joint(z), exact.distal_joint(z), rtol=1e-14)
+    with pytest.raises(ConfigError, match="`shortening_profile` must be one of"):
+        LinkModel(PROPS.length, beam, PROPS.mass_per_length, shortening_profile="linear")

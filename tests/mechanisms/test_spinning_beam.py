@@ -185,3 +185,21 @@ def test_config_errors_are_reported_together():
     assert len(info.value.problems) == 5
     with pytest.raises(ConfigError, match="`duration` must be a positive finite number"):
         simulate_spinup(SpinningBeam(), SpinUpProfile(4.0), -1.0)
+
+
+def test_thesis_nodal_shortening_converges_only_at_first_order():
+    """The printed eq. (4.11) (s held at its left-node value) under-stiffens the beam.
+
+    Reference: the exact-shortening 9-node minimum (converged to 1e-5 m above). Measured
+    errors of the nodal variant: 3 nodes 0.125 m, 5 nodes 0.050 m, 9 nodes 0.019 m: a factor
+    ~2.6 per halving of the interval (first order), against > 10 for the exact profile.
+    """
+    profile = SpinUpProfile(4.0, 15.0)
+    exact = simulate_spinup(SpinningBeam(KANE_1987_BEAM, 9), profile, 10.0).min_tip_deflection
+    errors = []
+    for nodes in (3, 5, 9):
+        model = SpinningBeam(KANE_1987_BEAM, nodes, shortening_profile="nodal")
+        errors.append(abs(simulate_spinup(model, profile, 10.0).min_tip_deflection - exact))
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(1.8 < r < 4.0 for r in ratios)
+    assert errors[1] > 0.1 * abs(exact)   # 5 nodes (the thesis' Table 7.1 count): > 10 % off

@@ -50,7 +50,8 @@ Differences from the printed thesis (checked term by term against the derivation
 * Eq. (4.11) and the discretized column of Table 4.1 take the shortening as constant between two
   supporting points (its value at the left node, ``sum_{k<j} Upsilon_k``). This is an
   approximation that vanishes only as the nodes get denser (on the first interval it sets
-  ``s = 0``). Here ``s(x)`` is integrated exactly. The continuous column of Table 4.1 agrees with
+  ``s = 0``). Here ``s(x)`` is integrated exactly; ``shortening_profile="nodal"`` keeps the
+  printed approximation for comparison. The continuous column of Table 4.1 agrees with
   ``M`` above for ``p`` fixed: ``gamma = gamma_1 - gamma_2 + gamma_3 + gamma_4`` is ``M_theta``,
   ``gamma'_1 + gamma'_2 - gamma'_3`` (``int m (u s_dot + x u_dot - s u_dot)``) is
   ``M_theta,q q_dot`` and ``Gamma_1 + Gamma_2`` is ``M_qq``.
@@ -89,6 +90,9 @@ from flexmech.errors import ConfigError, field_error
 
 _E = np.array([[0.0, -1.0], [1.0, 0.0]])
 
+#: ``s(x)`` exact, or held at its left-node value between supporting points (eq. 4.11).
+SHORTENING_PROFILES = ("exact", "nodal")
+
 
 def rotation(theta: float) -> np.ndarray:
     """``R(theta)``, the (2, 2) planar rotation."""
@@ -126,6 +130,11 @@ class LinkModel:
         ``beam.properties.mass_per_length`` (the beam's ``mass_at`` is what is integrated).
     axial_shortening : bool
         Include the shortening ``s(x, q)`` of eq. (4.10) in the kinematics and the energy.
+    shortening_profile : {"exact", "nodal"}
+        ``"exact"``: ``s(x)`` integrated exactly. ``"nodal"``: the thesis' approximation
+        (eq. 4.11, Table 4.1) holding ``s`` at its left-node value on each interval, kept to
+        reproduce the printed model. The distal joint is a node, so both give the same
+        kinematics at ``x = L``; they differ in the kinetic energy and at interior points.
     proximal_mass, distal_mass : float
         Point masses [kg] at ``x = 0`` and at the distal joint (``x = length``, deformed position).
 
@@ -140,6 +149,7 @@ class LinkModel:
     axial_shortening: bool = False
     proximal_mass: float = 0.0
     distal_mass: float = 0.0
+    shortening_profile: str = "exact"
     _quad: _Quadrature = field(init=False, repr=False, compare=False)
     _Omega: np.ndarray = field(init=False, repr=False, compare=False)
     _Lambda: np.ndarray = field(init=False, repr=False, compare=False)
@@ -168,7 +178,8 @@ class LinkModel:
             ws = ((b - a) / 2 * gw).ravel() * beam.properties.mass_at(xs)
             Phi_line = beam.shape(xs)
             if self.axial_shortening:
-                S_line = _cumulative_shortening(beam, xs, order)
+                S_line = _cumulative_shortening(beam, xs, order,
+                                                nodal=self.shortening_profile == "nodal")
                 tip_S = beam.Upsilon
             else:
                 S_line = np.zeros((xs.size, nq, nq))
@@ -221,7 +232,11 @@ class LinkModel:
                         "mass_per_length",
                         f"must equal the beam's mass_per_length {props.mass_per_length}",
                         self.mass_per_length, "pass beam.properties.mass_per_length"))
-        elif self.axial_shortening:
+        if self.shortening_profile not in SHORTENING_PROFILES:
+            problems.append(field_error("shortening_profile",
+                                        f"must be one of {SHORTENING_PROFILES}",
+                                        self.shortening_profile))
+        if self.beam is None and self.axial_shortening:
             problems.append(field_error("axial_shortening", "needs a flexible link (beam given)",
                                         True, "set axial_shortening=False for a rigid link"))
         if problems:
@@ -266,7 +281,13 @@ class LinkModel:
         if not self.axial_shortening:
             return 0.0
         q = np.asarray(q, dtype=float)
-        S = self._tip_S if x >= self.length else self.beam.shortening_matrix(float(x))
+        if x >= self.length:
+            S = self._tip_S
+        elif self.shortening_profile == "nodal":
+            left = self.beam.x[int(self.beam.interval_of(float(x)))]
+            S = self.beam.shortening_matrix(left) if left > 0 else np.zeros_like(self._tip_S)
+        else:
+            S = self.beam.shortening_matrix(float(x))
         return 0.5 * float(q @ S @ q)
 
     def deflection(self, x: float, q: np.ndarray) -> float:
@@ -439,11 +460,13 @@ class LinkModel:
         return np.linalg.solve(self.mass_matrix(z), rhs)
 
 
-def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray, order: int) -> np.ndarray:
+def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray, order: int,
+                           nodal: bool = False) -> np.ndarray:
     """``S(x_k) = int_0^{x_k} Phi'^T Phi' dx`` at every point, (K, nq, nq).
 
     Whole intervals are summed once; the partial interval ``[x_r, x_k]`` uses its own
     ``order``-point Gauss rule (the integrand is of degree 4, so any order >= 3 is exact).
+    ``nodal``: the thesis' eq. (4.11), ``S(x_k) = S(x_r)`` (the partial interval dropped).
     """
     nodes = beam.x
     h = np.diff(nodes)
@@ -456,6 +479,9 @@ def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray, order: int) ->
     out = np.empty((xs.size,) + full.shape[1:])
     for k, xk in enumerate(xs):
         r = int(beam.interval_of(xk))
+        if nodal:
+            out[k] = full[r]
+            continue
         span = xk - nodes[r]
         pts = nodes[r] + span / 2 * (g + 1)
         d = beam.shape(pts, 1)

@@ -116,6 +116,8 @@ class SpinningBeam:
         ``I_h`` [kg m^2], enters the hub torque only (the motion is prescribed).
     tip_mass : float
         Point mass [kg] at the free end.
+    shortening_profile : {"exact", "nodal"}
+        ``s(x)`` exact, or the thesis' piecewise-constant approximation (eq. 4.11).
     """
 
     properties: BeamProperties = KANE_1987_BEAM
@@ -123,6 +125,7 @@ class SpinningBeam:
     stiffening: bool = True
     hub_inertia: float = 0.0
     tip_mass: float = 0.0
+    shortening_profile: str = "exact"
     link: LinkModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -134,7 +137,8 @@ class SpinningBeam:
             raise ConfigError(problems)
         beam = CubicSplineBeam(self.properties, "clamped-free", self.nodes)
         link = LinkModel(self.properties.length, beam, self.properties.mass_per_length,
-                         axial_shortening=bool(self.stiffening), distal_mass=self.tip_mass)
+                         axial_shortening=bool(self.stiffening), distal_mass=self.tip_mass,
+                         shortening_profile=self.shortening_profile)
         object.__setattr__(self, "link", link)
 
     @property

@@ -13,7 +13,7 @@ from flexmech.studies import get_study, write_study
 HELP = "run the thesis studies into ./flexmech-out and print a table of headline numbers"
 
 #: Studies the demo runs, in order (each takes seconds at most).
-DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8")
+DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig7.9")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +32,7 @@ def run(args: argparse.Namespace):
     results = {}
     for name in args.only or DEMO_STUDIES:
         study = get_study(name)
-        config = load_config(model=study.model) if study.model else None
+        config = (load_config(preset=study.preset, model=study.model) if study.model else None)
         start = time.perf_counter()
         data = study.compute(config)
         paths = write_study(study, data, study.plot(data), out)
@@ -51,6 +51,11 @@ def run(args: argparse.Namespace):
         rows.append(("fraction of 1-1e4 rad/s with |S| < 0.5 (Fig. 5.4)",
                      f"splines {s['spline']['fraction_of_band_abs_S_below_0.5']:.2f}, "
                      f"modes {s['modes']['fraction_of_band_abs_S_below_0.5']:.2f}"))
+    if "fig7.9" in results:
+        s = results["fig7.9"]["summary"]
+        rows.append(("rotating beam, hub angle + root gauge (Fig. 7.9)",
+                     f"tracking rms {s['hub_tracking_rms_error_rad']:.2e} rad, tip decay "
+                     f"{s['tip_decay_time_to_5_percent_s']:.2f} s"))
     for name, result in results.items():
         rows.append((f"{name}", f"{len(result['files'])} files, {result['seconds']:.2f} s"))
     rows.append(("output folder", str(out.resolve())))

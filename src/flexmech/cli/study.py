@@ -30,7 +30,8 @@ def run(args: argparse.Namespace):
     study = get_study(args.name)
     config = None
     if study.model is not None:
-        config = config_from_args(args, study.model, SCHEMA_PRESETS[study.model])
+        config = config_from_args(args, study.model,
+                                  study.preset or SCHEMA_PRESETS[study.model])
     data = study.compute(config)
     paths = write_study(study, data, study.plot(data), args.out)
     payload = {"study": study.name, "files": [str(p) for p in paths], "summary": data.summary}

@@ -19,7 +19,7 @@ import numpy as np
 from flexmech.errors import ConfigError, field_error
 
 #: Modules that define studies (imported on first use).
-STUDY_MODULES = ("flexmech.studies.ch5",)
+STUDY_MODULES = ("flexmech.studies.ch5", "flexmech.studies.ch7_rotating_beam")
 
 
 @dataclass(frozen=True)
@@ -33,13 +33,15 @@ class StudyData:
 
 @dataclass(frozen=True)
 class Study:
-    """A named study. ``model`` is the config kind ``compute`` takes (None: no config)."""
+    """A named study. ``model`` is the config kind ``compute`` takes (None: no config) and
+    ``preset`` the preset it starts from (default: the model's schema preset)."""
 
     name: str
     title: str
     compute: Callable[[dict | None], StudyData]
     plot: Callable[[StudyData], Any]
     model: str | None = "rotating-beam"
+    preset: str | None = None
 
 
 _REGISTRY: dict[str, Study] = {}

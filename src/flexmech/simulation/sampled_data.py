@@ -1,0 +1,127 @@
+"""Sampled-data closed loop (Sec. 7.2): a digital controller, a zero-order hold and a
+continuous plant integrated between samples.
+
+At every sample ``t_k = k T`` the sensors read the plant state, the controller turns the
+measurements into an input, the input is saturated and held constant over ``[t_k, t_k + T)``
+(zero-order hold), and the plant's equations are integrated over that interval by an adaptive
+SciPy integrator (``LSODA`` by default: it switches to BDF, i.e. Gear's method as in the thesis,
+when the elastic modes make the problem stiff).
+
+The plant is any right-hand side ``f(t, x, u, params) -> x_dot``; the controller any object with
+``reset(x0) -> state`` and ``step(t, y, state) -> (u, state, estimate)``. A run that diverges
+stops with a :class:`~flexmech.errors.SimulationError` naming the time and the quantity.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from flexmech.errors import ConfigError, SimulationError, field_error
+from flexmech.simulation.sensors import Sensor, measure_all
+
+
+class Controller(Protocol):
+    def reset(self, x0: np.ndarray) -> Any: ...
+
+    def step(self, t: float, y: np.ndarray, state: Any) -> tuple[np.ndarray, Any, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class SampledDataResult:
+    """Samples of a closed-loop run: one row per sample instant ``time[k] = k T``.
+
+    ``states`` (K+1, n) true plant states; ``measurements`` (K, p); ``inputs`` (K, m) the held
+    (saturated) inputs; ``estimates`` (K, n_e) the controller's state estimates;
+    ``rhs_evaluations`` the plant right-hand-side calls; ``wall_time_s`` the run time.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    measurements: np.ndarray
+    inputs: np.ndarray
+    estimates: np.ndarray
+    sensor_names: tuple[str, ...]
+    sample_time: float
+    rhs_evaluations: int
+    wall_time_s: float
+    saturated_fraction: float
+    status: str = "ok"
+    message: str = ""
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return (self.time[-1] - self.time[0]) / max(self.wall_time_s, 1e-12)
+
+
+def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray],
+                     x0: np.ndarray, controller: Controller, sensors: Sequence[Sensor], *,
+                     sample_time: float, duration: float, params: Any = None,
+                     input_limit: float | np.ndarray = np.inf, method: str = "LSODA",
+                     rtol: float = 1e-8, atol: float = 1e-10, seed: int = 0,
+                     state_limit: float = 1e6) -> SampledDataResult:
+    """Run the sampled-data loop of Sec. 7.2 for ``duration`` seconds.
+
+    Raises
+    ------
+    ConfigError
+        For a non-positive sample time or duration.
+    SimulationError
+        When the integrator fails, a state becomes non-finite or exceeds ``state_limit``, or the
+        input is saturated at every sample of the run.
+    """
+    problems = []
+    if not np.isfinite(sample_time) or sample_time <= 0:
+        problems.append(field_error("sample_time", "must be a positive number of seconds",
+                                    sample_time))
+    if not np.isfinite(duration) or duration <= 0:
+        problems.append(field_error("duration", "must be a positive number of seconds",
+                                    duration))
+    if problems:
+        raise ConfigError(problems)
+    steps = int(round(duration / sample_time))
+    rng = np.random.default_rng(seed)
+    x = np.asarray(x0, dtype=float).copy()
+    state = controller.reset(x)
+    states, measurements, inputs, estimates = [x.copy()], [], [], []
+    evaluations = 0
+    saturated = 0
+    start = _time.perf_counter()
+    for k in range(steps):
+        t = k * sample_time
+        y = measure_all(sensors, x, rng)
+        u, state, estimate = controller.step(t, y, state)
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        if not np.all(np.isfinite(u)):
+            raise SimulationError(f"the controller returned a non-finite input at t = {t:.4f} s")
+        held = np.clip(u, -input_limit, input_limit)
+        saturated += bool(np.any(held != u))
+        solution = solve_ivp(lambda tt, xx: plant(tt, xx, held, params), (t, t + sample_time),
+                             x, method=method, rtol=rtol, atol=atol)
+        evaluations += solution.nfev
+        if not solution.success:
+            raise SimulationError(f"the integrator failed at t = {t:.4f} s: {solution.message}")
+        x = solution.y[:, -1]
+        bad = np.flatnonzero(~np.isfinite(x) | (np.abs(x) > state_limit))
+        if bad.size:
+            raise SimulationError(f"state {bad[0]} diverged at t = {t + sample_time:.4f} s "
+                                  f"(value {x[bad[0]]:.3g}, limit {state_limit:g})")
+        states.append(x.copy())
+        measurements.append(y)
+        inputs.append(held)
+        estimates.append(np.asarray(estimate, dtype=float))
+    wall = _time.perf_counter() - start
+    if steps and saturated == steps:
+        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
+                              f"t = {duration:g} s: the controller cannot act within the limit "
+                              f"{input_limit}")
+    return SampledDataResult(np.arange(steps + 1) * sample_time, np.array(states),
+                             np.array(measurements), np.array(inputs), np.array(estimates),
+                             tuple(s.name for s in sensors), sample_time, evaluations, wall,
+                             saturated / max(steps, 1))

@@ -19,7 +19,8 @@ import numpy as np
 from flexmech.errors import ConfigError, field_error
 
 #: Modules that define studies (imported on first use).
-STUDY_MODULES = ("flexmech.studies.ch5", "flexmech.studies.ch7_rotating_beam")
+STUDY_MODULES = ("flexmech.studies.ch5", "flexmech.studies.ch6", "flexmech.studies.ch7_rotating_beam",
+                 "flexmech.studies.spinup")
 
 
 @dataclass(frozen=True)

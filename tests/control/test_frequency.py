@@ -1,12 +1,16 @@
 """Loop transfer, sensitivity and closed-loop responses against python-control."""
 
-import control as ct
 import numpy as np
 
+import control as ct
 from flexmech.beams import BeamProperties
 from flexmech.control.design import lq_design
-from flexmech.control.frequency import bands_where, closed_loop_response, loop_response, \
-    transfer_response
+from flexmech.control.frequency import (
+    bands_where,
+    closed_loop_response,
+    loop_response,
+    transfer_response,
+)
 from flexmech.mechanisms.rotating_beam import RotatingBeam
 
 OMEGA = np.logspace(0, 4, 300)

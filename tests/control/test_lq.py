@@ -1,9 +1,9 @@
 """Continuous LQ, Kalman and LQG against closed forms and python-control."""
 
-import control as ct
 import numpy as np
 import pytest
 
+import control as ct
 from flexmech.control.lq import kalman, lqg, lqr, tracking_gain
 from flexmech.errors import DesignError
 

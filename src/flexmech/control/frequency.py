@@ -65,15 +65,7 @@ def closed_loop_response(A: np.ndarray, b: np.ndarray, c: np.ndarray, k: np.ndar
 
 def bands_where(omega: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     """Contiguous frequency bands ``[(w_start, w_end), ...]`` where ``mask`` is true."""
-    bands = []
-    start = None
-    for w, flag in zip(omega, mask, strict=True):
-        if flag and start is None:
-            start = w
-        if not flag and start is not None:
-            bands.append((float(start), float(prev)))
-            start = None
-        prev = w
-    if start is not None:
-        bands.append((float(start), float(omega[-1])))
-    return bands
+    flags = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(flags.astype(int)))
+    starts, ends = edges[0::2], edges[1::2] - 1
+    return [(float(omega[a]), float(omega[b])) for a, b in zip(starts, ends, strict=True)]

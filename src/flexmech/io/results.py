@@ -74,7 +74,8 @@ def write_csv(path: str | Path, columns: Mapping[str, np.ndarray],
     arrays = [np.asarray(columns[name]).ravel() for name in names]
     lengths = {a.size for a in arrays}
     if len(lengths) > 1:
-        raise ValueError(f"CSV columns differ in length: { {n: a.size for n, a in zip(names, arrays)} }")
+        sizes = {n: a.size for n, a in zip(names, arrays, strict=True)}
+        raise ValueError(f"CSV columns differ in length: {sizes}")
     units = units or {}
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")

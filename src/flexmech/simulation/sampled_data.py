@@ -102,7 +102,7 @@ def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.nd
             raise SimulationError(f"the controller returned a non-finite input at t = {t:.4f} s")
         held = np.clip(u, -input_limit, input_limit)
         saturated += bool(np.any(held != u))
-        solution = solve_ivp(lambda tt, xx: plant(tt, xx, held, params), (t, t + sample_time),
+        solution = solve_ivp(lambda tt, xx, uu=held: plant(tt, xx, uu, params), (t, t + sample_time),
                              x, method=method, rtol=rtol, atol=atol)
         evaluations += solution.nfev
         if not solution.success:

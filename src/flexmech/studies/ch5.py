@@ -11,8 +11,12 @@ from dataclasses import replace
 import numpy as np
 
 from flexmech.control.design import StateFeedbackDesign, lq_design
-from flexmech.control.frequency import bands_where, closed_loop_response, loop_response, \
-    transfer_response
+from flexmech.control.frequency import (
+    bands_where,
+    closed_loop_response,
+    loop_response,
+    transfer_response,
+)
 from flexmech.io.config import load_config
 from flexmech.mechanisms.rotating_beam import RotatingBeam, from_config
 from flexmech.studies import Study, StudyData, register

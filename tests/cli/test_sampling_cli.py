@@ -46,3 +46,41 @@ def test_sampling_bad_target_is_one_line_error():
 def test_sampling_zero_velocity_weight_explains():
     result = flexmech("sampling", "--q-velocity", "0", check=False)
     assert result.returncode == 2 and "singular" in result.stderr
+
+
+# ------------------------------------------------------------ flexmech design --operator
+def test_design_operator_json_contract():
+    base = json.loads(flexmech("design", "--json").stdout)
+    assert base["operator"] == "continuous" and base["sample_time_s"] is None
+    euler = json.loads(flexmech("design", "--operator", "euler", "--sample-time", "1e-6",
+                                "--json").stdout)
+    shift = json.loads(flexmech("design", "--operator", "shift", "--sample-time", "1e-6",
+                                "--json").stdout)
+    # existing keys kept
+    assert set(base) <= set(euler) and set(base) <= set(shift)
+    assert euler["operator"] == "euler" and euler["sample_time_s"] == 1e-6
+    # T -> 0: Euler gain and bound tend to the continuous ones (7e-3 relative at 1e-6 s, set
+    # by the -1.4e4 rad/s closed-loop pole; zeta to 2e-4), zeta_q = T zeta_e.
+    np.testing.assert_allclose(euler["gain"], base["gain"], rtol=0,
+                               atol=1e-2 * np.max(np.abs(base["gain"])))
+    assert euler["zeta"] == pytest.approx(base["zeta"], rel=1e-2)
+    assert shift["zeta"] == pytest.approx(1e-6 * euler["zeta"], rel=1e-6)
+    np.testing.assert_allclose(shift["gain"], euler["gain"], rtol=1e-6, atol=1e-9)
+
+
+def test_design_slow_sampling_reports_warning():
+    out = json.loads(flexmech("design", "--operator", "euler", "--sample-time", "5e-3",
+                              "--json").stdout)
+    assert any("slower than twice" in w and "899.762 rad/s" in w for w in out["warnings"])
+
+
+def test_design_operator_errors():
+    result = flexmech("design", "--operator", "euler", check=False)
+    assert result.returncode == 2 and "`--sample-time` must be a positive" in result.stderr
+    result = flexmech("design", "--sample-time", "1e-3", check=False)
+    assert result.returncode == 2 and "applies only to --operator" in result.stderr
+    # T = pi / w_4 aliases the highest mode onto itself: the error names T and the resonance.
+    result = flexmech("design", "--operator", "shift", "--sample-time",
+                      repr(np.pi / 899.7620110314163), check=False)
+    assert result.returncode == 2
+    assert "T = 0.00349158 s" in result.stderr and "899.762 rad/s" in result.stderr

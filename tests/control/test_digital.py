@@ -38,6 +38,7 @@ from flexmech.control.digital import (
     solve_euler_are,
 )
 from flexmech.control.lq import kalman, lqr
+from flexmech.control.sampling import zoh
 from flexmech.errors import DesignError
 from flexmech.mechanisms.rotating_beam import RotatingBeam
 
@@ -306,3 +307,19 @@ def test_sampling_guidance(table51):
         sampling_guidance(table51.A, table51.B, Q51, 1.0, target=1.5)
     with pytest.raises(DesignError, match="singular"):
         sampling_guidance(table51.A, table51.B, np.diag([100.0] * 5 + [0.0] * 5), 1.0)
+
+
+def test_shift_kalman_small_T_falls_back_to_euler_solution(table51):
+    # At T = 1e-6 s SciPy's DARE cannot reorder the shift pencil (eigenvalues crowd at z = 1);
+    # the shift filter then uses S_q = S_e from the Euler equation. Check eq. (6.16),
+    # H_q = T H_e, and that the shift P satisfies the DARE (6.9) to rounding relative to Q_q.
+    A, C, G = table51.A, table51.output("tip_angle")[None, :], table51.B
+    args = (A, C, [[1e-4]], [[1e-8]], 1e-6)
+    shift = digital_kalman(*args, G=G, operator="shift")
+    euler = digital_kalman(*args, G=G, operator="euler")
+    np.testing.assert_allclose(shift.H, 1e-6 * euler.H, rtol=1e-9, atol=1e-15)
+    A_q = zoh(A, G, 1e-6).A_q
+    P, Q_q, R_q = shift.P, euler.Q_d * 1e-6, euler.R_d / 1e-6
+    residual = Q_q + A_q @ P @ A_q.T - A_q @ P @ C.T @ np.linalg.solve(
+        R_q + C @ P @ C.T, C @ P @ A_q.T) - P
+    assert np.abs(residual).max() < 1e-6 * np.abs(Q_q).max()

@@ -25,6 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--q-position", type=float, help="weight p on the coordinates")
     p.add_argument("--q-velocity", type=float, help="weight v on the coordinate rates")
     p.add_argument("--r", type=float, help="input weight r > 0")
+    p.add_argument("--operator", choices=("continuous", "shift", "euler"), default="continuous",
+                   help="continuous design (Ch. 5) or a ZOH-sampled design with the discrete "
+                   "equivalent of the same cost in shift or Euler (delta) form (Ch. 6)")
+    p.add_argument("--sample-time", type=float, metavar="T",
+                   help="sampling interval [s] for --operator shift|euler")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -52,15 +57,69 @@ def run(args: argparse.Namespace):
             "kalman": {"measurements": list(config["estimator"]["measurements"]),
                        "gain": estimator.L, "poles": {"real": estimator.poles.real,
                                                       "imag": estimator.poles.imag}}}
-    text = table([("model", f"{config['preset']}, {model.discretization}, "
-                            f"{model.num_elastic} elastic coordinates"),
-                  ("states", ", ".join(model.state_names())),
-                  ("gain k", fmt(design.gain)),
-                  ("zeta (Thm 5.1)", f"{design.zeta:.4e}"),
-                  ("Kalman measurements", ", ".join(config["estimator"]["measurements"])),
-                  ("slowest estimator pole", f"{estimator.poles.real.max():.3f} 1/s"),
-                  ("frequencies [rad/s]", fmt(model.frequencies(), 2))])
-    return data, text
+    data["operator"] = args.operator
+    data["sample_time_s"] = None
+    rows = [("model", f"{config['preset']}, {model.discretization}, "
+                      f"{model.num_elastic} elastic coordinates"),
+            ("states", ", ".join(model.state_names())),
+            ("gain k", fmt(design.gain)),
+            ("zeta (Thm 5.1)", f"{design.zeta:.4e}"),
+            ("Kalman measurements", ", ".join(config["estimator"]["measurements"])),
+            ("slowest estimator pole", f"{estimator.poles.real.max():.3f} 1/s"),
+            ("frequencies [rad/s]", fmt(model.frequencies(), 2))]
+    if args.operator != "continuous":
+        rows = _digital(args, model.state_space(), weights, config["estimator"], design, data,
+                        rows)
+    elif args.sample_time is not None:
+        from flexmech.errors import ConfigError, field_error
+
+        raise ConfigError(field_error("--sample-time", "applies only to --operator shift|euler",
+                                      args.sample_time, "add --operator euler or drop it"))
+    return data, table(rows)
+
+
+def _digital(args, plant, weights, estimator, continuous, data, rows):
+    """Replace gain/zeta/poles/kalman in ``data`` by the sampled design (Secs. 6.3-6.4)."""
+    import warnings
+
+    from flexmech.control.design import weights as q_matrix
+    from flexmech.control.digital import SamplingWarning, digital_kalman, digital_lqr
+    from flexmech.control.robustness import euler_zeta, shift_zeta
+    from flexmech.errors import ConfigError, field_error
+
+    T = args.sample_time
+    if T is None or not np.isfinite(T) or T <= 0:
+        raise ConfigError(field_error("--sample-time", f"must be a positive number of seconds "
+                                      f"for --operator {args.operator}", T, "e.g. 1e-4"))
+    Q = q_matrix(plant.num_states // 2, weights["q_position"], weights["q_velocity"])
+    names = list(estimator["measurements"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingWarning)
+        design = digital_lqr(plant.A, plant.B, Q, weights["r"], T, operator=args.operator)
+        filt = digital_kalman(plant.A, plant.select_outputs(names).C,
+                              [[estimator["process_noise"]]],
+                              estimator["measurement_noise"] * np.eye(len(names)), T,
+                              G=plant.B, operator=args.operator)
+    bound = shift_zeta if args.operator == "shift" else euler_zeta
+    zeta = bound(design)
+    plane = "z" if args.operator == "shift" else "epsilon"
+    messages = sorted({str(w.message) for w in caught if issubclass(w.category,
+                                                                   SamplingWarning)})
+    data.update({"operator": args.operator, "sample_time_s": T, "gain": design.gain,
+                 "zeta": zeta, "zeta_tight": bound(design, form="tight"),
+                 "zeta_continuous": continuous.zeta, "pole_plane": plane,
+                 "closed_loop_poles": {"real": design.poles.real, "imag": design.poles.imag},
+                 "warnings": messages})
+    data["kalman"] = {"measurements": names, "gain": filt.H, "poles": {
+        "real": filt.poles.real, "imag": filt.poles.imag}}
+    radius = np.abs(1 + T * filt.poles) if args.operator == "euler" else np.abs(filt.poles)
+    label = "zeta_q (Thm 6.1)" if args.operator == "shift" else "zeta_e (Thm 6.2)"
+    out = [r for r in rows if r[0] not in ("gain k", "slowest estimator pole")]
+    out[2:2] = [("operator", f"{args.operator}, T = {T:g} s"), ("gain k", fmt(design.gain)),
+                (label, f"{zeta:.4e}")]
+    out.append(("largest estimator |z|", f"{radius.max():.6f}"))
+    out += [("warning", m) for m in messages]
+    return out
 
 
 def estimator_design(plant, estimator: dict):

@@ -490,7 +490,15 @@ def digital_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | flo
     cost = discrete_cost(A, B, Q, R, T)
     sigma, Psi_q = fictitious_input(cost.Q, cost.N, cost.R)
     if operator == "shift":
-        K, S = dlqr(plant.A_q, plant.B_q, cost.Q, cost.R, cost.N)
+        try:
+            K, S = dlqr(plant.A_q, plant.B_q, cost.Q, cost.R, cost.N)
+        except DesignError:
+            # SciPy's DARE fails for very small T (the pencil's eigenvalues crowd onto z = 1);
+            # the Euler Riccati equation has the same solution (S_q = S_e, k_q = k_e) and
+            # stays well conditioned, so solve that one instead.
+            K_f, S = solve_euler_are(plant.A_e - plant.B_e @ sigma, plant.B_e, Psi_q / T,
+                                     cost.R / T, T)
+            K = K_f + sigma
         K_f = K - sigma
         Psi, R_f = Psi_q, cost.R
         Phi = plant.A_q - plant.B_q @ K
@@ -576,12 +584,13 @@ def digital_kalman(A: np.ndarray, C: np.ndarray, W: np.ndarray, V: np.ndarray | 
     R_q = _symmetric(measurement_noise_covariance(V, T))
     if operator == "shift":
         try:
-            P = scipy.linalg.solve_discrete_are(plant.A_q.T, C.T, Q_q, R_q)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise DesignError(f"the discrete Kalman Riccati equation (6.9) has no stabilizing "
-                              f"solution at T = {T:.6g} s ({exc}); check detectability and that "
-                              "the process noise reaches every unstable mode") from None
-        P = _symmetric(P)
+            P = _symmetric(scipy.linalg.solve_discrete_are(plant.A_q.T, C.T, Q_q, R_q))
+            if not np.all(np.isfinite(P)):
+                raise ValueError("non-finite solution")
+        except (np.linalg.LinAlgError, ValueError):
+            # Same fallback as the regulator: S_q = S_e, solved in Euler variables.
+            Q_e, R_e = euler_noise(Q_q, R_q, T)
+            P = solve_euler_are(plant.A_e.T, C.T, _symmetric(Q_e), _symmetric(R_e), T)[1]
         M = np.linalg.solve(C @ P @ C.T + R_q, C @ P).T
         H = plant.A_q @ M
         Q_d, R_d, A_d = Q_q, R_q, plant.A_q

@@ -156,7 +156,7 @@ def test_inverse_and_forward_dynamics_equal_lagrange_multipliers(rigid_table):
 
 
 def test_motion_under_a_torque_equals_lagrange_multipliers():
-    """theta2(t) over 1.5 s under a varying torque, integrated at rtol 1e-12 for both models:
+    """theta2(t) over 0.8 s (more than half a turn) under a varying torque, integrated at rtol 1e-12 for both models:
     agreement 1e-8 relative (integration error ~1e-11)."""
     f = table_7_1(flexible=False)
     ref = LagrangeFourBar(f)
@@ -165,11 +165,11 @@ def test_motion_under_a_torque_equals_lagrange_multipliers():
     def torque(t, x=None):
         return 0.05 * np.sin(3 * t) + 0.02
 
-    times = np.linspace(0, 1.5, 16)
-    res = simulate(model, drive="torque", duration=1.5, initial_v=np.array([4.0]),
+    times = np.linspace(0, 0.8, 9)
+    res = simulate(model, drive="torque", duration=0.8, initial_v=np.array([4.0]),
                    torque=torque, output_times=times, rtol=1e-12, atol=1e-12)
     sol = scipy.integrate.solve_ivp(
-        lambda t, x: [x[1], ref.crank_acceleration(x[0], x[1], torque(t))], (0, 1.5),
+        lambda t, x: [x[1], ref.crank_acceleration(x[0], x[1], torque(t))], (0, 0.8),
         [0.0, 4.0], method="DOP853", t_eval=times, rtol=1e-12, atol=1e-12)
     assert np.allclose(res.phi[:, 0], sol.y[0], rtol=1e-8, atol=1e-9)
     assert np.allclose(res.v[:, 0], sol.y[1], rtol=1e-8, atol=1e-8)

@@ -209,6 +209,41 @@ class FourBarModel:
         torque = float(terms.mass[0, 0] * acc + terms.mass[0, 1:] @ qddot - terms.rhs[0])
         return qddot, torque
 
+    @property
+    def elastic_stiffness(self) -> np.ndarray:
+        """``diag(Omega2, Omega3, Omega4)`` (r-1, r-1): ``K''`` of eqs. (4.65)-(4.66) without
+        its zero ``theta2`` row (the NOC's rows for ``q`` are the identity)."""
+        return scipy.linalg.block_diag(*[link.stiffness for link in self.links])
+
+    @property
+    def elastic_damping(self) -> np.ndarray:
+        """``diag(Lambda2, Lambda3, Lambda4)`` (r-1, r-1), zero without damping."""
+        if not self.include_damping:
+            return np.zeros((self.num_elastic, self.num_elastic))
+        return scipy.linalg.block_diag(*[link.damping for link in self.links])
+
+    def linearized_jacobian(self, phi: np.ndarray, v: np.ndarray, *,
+                            prescribed: bool) -> np.ndarray:
+        """The stiff part of the state Jacobian, ``[[0, I], [-M''^-1 K'', -M''^-1 D'']]``
+        (the ``Phi`` of eq. 4.67 with ``C''`` reduced to the damping), for implicit integrators.
+
+        It drops the velocity-dependent and geometric terms; Newton iterations of an implicit
+        method converge with it because the elastic stiffness dominates. ``prescribed`` gives
+        the (2(r-1))-square Jacobian of the elastic state ``[q, q_dot]``, else the (2r)-square
+        one of ``[phi, v]``.
+        """
+        mass = self.coupled(phi, v).mass
+        K = self.elastic_stiffness
+        D = self.elastic_damping
+        if prescribed:
+            mass = mass[1:, 1:]
+        else:
+            K = scipy.linalg.block_diag(np.zeros((1, 1)), K)
+            D = scipy.linalg.block_diag(np.zeros((1, 1)), D)
+        n = mass.shape[0]
+        lower = -np.linalg.solve(mass, np.hstack([K, D]))
+        return np.block([[np.zeros((n, n)), np.eye(n)], [lower]])
+
     # ------------------------------------------------------------------ integrator RHS
     def torque_dynamics(self, t: float, x: np.ndarray, u: float,
                         params: object = None) -> np.ndarray:
@@ -382,7 +417,9 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
     method : str
         A :func:`scipy.integrate.solve_ivp` method. The default DOP853 (explicit, 8th order)
         suits the Table 7.1 discretizations, whose elastic modes are stiff only mildly; use
-        ``"Radau"`` for many nodes (Gear's method in the thesis, Sec. 7.2).
+        ``"Radau"`` or ``"BDF"`` (Gear's method, as in the thesis, Sec. 7.2) for many nodes.
+        The implicit methods get :meth:`FourBarModel.linearized_jacobian` instead of a
+        finite-difference Jacobian.
 
     Raises
     ------
@@ -422,9 +459,19 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
                                   f"(|x| = {np.linalg.norm(x):.3g})")
         return out
 
+    options = {}
+    if method in ("Radau", "BDF"):
+        def jacobian(t, x):
+            if drive == "torque":
+                return model.linearized_jacobian(x[:r], x[r:], prescribed=False)
+            a, w, _ = crank(t)
+            return model.linearized_jacobian(np.concatenate([[a], x[:ne]]),
+                                             np.concatenate([[w], x[ne:]]), prescribed=True)
+        options["jac"] = jacobian
     t_eval = None if output_times is None else np.asarray(output_times, dtype=float)
     sol = scipy.integrate.solve_ivp(safe_rhs, (0.0, float(duration)), x0, method=method,
-                                    t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+                                    t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step,
+                                    **options)
     if sol.status < 0:
         raise SimulationError(f"integration stopped at t = {sol.t[-1]:.6g} s: {sol.message}")
     K = sol.t.size

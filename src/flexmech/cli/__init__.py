@@ -17,7 +17,8 @@ from collections.abc import Sequence
 from flexmech.errors import FlexmechError
 
 #: Command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampling")
+COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampling",
+                   "fourbar", "simulate")
 
 EXIT_USAGE = 2
 

@@ -499,3 +499,27 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
     return FourBarResponse(time=sol.t, phi=phi, v=v, theta=theta, torque=torques,
                            loop_residual=residual, drive=drive, nfev=int(sol.nfev),
                            status=int(sol.status), message=str(sol.message))
+
+
+def response_columns(model: FourBarModel, response: FourBarResponse
+                     ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Flat time-series columns of a response and their units (for CSV / NetCDF writers).
+
+    Columns: ``time``, ``theta2``, ``theta3``, ``theta4``, ``crank_rate``, ``crank_torque``,
+    ``loop_residual`` and, for every flexible link, ``<link>_curvature_<k>`` at node ``k``
+    (ends included).
+    """
+    columns = {"time": response.time, "theta2": response.theta[:, 0],
+               "theta3": response.theta[:, 1], "theta4": response.theta[:, 2],
+               "crank_rate": response.v[:, 0], "crank_torque": response.torque,
+               "loop_residual": response.loop_residual}
+    units = {"time": "s", "theta2": "rad", "theta3": "rad", "theta4": "rad",
+             "crank_rate": "rad/s", "crank_torque": "N m", "loop_residual": "m"}
+    names = [n for n, b in zip(("crank", "coupler", "rocker"), model.fourbar.beams)
+             if b is not None]
+    for name, curvature in zip(names, model.nodal_curvatures(response.phi)):
+        for k in range(curvature.shape[1]):
+            key = f"{name}_curvature_{k}"
+            columns[key] = curvature[:, k]
+            units[key] = "1/m"
+    return columns, units

@@ -1,0 +1,145 @@
+"""``flexmech simulate``: open-loop run of the flexible four-bar (Ch. 4, Sec. 7.5.1).
+
+``--drive prescribed``: the crank angle follows the spin-up profile (rate rising smoothly to
+``--crank-speed`` over ``--spin-up-time``, then constant) and the model returns the driving
+torque. ``--drive rigid-torque``: the torque that drives the *rigid* counterpart through that
+motion (inverse dynamics, Sec. 7.5.1) is applied open loop to the flexible mechanism.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from flexmech.cli.common import add_config_options, add_json, config_from_args, table
+from flexmech.errors import ConfigError, field_error
+from flexmech.mechanisms.fourbar.dynamics import (
+    CrankTrajectory,
+    FourBarModel,
+    response_columns,
+    simulate,
+)
+from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+from flexmech.mechanisms.spinning_beam import SpinUpProfile
+
+HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid-body torque)"
+DEFAULT_PRESET = "cho1995-fourbar"
+DRIVES = ("prescribed", "rigid-torque")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help=HELP, description=__doc__.split("\n\n", 1)[1])
+    p.add_argument("--drive", choices=DRIVES, default="prescribed",
+                   help="crank drive (default prescribed)")
+    p.add_argument("--crank-speed", type=float, metavar="W", help="final crank speed [rad/s]")
+    p.add_argument("--spin-up-time", type=float, metavar="TS", help="spin-up time [s] (> 0)")
+    p.add_argument("--duration", type=float, metavar="D", help="simulated time [s] (> 0)")
+    p.add_argument("--nodes", type=int, help="nodes of every flexible link (>= 3)")
+    p.add_argument("--out", metavar="DIR", help="write fourbar.nc, fourbar.csv, summary.json")
+    add_config_options(p, DEFAULT_PRESET)
+    add_json(p)
+    p.set_defaults(handler=run)
+
+
+def overrides_from(args: argparse.Namespace) -> list[str]:
+    pairs = [("drive.crank_speed", args.crank_speed), ("drive.spin_up_time", args.spin_up_time),
+             ("drive.duration", args.duration)]
+    out = [f"{path}={value}" for path, value in pairs if value is not None]
+    if args.nodes is not None:
+        out += [f"{link}.nodes={args.nodes}" for link in ("crank", "coupler", "rocker")]
+    return out
+
+
+def run(args: argparse.Namespace):
+    config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
+    fourbar = from_config(config)
+    drive = config["drive"]
+    problems = []
+    for name in ("duration", "output_step", "rtol", "atol"):
+        if not drive[name] > 0:
+            problems.append(field_error(f"drive.{name}", "must be positive", drive[name]))
+    if problems:
+        raise ConfigError(problems)
+    profile = SpinUpProfile(drive["crank_speed"], drive["spin_up_time"])
+    crank = CrankTrajectory(profile, drive["initial_angle"])
+    model = FourBarModel(fourbar)
+    duration = drive["duration"]
+    steps = int(round(duration / drive["output_step"]))
+    times = np.linspace(0.0, duration, max(steps, 1) + 1)
+    options = dict(duration=duration, output_times=times, method=drive["method"],
+                   rtol=drive["rtol"], atol=drive["atol"])
+    initial = np.zeros(model.num_dof)
+    initial[0] = drive["initial_angle"]
+    if args.drive == "prescribed":
+        response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
+                            **options)
+    else:
+        rigid = RigidFourBar.from_fourbar(fourbar)
+        response = simulate(model, drive="torque", initial_phi=initial,
+                            torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)
+    columns, units = response_columns(model, response)
+    summary = _summary(model, response, columns, config, args.drive)
+    if args.out:
+        summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
+    rows = [("drive", args.drive), ("duration [s]", f"{duration:g}"),
+            ("max |crank torque| [N m]", f"{summary['max_abs_crank_torque_Nm']:.4g}")]
+    for link, value in summary["max_abs_midspan_curvature_per_m"].items():
+        rows.append((f"max |{link} midspan curvature| [1/m]", f"{value:.4g}"))
+    rows.append(("max loop residual [m]", f"{summary['max_loop_residual_m']:.2e}"))
+    if args.out:
+        rows.append(("written", ", ".join(summary["files"])))
+    return summary, table(rows)
+
+
+def _summary(model, response, columns, config, drive_name) -> dict:
+    mids = {}
+    for name, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams):
+        if beam is None:
+            continue
+        # The node nearest to midspan (exactly midspan for odd equal spacings).
+        k = int(np.argmin(np.abs(beam.x - beam.properties.length / 2)))
+        mids[name] = float(np.max(np.abs(columns[f"{name}_curvature_{k}"])))
+    return {"preset": config["preset"], "drive": drive_name,
+            "crank_speed_rad_s": config["drive"]["crank_speed"],
+            "spin_up_time_s": config["drive"]["spin_up_time"],
+            "duration_s": float(response.time[-1]), "samples": int(response.time.size),
+            "final_theta2_rad": float(response.theta[-1, 0]),
+            "final_crank_rate_rad_s": float(response.v[-1, 0]),
+            "max_abs_crank_torque_Nm": float(np.max(np.abs(response.torque))),
+            "max_abs_midspan_curvature_per_m": mids,
+            "max_loop_residual_m": float(np.max(response.loop_residual)),
+            "nfev": response.nfev, "solver_message": response.message}
+
+
+def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
+    import xarray as xr
+
+    from flexmech.io.results import write_csv, write_json, write_netcdf
+
+    time = columns["time"]
+    variables = {name: ("time", values, {"units": units[name]})
+                 for name, values in columns.items() if name != "time" and
+                 "_curvature_" not in name}
+    for link in ("crank", "coupler", "rocker"):
+        keys = [k for k in columns if k.startswith(f"{link}_curvature_")]
+        if keys:
+            stacked = np.column_stack([columns[k] for k in keys])
+            variables[f"{link}_curvature"] = (("time", f"{link}_node"), stacked,
+                                              {"units": "1/m",
+                                               "long_name": f"{link} nodal curvature"})
+    coords = {"time": ("time", time, {"units": "s"})}
+    for link, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams):
+        if beam is not None:
+            coords[f"{link}_node"] = (f"{link}_node", beam.x,
+                                      {"units": "m", "long_name": f"{link} node abscissa"})
+    dataset = xr.Dataset(variables, coords=coords,
+                         attrs={"title": "flexmech simulate: flexible four-bar",
+                                "drive": drive_name, "preset": summary["preset"]})
+    paths = [write_netcdf(out / "fourbar.nc", dataset), write_csv(out / "fourbar.csv", columns,
+                                                                  units)]
+    files = [p.name for p in paths] + ["summary.json"]
+    write_json(out / "summary.json", {**summary, "files": files})
+    return files

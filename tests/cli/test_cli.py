@@ -1,8 +1,6 @@
 """The command line, run as a subprocess as a user would."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -10,21 +8,13 @@ import pytest
 from flexmech.cli import COMMAND_MODULES
 
 
-def flexmech(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "flexmech", *args], capture_output=True,
-                            text=True, timeout=300)
-    if check and result.returncode != 0:
-        raise AssertionError(f"exit {result.returncode}: {result.stderr}")
-    return result
-
-
-def test_help_for_every_command():
+def test_help_for_every_command(flexmech):
     assert "COMMAND" in flexmech("--help").stdout
     for name in COMMAND_MODULES:
         assert "usage: flexmech " + name in flexmech(name, "--help").stdout
 
 
-def test_beam_json():
+def test_beam_json(flexmech):
     out = json.loads(flexmech("beam", "--bc", "pinned-pinned", "--method", "modes", "--modes",
                               "3", "--length", "2", "--mass-per-length", "1",
                               "--flexural-rigidity", "16", "--json").stdout)
@@ -32,7 +22,7 @@ def test_beam_json():
     np.testing.assert_allclose(out["frequencies_rad_s"], (np.pi * np.arange(1, 4)) ** 2)
 
 
-def test_design_json_contract():
+def test_design_json_contract(flexmech):
     out = json.loads(flexmech("design", "--preset", "cho1995-rotating-beam", "--discretization",
                               "spline", "--nodes", "5", "--q-position", "100", "--q-velocity",
                               "0.1", "--r", "1", "--json").stdout)
@@ -57,21 +47,21 @@ def test_design_json_contract():
     (["design", "--set", "beam.colour=1"], "`beam.colour` is not a field"),
     (["study", "fig9.9"], "`study` must be one of"),
 ])
-def test_bad_input_exits_2_with_one_line(args, message):
+def test_bad_input_exits_2_with_one_line(flexmech, args, message):
     result = flexmech(*args, check=False)
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
 
 
-def test_preset_show_and_list():
+def test_preset_show_and_list(flexmech):
     assert "flexural_rigidity = 14.8535" in flexmech("preset", "show",
                                                      "cho1995-rotating-beam").stdout
     names = [p["name"] for p in json.loads(flexmech("preset", "list", "--json").stdout)["presets"]]
     assert "cho1995-rotating-beam-experiment" in names
 
 
-def test_study_writes_png_csv_json(tmp_path):
+def test_study_writes_png_csv_json(flexmech, tmp_path):
     listing = json.loads(flexmech("study", "--list", "--json").stdout)["studies"]
     assert {"fig5.3", "fig5.8"} <= {s["name"] for s in listing}
     out = json.loads(flexmech("study", "fig5.6", "--out", str(tmp_path), "--json").stdout)
@@ -82,7 +72,7 @@ def test_study_writes_png_csv_json(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))   # no temporary files left behind
 
 
-def test_demo(tmp_path):
+def test_demo(flexmech, tmp_path):
     out = json.loads(flexmech("demo", "--out", str(tmp_path / "o"), "--json").stdout)
     assert out["gain_check"]["max_relative_error"] < 2e-3
     assert (tmp_path / "o" / "fig5.4.png").is_file()

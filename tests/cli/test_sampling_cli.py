@@ -1,22 +1,12 @@
 """``flexmech sampling`` run as a subprocess."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 
-def flexmech(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "flexmech", *args], capture_output=True,
-                            text=True, timeout=300)
-    if check and result.returncode != 0:
-        raise AssertionError(f"exit {result.returncode}: {result.stderr}")
-    return result
-
-
-def test_sampling_json_contract():
+def test_sampling_json_contract(flexmech):
     out = json.loads(flexmech("sampling", "--preset", "cho1995-rotating-beam", "--target", "0.5",
                               "--json").stdout)
     # Admissible limit pi / w_max with w_max = 899.762 rad/s (Table 5.1 spline model).
@@ -28,7 +18,7 @@ def test_sampling_json_contract():
     assert out["recommended_sampling_rate_hz"] == pytest.approx(1 / T)
 
 
-def test_sampling_weights_change_the_answer():
+def test_sampling_weights_change_the_answer(flexmech):
     base = json.loads(flexmech("sampling", "--target", "0.5", "--json").stdout)
     other = json.loads(flexmech("sampling", "--target", "0.5", "--q-velocity", "1",
                                 "--json").stdout)
@@ -36,20 +26,20 @@ def test_sampling_weights_change_the_answer():
     assert other["zeta_continuous"] != base["zeta_continuous"]
 
 
-def test_sampling_bad_target_is_one_line_error():
+def test_sampling_bad_target_is_one_line_error(flexmech):
     result = flexmech("sampling", "--target", "1.5", check=False)
     assert result.returncode == 2
     assert "`--target` must lie strictly between 0 and 1" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
 
 
-def test_sampling_zero_velocity_weight_explains():
+def test_sampling_zero_velocity_weight_explains(flexmech):
     result = flexmech("sampling", "--q-velocity", "0", check=False)
     assert result.returncode == 2 and "singular" in result.stderr
 
 
 # ------------------------------------------------------------ flexmech design --operator
-def test_design_operator_json_contract():
+def test_design_operator_json_contract(flexmech):
     base = json.loads(flexmech("design", "--json").stdout)
     assert base["operator"] == "continuous" and base["sample_time_s"] is None
     euler = json.loads(flexmech("design", "--operator", "euler", "--sample-time", "1e-6",
@@ -68,13 +58,13 @@ def test_design_operator_json_contract():
     np.testing.assert_allclose(shift["gain"], euler["gain"], rtol=1e-6, atol=1e-9)
 
 
-def test_design_slow_sampling_reports_warning():
+def test_design_slow_sampling_reports_warning(flexmech):
     out = json.loads(flexmech("design", "--operator", "euler", "--sample-time", "5e-3",
                               "--json").stdout)
     assert any("slower than twice" in w and "899.762 rad/s" in w for w in out["warnings"])
 
 
-def test_design_operator_errors():
+def test_design_operator_errors(flexmech):
     result = flexmech("design", "--operator", "euler", check=False)
     assert result.returncode == 2 and "`--sample-time` must be a positive" in result.stderr
     result = flexmech("design", "--sample-time", "1e-3", check=False)

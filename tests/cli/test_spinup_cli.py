@@ -8,22 +8,12 @@ spin exceeds the first bending frequency 3.80 rad/s.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 
-def flexmech(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "flexmech", *args], capture_output=True,
-                            text=True, timeout=300)
-    if check and result.returncode != 0:
-        raise AssertionError(f"exit {result.returncode}: {result.stderr}")
-    return result
-
-
-def test_spinup_json_contract_and_published_minimum():
+def test_spinup_json_contract_and_published_minimum(flexmech):
     out = json.loads(flexmech("spinup", "--omega-s", "4", "--nodes", "3", "--duration", "8",
                               "--json").stdout)
     assert {"min_tip_deflection_m", "time_of_min_s", "final_tip_deflection_m"} <= set(out)
@@ -33,7 +23,7 @@ def test_spinup_json_contract_and_published_minimum():
     assert out["first_bending_frequency_rad_s"] == pytest.approx(3.80, abs=0.01)
 
 
-def test_spinup_without_stiffening_diverges():
+def test_spinup_without_stiffening_diverges(flexmech):
     out = json.loads(flexmech("spinup", "--omega-s", "4", "--no-stiffening", "--nodes", "3",
                               "--duration", "30", "--json").stdout)
     assert out["stiffening"] is False
@@ -41,7 +31,7 @@ def test_spinup_without_stiffening_diverges():
     assert abs(out["final_tip_deflection_m"]) > 100.0
 
 
-def test_spinup_text_output_and_spin_up_time_option():
+def test_spinup_text_output_and_spin_up_time_option(flexmech):
     # A slow spin-up (T_s = 30 s) to 2 rad/s, below the first bending frequency: a small lag.
     text = flexmech("spinup", "--omega-s", "2", "--spin-up-time", "30", "--nodes", "3",
                     "--duration", "5").stdout
@@ -55,7 +45,7 @@ def test_spinup_text_output_and_spin_up_time_option():
     (["spinup", "--set", "beam.flexural_rigidity=-5"],
      "`beam.flexural_rigidity` must be a positive finite number"),
 ])
-def test_bad_input_exits_2_with_one_line(args, message):
+def test_bad_input_exits_2_with_one_line(flexmech, args, message):
     result = flexmech(*args, check=False)
     assert result.returncode == 2
     assert message in result.stderr

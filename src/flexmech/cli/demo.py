@@ -13,7 +13,7 @@ from flexmech.studies import get_study, write_study
 HELP = "run the thesis studies into ./flexmech-out and print a table of headline numbers"
 
 #: Studies the demo runs, in order (each takes seconds at most).
-DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig7.9")
+DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig6.4", "fig7.9")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,6 +51,11 @@ def run(args: argparse.Namespace):
         rows.append(("fraction of 1-1e4 rad/s with |S| < 0.5 (Fig. 5.4)",
                      f"splines {s['spline']['fraction_of_band_abs_S_below_0.5']:.2f}, "
                      f"modes {s['modes']['fraction_of_band_abs_S_below_0.5']:.2f}"))
+    if "fig6.4" in results:
+        s = results["fig6.4"]["summary"]
+        rows.append(("Euler bound zeta_e / zeta at T = 1e-6 s (Fig. 6.4)",
+                     f"{s['zeta_e_over_zeta_at_smallest_T']:.5f}; sampling must be faster than "
+                     f"T = {s['unacceptable_above_T_s'] * 1e3:.2f} ms"))
     if "fig7.9" in results:
         s = results["fig7.9"]["summary"]
         rows.append(("rotating beam, hub angle + root gauge (Fig. 7.9)",

@@ -1,9 +1,15 @@
-"""``flexmech simulate``: open-loop run of the flexible four-bar (Ch. 4, Sec. 7.5.1).
+"""``flexmech simulate``: open- or closed-loop run of the flexible four-bar (Ch. 4, Ch. 7).
 
 ``--drive prescribed``: the crank angle follows the spin-up profile (rate rising smoothly to
 ``--crank-speed`` over ``--spin-up-time``, then constant) and the model returns the driving
 torque. ``--drive rigid-torque``: the torque that drives the *rigid* counterpart through that
 motion (inverse dynamics, Sec. 7.5.1) is applied open loop to the flexible mechanism.
+
+``--controller noc-lqg|pid``: the closed loop of Sec. 7.2 instead -- the NOC-LQG of Fig. 6.1 or
+the Ziegler-Nichols PID of Sec. 7.5.2, sampled at ``simulation.sample_time`` with encoder and
+midspan strain gauges, tracking the crank speed ``--crank-speed``. The summary reports the RMS
+speed error and midspan curvatures after ``simulation.settling_time``; the sampling rate is
+checked against the model's resonances before the run.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from flexmech.mechanisms.spinning_beam import SpinUpProfile
 HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid-body torque)"
 DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
+CONTROLLERS = ("noc-lqg", "pid")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,6 +46,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, metavar="D", help="simulated time [s] (> 0)")
     p.add_argument("--nodes", type=int, help="nodes of every flexible link (>= 3)")
     p.add_argument("--out", metavar="DIR", help="write fourbar.nc, fourbar.csv, summary.json")
+    loop = p.add_argument_group("closed loop (Ch. 7)")
+    loop.add_argument("--controller", choices=CONTROLLERS,
+                      help="run the sampled-data closed loop with this controller instead of "
+                           "the open-loop drive")
+    loop.add_argument("--sample-time", type=float, metavar="T",
+                      help="controller sampling interval [s] (default simulation.sample_time)")
+    loop.add_argument("--reference", choices=("step", "spin-up"),
+                      help="crank-speed reference (default simulation.reference = step)")
+    loop.add_argument("--pid-filter", action="store_true",
+                      help="4th-order Butterworth on the PID's measured rate")
+    loop.add_argument("--seed", type=int, help="sensor-noise seed")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -53,7 +71,27 @@ def overrides_from(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def loop_overrides_from(args: argparse.Namespace) -> list[str]:
+    """Closed-loop overrides: --duration and --spin-up-time go to [simulation]; --nodes also
+    moves the strain gauges to the new midspan node."""
+    pairs = [("drive.crank_speed", args.crank_speed),
+             ("simulation.spin_up_time", args.spin_up_time),
+             ("simulation.duration", args.duration), ("simulation.sample_time", args.sample_time),
+             ("simulation.seed", args.seed)]
+    out = [f"{path}={value}" for path, value in pairs if value is not None]
+    if args.reference:
+        out.append(f'simulation.reference="{args.reference}"')
+    if args.pid_filter:
+        out.append("controller.pid_filter=true")
+    if args.nodes is not None:
+        out += [f"{link}.nodes={args.nodes}" for link in ("crank", "coupler", "rocker")]
+        out.append(f"sensors.gauge_nodes=[{(args.nodes - 1) // 2}, {(args.nodes - 1) // 2}]")
+    return out
+
+
 def run(args: argparse.Namespace):
+    if args.controller:
+        return run_closed_loop(args)
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
     fourbar = from_config(config)
     drive = config["drive"]
@@ -143,3 +181,74 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
     files = [p.name for p in paths] + ["summary.json"]
     write_json(out / "summary.json", {**summary, "files": files})
     return files
+
+
+# ---------------------------------------------------------------------------- closed loop
+SUMMARY_KEYS = ("rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_rocker_mid",
+                "max_abs_torque_Nm", "realtime_factor", "settling_time_s")
+
+
+def run_closed_loop(args: argparse.Namespace):
+    import warnings
+
+    from flexmech.control.digital import SamplingWarning
+    from flexmech.simulation.fourbar_loop import run_from_config
+
+    config = config_from_args(args, "fourbar", DEFAULT_PRESET, loop_overrides_from(args))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingWarning)
+        result = run_from_config(config, controller=args.controller)
+    flagged = sorted({str(w.message) for w in caught if issubclass(w.category, SamplingWarning)})
+    metrics = result.metrics
+    summary = {key: metrics.get(key) for key in SUMMARY_KEYS}
+    summary.update({k: v for k, v in metrics.items() if k not in summary})
+    summary.update(preset=config["preset"], reference=config["simulation"]["reference"],
+                   sampling_check=result.sampling.message, sampling_warnings=flagged)
+    if args.out:
+        summary["files"] = _write_loop(Path(args.out), result, summary)
+    rows = [("controller", args.controller),
+            ("crank speed [rad/s]", f"{metrics['crank_speed_rad_s']:g} "
+                                    f"({config['simulation']['reference']})"),
+            ("sampling", f"{1 / metrics['sample_time_s']:g} Hz; {result.sampling.message}"),
+            ("duration [s]", f"{metrics['duration_s']:g} (RMS after "
+                             f"{metrics['settling_time_s']:g} s)"),
+            ("RMS speed error [rad/s]", f"{metrics['rms_speed_error_rad_s']:.4g}"),
+            ("RMS coupler midspan curvature [1/m]",
+             f"{metrics['rms_curvature_coupler_mid']:.4g}"),
+            ("RMS rocker midspan curvature [1/m]", f"{metrics['rms_curvature_rocker_mid']:.4g}"),
+            ("max |torque| [N m]", f"{metrics['max_abs_torque_Nm']:.4g} (saturated "
+                                   f"{100 * metrics['saturated_fraction']:.1f} % of samples)"),
+            ("realtime factor", f"{metrics['realtime_factor']:.3g}")]
+    if args.out:
+        rows.append(("written", ", ".join(summary["files"])))
+    return summary, table(rows)
+
+
+def _write_loop(out: Path, result, summary: dict) -> list[str]:
+    """NetCDF, CSV and summary JSON, all or nothing: each is written to a temporary file and
+    the three are renamed into place only once all three are complete."""
+    import xarray as xr
+
+    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
+
+    columns, units = result.columns()
+    time = columns["time"]
+    variables = {name: ("time", values, {"units": units[name]})
+                 for name, values in columns.items() if name != "time" and
+                 "_curvature_" not in name}
+    coords = {"time": ("time", time, {"units": "s"})}
+    for link, values in result.curvatures.items():
+        variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
+                                          {"units": "1/m", "long_name": f"{link} nodal curvature"})
+        coords[f"{link}_node"] = (f"{link}_node", np.arange(values.shape[1]))
+    attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
+             "controller": result.controller, "preset": summary["preset"]}
+    dataset = xr.Dataset(variables, coords=coords, attrs=attrs)
+    names = ["fourbar.nc", "fourbar.csv", "summary.json"]
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
+            atomic_path(out / names[2]) as js:
+        write_netcdf(nc, dataset)
+        write_csv(csv, columns, units)
+        write_json(js, {**summary, "files": names})
+    return names

@@ -1,0 +1,463 @@
+"""The NOC-based LQG controller of the flexible four-bar (Cho 1995, Fig. 6.1, Secs. 6.2-6.3).
+
+Structure of Fig. 6.1 and Sec. 7.2, per sample ``t_k = k T``:
+
+1. the reference motion ``x_r = [theta2_r, 0, theta2_r_dot, 0]`` (rigid-body crank trajectory,
+   undeformed links: "the performance of its rigid-link counterpart", Sec. 6.1);
+2. the generalized forces ``w = w_r - L (xhat - x_r)`` on the decoupled coordinates (eq. 6.22);
+3. the NOC filter ``tau = p^T N(xhat)^T w`` (eq. 6.3), ``N`` evaluated at the *estimated*
+   state at every sample (the inner loop of Fig. 6.1);
+4. an Euler-form Kalman predictor (eq. 6.10) produces ``xhat`` for the next sample.
+
+What the thesis leaves open, and what is done here (each a control engineer's choice; the
+consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 studies):
+
+* **Design model: the decoupled equations linearized about rest and projected by the NOC.**
+  Linearizing eq. (4.46) about zero deflection and zero speed drops the Coriolis term
+  ("by virtue of eq. 4.44", Sec. 6.2): ``M0 Z_ddot + D0 Z_dot + K0 Z = w`` with block-diagonal
+  ``M0, D0, K0`` (eq. 6.1). The 15 decoupled coordinates of the Table 7.1 linkage are not
+  independent and most of ``w`` are constraint forces that no controller can command, so the
+  design uses ``Z_dot = N_r v`` and premultiplies by ``N_r^T`` (which removes the constraint
+  forces, eq. 4.60): ``M'' v_dot + D'' v + K'' phi = p tau``, ``M'' = N_r^T M0 N_r``,
+  ``K'' = diag(0, Omega)`` -- exactly :meth:`FourBarModel.linearized_jacobian` at the reference
+  configuration. The single-input LQ gain ``k`` designed on it is the thesis' ``L`` restricted
+  to the force vectors the motor can produce: ``L = p_Z k`` (``p_Z`` the unit vector of the
+  crank's ``theta2`` in ``Z``), whose NOC filtering is ``p^T N^T p_Z k = k`` because the
+  ``theta2`` row of ``N`` is ``[1, 0, ..., 0]``. Designing ``L`` on the 15-input decoupled
+  system and keeping only the crank component of ``N^T w`` (the literal reading) would apply a
+  gain that was never designed for the one-input plant: no stability or optimality would
+  carry over, so it is not offered.
+* **Linearization point: the reference configuration, gain-scheduled.** The crank's
+  generalized inertia ``M''_11`` of the Table 7.1 linkage varies 25-fold over a turn
+  (0.007 to 0.177 kg m^2), so one frozen design cannot be right everywhere. The design is
+  repeated at ``schedule_points`` equally spaced crank angles (precomputed) and the Euler-form
+  matrices and gains are interpolated linearly in the reference crank angle at run time
+  (``schedule_points = 1`` freezes the design at the initial angle).
+* **Feedforward through the NOC filter.** ``w_r = M(Z_r) Z_r_ddot + h(Z_r, Z_r_dot)`` are the
+  decoupled forces of the rigid reference motion (constraint forces included). Filtered with
+  ``N`` at the reference they give the rigid inverse-dynamics torque (the constraint forces
+  drop out, eq. 4.60; checked against :class:`~flexmech.mechanisms.fourbar.rigid.RigidFourBar`
+  in the tests); filtered with ``N(xhat)`` they give the torque that does the same virtual work
+  along the crank motion of the mechanism where it actually is. Their elastic components have
+  no actuator and are dropped.
+* **Estimator: the scheduled Euler-form Kalman gain, the nonlinear model between samples.**
+  The gains ``H_e`` come from the Euler-form Kalman design (eqs. 6.5-6.16) on the linear model
+  above. The thesis propagates the estimate with that linear model. But the reference (rigid
+  links) is not a solution of the flexible equations -- the inertial loads bend the coupler and
+  rocker -- and once the loop has suppressed the vibration the residual curvatures are of the
+  order of the linearization's own error (the load changes with the crank speed error, the
+  dropped velocity terms), so the linear predictor leaves a bias of the size of the signal
+  (measured: rocker curvature-rate error 2.3 times its RMS after 1 s, 3-node links, 200 Hz).
+  ``estimator="nonlinear"`` (default) therefore predicts with the coupled equations (4.67)
+  and the ZOH averaging matrix ``E_e = (1/T) int_0^T e^{A s} ds`` of the design model::
+
+      xhat_{k+1} = xhat_k + T (E_e f(xhat_k, u_k) + H_e (y_k - C xhat_k)),
+
+  which for a linear plant ``f = A x + B u`` is eq. (6.10) exactly (``A_e = E_e A``,
+  ``B_e = E_e B``): a constant-gain extended Kalman predictor. ``estimator="linear"`` keeps
+  the thesis' linear predictor on the deviation ``e = x - x_r``, with the reference's elastic
+  load ``c_k = f(x_r, tau_r) - x_r_dot`` as a known input::
+
+      e_{k+1} = e_k + T (A_e e_k + E_e (B (u_k - tau_r,k) + c_k) + H_e (y_k - C xhat_k)).
+
+  Either way ``u_k`` is clipped at the actuator limit the controller is told about, so the
+  estimator sees the torque the motor really applied.
+
+Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
+intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise
+variance, each times ``T`` so that ``R_q = V / T`` is the per-sample variance). Defaults are in
+:class:`NocLqgOptions`.
+
+Symbol table
+------------
+| Quantity                              | Symbol      | Code name            | Unit        |
+|---------------------------------------|-------------|----------------------|-------------|
+| independent state [phi, v]            | x           | ``x``                | rad, 1/m, . |
+| reference state                       | x_r         | ``x_ref``            | same        |
+| LQ gain (Euler form, eq. 6.44)        | L = p_Z k   | ``K``                | N m / unit  |
+| Kalman gain (Euler form, eq. 6.16)    | H_e         | ``H``                | 1/s / unit  |
+| Euler-form plant (eqs. 6.11-6.12)     | A_e, B_e    | ``A_e``, ``B_e``     | 1/s, .      |
+| NOC (eq. 3.75)                        | N           | ``N``                | -           |
+| crank torque                          | tau         | ``u``                | N m         |
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexmech.control.digital import (
+    SamplingWarning,
+    check_sampling,
+    digital_kalman,
+    digital_lqr,
+    nyquist_sample_time,
+    resonances,
+)
+from flexmech.control.sampling import zoh
+from flexmech.errors import ConfigError, DesignError, field_error
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.kinematics import configuration
+from flexmech.mechanisms.fourbar.noc import noc
+
+#: Crank reference ``t -> (theta2 [rad], theta2_dot [rad/s], theta2_ddot [rad/s^2])``.
+CrankReference = Callable[[float], tuple[float, float, float]]
+
+ESTIMATORS = ("nonlinear", "linear")
+
+
+@dataclass(frozen=True)
+class NocLqgOptions:
+    """Design options of the NOC-LQG controller, with the defaults and their reasons.
+
+    Bryson's rule: each ``max_*`` is the largest deviation one accepts before paying as much as
+    for ``max_torque`` of torque. The defaults are sized on the Table 7.1 linkage at the
+    thesis' 2.4166 rad/s, where the rigid inverse-dynamics torque peaks at 1.3 N m and the
+    quasi-static midspan curvatures of coupler and rocker reach about 0.017 1/m:
+
+    Parameters
+    ----------
+    max_angle_error : float
+        [rad]; 0.005 rad (0.3 deg), a tracking tolerance for a crank turning steadily.
+    max_speed_error : float
+        [rad/s]; 0.02 rad/s, under 1 % of the set speed. With 0.02 rad and 0.1 rad/s the loop
+        let the crank speed sag by 0.5 rad/s RMS through the high-inertia part of the turn
+        (3-node links, 200 Hz); the tighter values bring it to ~0.1 rad/s at the same
+        curvature level.
+    max_curvature : float
+        [1/m]; 0.002 1/m, about a tenth of the quasi-static midspan curvature: vibration is
+        penalized well above tracking, as the thesis' aim of rigid-like motion requires.
+    max_curvature_rate : float
+        [1/(m s)]; 0.2 1/(m s), i.e. ``max_curvature`` times the first resonance (~90 rad/s).
+    max_torque : float
+        [N m]; 1 N m, the size of the feedforward torque.
+    torque_noise : float
+        Intensity of the torque disturbance [N^2 m^2 s]: 1e-6, a white torque of 10 mN m rms
+        over a 50 Hz band (1 % of the feedforward). Larger values make the filter follow the
+        gauge noise (rate estimates noisier than the suppressed vibration itself).
+    elastic_noise : float
+        Intensity of the process noise on each curvature acceleration [1/(m^2 s^3)], the
+        model error of the linear model: 1e-4 (the estimate barely depends on it once the
+        nonlinear predictor removes the model error).
+    schedule_points : int
+        Crank angles of the gain schedule (>= 1): 36, every 10 degrees.
+    estimator : {"nonlinear", "linear"}
+        How the Kalman predictor propagates the estimate between samples (module notes):
+        ``"nonlinear"`` (default) with the coupled equations themselves and the scheduled
+        Euler-form gain, ``"linear"`` with the linearized deviation model (the thesis).
+    """
+
+    max_angle_error: float = 0.005
+    max_speed_error: float = 0.02
+    max_curvature: float = 0.002
+    max_curvature_rate: float = 0.2
+    max_torque: float = 1.0
+    torque_noise: float = 1e-6
+    elastic_noise: float = 1e-4
+    schedule_points: int = 36
+    estimator: str = "nonlinear"
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("max_angle_error", "max_speed_error", "max_curvature",
+                     "max_curvature_rate", "max_torque"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                problems.append(field_error(f"controller.{name}", "must be a positive number",
+                                            value))
+        for name in ("torque_noise", "elastic_noise"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                problems.append(field_error(f"controller.{name}",
+                                            "must be a non-negative number", value))
+        if not (isinstance(self.schedule_points, int) and self.schedule_points >= 1):
+            problems.append(field_error("controller.schedule_points",
+                                        "must be an integer >= 1", self.schedule_points))
+        if self.estimator not in ESTIMATORS:
+            problems.append(field_error("controller.estimator",
+                                        f"must be one of {ESTIMATORS}", self.estimator))
+        if problems:
+            raise ConfigError(problems)
+
+
+@dataclass(frozen=True)
+class NocLqgController:
+    """The scheduled NOC-LQG controller; use :func:`design_noc_lqg` to build it.
+
+    Follows the controller protocol of :func:`flexmech.simulation.sampled_data.simulate_sampled`:
+    ``reset(x0) -> xhat`` and ``step(t, y, xhat) -> (u, xhat_next, xhat)``.
+
+    Attributes
+    ----------
+    model : FourBarModel
+    reference : CrankReference
+    sample_time : float [s]
+    angles : (S,) array
+        Scheduling crank angles [rad] in ``[0, 2 pi)``.
+    A_e, E_e : (S, n, n) arrays
+        Euler-form state matrix and ZOH averaging matrix at each angle.
+    B : (S, n) array
+        Continuous input column ``[0; M''^-1 p]``.
+    K : (S, n) array
+        LQ gains (eq. 6.44), torque [N m] per unit deviation.
+    H : (S, n, p) array
+        Euler-form Kalman gains ``H_e`` (eq. 6.16).
+    C : (p, n) array
+        Output matrix of the measured channels.
+    input_limit : float
+        Actuator limit [N m] used to clip the torque fed to the estimator.
+    initial_estimate : (n,) array or None
+        ``xhat_0``; ``None``: at rest, undeformed, at the reference's initial angle.
+    """
+
+    model: FourBarModel
+    reference: CrankReference
+    sample_time: float
+    angles: np.ndarray
+    A_e: np.ndarray
+    E_e: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    H: np.ndarray
+    C: np.ndarray
+    options: NocLqgOptions = field(default_factory=NocLqgOptions)
+    input_limit: float = math.inf
+    initial_estimate: np.ndarray | None = None
+    open_loop_resonances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def num_states(self) -> int:
+        return 2 * self.model.num_dof
+
+    def reference_state(self, t: float) -> tuple[np.ndarray, float]:
+        """``(x_r, theta2_r_ddot)`` at ``t``: rigid crank motion, undeformed links."""
+        angle, rate, acc = self.reference(t)
+        x = np.zeros(self.num_states)
+        x[0], x[self.model.num_dof] = angle, rate
+        return x, float(acc)
+
+    def schedule(self, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                              np.ndarray, np.ndarray]:
+        """``(A_e, E_e, B, K, H)`` interpolated linearly (periodically) at a crank angle."""
+        S = self.angles.size
+        if S == 1:
+            return self.A_e[0], self.E_e[0], self.B[0], self.K[0], self.H[0]
+        position = (angle % (2 * math.pi)) / (2 * math.pi) * S
+        i = int(position) % S
+        j = (i + 1) % S
+        a = position - int(position)
+        b = 1.0 - a
+        return (b * self.A_e[i] + a * self.A_e[j], b * self.E_e[i] + a * self.E_e[j],
+                b * self.B[i] + a * self.B[j], b * self.K[i] + a * self.K[j],
+                b * self.H[i] + a * self.H[j])
+
+    def reference_terms(self, x_ref: np.ndarray, acc: float
+                        ) -> tuple[np.ndarray, float, np.ndarray]:
+        """Decoupled forces of the reference motion and what they imply.
+
+        Returns
+        -------
+        w_ref : (N,) array
+            ``M(Z_r) Z_r_ddot + h(Z_r, Z_r_dot)`` (eq. 4.46 with rigid links, ``f = 0``).
+        torque_ref : float
+            ``p^T N_r^T w_ref`` [N m]: the rigid inverse-dynamics torque.
+        drift : (n,) array
+            ``c = f(x_r, tau_r) - x_r_dot``: the accelerations the reference's inertial loads
+            give the undeformed flexible mechanism beyond the reference's own.
+        """
+        r = self.model.num_dof
+        phi, v = x_ref[:r], x_ref[r:]
+        terms = self.model.coupled(phi, v)
+        vdot = np.zeros(r)
+        vdot[0] = acc
+        Zdd = terms.N @ vdot + terms.Ndot @ v
+        M, h, f = self.model.decoupled(terms.config.Z, terms.N @ v)
+        w_ref = M @ Zdd + h + f
+        torque_ref = float(terms.N[:, 0] @ w_ref)
+        rhs = terms.rhs.copy()
+        rhs[0] += torque_ref
+        accel = np.linalg.solve(terms.mass, rhs)
+        drift = np.zeros(self.num_states)
+        drift[r:] = accel - vdot
+        return w_ref, torque_ref, drift
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        if self.initial_estimate is not None:
+            return np.asarray(self.initial_estimate, dtype=float).copy()
+        xhat = np.zeros(self.num_states)
+        xhat[0] = self.reference(0.0)[0]
+        return xhat
+
+    def step(self, t: float, y: np.ndarray, xhat: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One sample of Fig. 6.1: control from ``xhat_k`` (a-priori), then the prediction."""
+        r = self.model.num_dof
+        x_ref, acc = self.reference_state(t)
+        A_e, E_e, B, K, H = self.schedule(x_ref[0])
+        w_ref, torque_ref, drift = self.reference_terms(x_ref, acc)
+        # NOC filter at the estimated configuration (eq. 6.3): the crank column of N(xhat).
+        try:
+            N = noc(self.model.fourbar, configuration(self.model.fourbar, xhat[:r]))
+            feedforward = float(N[:, 0] @ w_ref)
+        except ValueError:   # the estimate left the closable range: fall back to N_r
+            feedforward = torque_ref
+        e = xhat - x_ref
+        u = feedforward - float(K @ e)                                    # eq. 6.22
+        applied = min(max(u, -self.input_limit), self.input_limit)
+        innovation = np.asarray(y, dtype=float) - self.C @ xhat
+        T = self.sample_time
+        if self.options.estimator == "nonlinear":
+            try:
+                rate = self.model.torque_dynamics(t, xhat, applied)
+            except ValueError:   # estimate outside the closable range: linear prediction
+                rate = None
+            if rate is not None:
+                return np.array([u]), xhat + T * (E_e @ rate + H @ innovation), xhat
+        e_next = e + T * (A_e @ e + E_e @ (B * (applied - torque_ref) + drift)
+                          + H @ innovation)                               # eq. 6.10
+        x_ref_next, _ = self.reference_state(t + T)
+        return np.array([u]), x_ref_next + e_next, xhat
+
+
+def linear_model(model: FourBarModel, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of the design model at crank angle ``angle`` [rad] (eq. 6.1, module notes).
+
+    ``A = [[0, I], [-M''^-1 K'', -M''^-1 D'']]`` and ``B = [0; M''^-1 p]`` with ``M''`` at the
+    undeformed configuration: the decoupled equations linearized about rest (Coriolis terms
+    vanish, eq. 4.44) and projected by the NOC.
+    """
+    r = model.num_dof
+    phi = np.zeros(r)
+    phi[0] = angle
+    v = np.zeros(r)
+    A = model.linearized_jacobian(phi, v, prescribed=False)
+    mass = model.coupled(phi, v).mass
+    B = np.zeros(2 * r)
+    B[r:] = np.linalg.solve(mass, np.eye(r)[0])
+    return A, B
+
+
+def bryson_weights(model: FourBarModel, options: NocLqgOptions) -> tuple[np.ndarray, float]:
+    """``(Q, R)`` by Bryson's rule on ``[theta2, q, theta2_dot, q_dot]`` and the torque."""
+    ne = model.num_elastic
+    diagonal = np.concatenate([[options.max_angle_error], np.full(ne, options.max_curvature),
+                               [options.max_speed_error],
+                               np.full(ne, options.max_curvature_rate)])
+    return np.diag(1.0 / diagonal**2), 1.0 / options.max_torque**2
+
+
+def _solve(design: Callable[[str], np.ndarray]) -> np.ndarray:
+    """The Euler-form gain, from SciPy's shift-form DARE (fast, ~1 ms) with the Euler Riccati
+    iteration of :mod:`flexmech.control.digital` as the fallback. Both give the same gain
+    (``S_e = S_q``, ``k_e = k_q``, ``H_e = H_q / T``, eqs. 6.16 and 6.44; checked in
+    tests/control/test_noc_lqg.py); the Euler iteration is the robust one at very small T, the
+    DARE ~100 times faster at the 2-5 ms of this loop."""
+    try:
+        return design("shift")
+    except DesignError:
+        return design("euler")
+
+
+def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray,
+                   measurement_std: np.ndarray, *, sample_time: float,
+                   options: NocLqgOptions | None = None, input_limit: float = math.inf,
+                   initial_estimate: np.ndarray | None = None) -> NocLqgController:
+    """Design the scheduled Euler-form NOC-LQG (Secs. 6.2-6.3) for the four-bar.
+
+    Parameters
+    ----------
+    model : FourBarModel
+    reference : callable
+        Crank reference ``t -> (angle, rate, acceleration)``.
+    C : (p, 2 r) array
+        Output matrix of the channels the Kalman filter reads (e.g. the crank angle and two
+        midspan curvatures).
+    measurement_std : (p,) array
+        Per-sample noise standard deviation of each channel (unit of the channel); the
+        Euler-form intensity is ``V = diag(std^2) T`` (``R_q = V / T``, eq. 6.15).
+    sample_time : float
+        [s].
+    options : NocLqgOptions
+    input_limit : float
+        Torque limit [N m] of the actuator (clips the torque the estimator propagates).
+
+    Raises
+    ------
+    DesignError
+        When sampling at ``sample_time`` makes the design model not stabilizable or not
+        detectable at some scheduling angle (the message names the angle and the resonance),
+        or a Riccati equation cannot be solved.
+
+    Warns
+    -----
+    SamplingWarning
+        Once, if ``sample_time`` is slower than twice a resonance of the design model.
+    """
+    options = options or NocLqgOptions()
+    r = model.num_dof
+    n = 2 * r
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    if C.shape[1] != n:
+        raise ConfigError(field_error("C", f"must have {n} columns (the state [phi, v])",
+                                      C.shape))
+    std = np.asarray(measurement_std, dtype=float).ravel()
+    if std.size != C.shape[0] or np.any(~np.isfinite(std)) or np.any(std <= 0):
+        raise ConfigError(field_error(
+            "measurement_std", f"must hold {C.shape[0]} positive numbers, one per channel",
+            std.tolist(), "give a quantized encoder its resolution / sqrt(12)"))
+    Q, R = bryson_weights(model, options)
+    V = np.diag(std**2) * sample_time
+    ne = model.num_elastic
+    W = np.diag(np.concatenate([[options.torque_noise], np.full(ne, options.elastic_noise)]))
+    initial_angle = float(reference(0.0)[0])
+    S = options.schedule_points
+    angles = (np.arange(S) * 2 * math.pi / S) if S > 1 else np.array([initial_angle])
+    A_e = np.zeros((S, n, n))
+    E_e = np.zeros((S, n, n))
+    Bs = np.zeros((S, n))
+    Ks = np.zeros((S, n))
+    Hs = np.zeros((S, n, C.shape[0]))
+    slow = []
+    found = np.zeros(0)
+    for s, angle in enumerate(angles):
+        A, B = linear_model(model, float(angle))
+        G = np.zeros((n, 1 + ne))
+        G[:, 0] = B
+        G[r + 1:, 1:] = np.eye(ne)
+        where = f"at the scheduling crank angle {angle:.4g} rad"
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SamplingWarning)
+            try:
+                check_sampling(A, B[:, None], sample_time)
+                check_sampling(A.T, C.T, sample_time, purpose="estimation")
+            except DesignError as exc:
+                raise DesignError(f"{where}: {exc}") from None
+        slow += [w for w in caught if issubclass(w.category, SamplingWarning)]
+        found = np.union1d(found, np.round(resonances(A), 6))
+        try:
+            K = _solve(lambda op: digital_lqr(A, B[:, None], Q, R, sample_time, operator=op,
+                                              check=False).K[0])
+            H = _solve(lambda op: digital_kalman(A, C, W, V, sample_time, G=G, operator=op,
+                                                 check=False).H
+                       / (1.0 if op == "euler" else sample_time))   # H_e = H_q / T (6.16)
+        except DesignError as exc:
+            raise DesignError(f"{where}: {exc}") from None
+        plant = zoh(A, np.eye(n), sample_time)
+        A_e[s], E_e[s] = plant.A_e, plant.B_e
+        Bs[s], Ks[s], Hs[s] = B, K, H
+    if slow:
+        limit = min(nyquist_sample_time(linear_model(model, float(a))[0]) for a in angles)
+        warnings.warn(f"NOC-LQG design: sampling interval T = {sample_time:g} s is slower than "
+                      f"twice the highest resonance of the design model "
+                      f"({found.max() / (2 * math.pi):.4g} Hz); use T < {limit:.4g} s "
+                      "(Sec. 6.4.3)", SamplingWarning, stacklevel=2)
+    return NocLqgController(model=model, reference=reference, sample_time=float(sample_time),
+                            angles=angles, A_e=A_e, E_e=E_e, B=Bs, K=Ks, H=Hs, C=C,
+                            options=options, input_limit=float(input_limit),
+                            initial_estimate=initial_estimate, open_loop_resonances=found)

@@ -1,0 +1,506 @@
+"""Closed-loop runs of the flexible four-bar (Secs. 7.2-7.5): plant, sensors, controller.
+
+:func:`run_fourbar_loop` builds the sampled-data loop of Sec. 7.2 around the nonlinear coupled
+equations (eq. 4.67) of :class:`~flexmech.mechanisms.fourbar.dynamics.FourBarModel`:
+
+* sensors (Sec. 7.3): the crank encoder (``counts_per_revolution``, quantized), the crank rate
+  from a tachometer (noisy) or from the backward difference of the encoder (computed inside
+  the controller, as on the DSP), and strain gauges at chosen nodes of the flexible links
+  reading the nodal curvature with noise, offset and gain error (default: the midspans of
+  coupler and rocker, as in the experiment);
+* the actuator: a held crank torque, saturated at ``torque_limit``;
+* the controller: the NOC-LQG of :mod:`flexmech.control.noc_lqg` or the ZN-tuned PID of
+  :mod:`flexmech.control.pid`.
+
+Before the run the sampling rate is compared with the highest resonance of the plant model
+(its linearization at 12 crank angles): a rate slower than twice it is flagged with a
+:class:`~flexmech.control.digital.SamplingWarning` and in the result. A run that diverges
+raises :class:`~flexmech.errors.SimulationError` naming the time and the quantity (a curvature
+beyond ``max_curvature``, a non-finite state, a loop that cannot close, a torque saturated at
+every sample); nothing is returned then, so nothing half-done can be written.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from flexmech.control.digital import SamplingWarning, resonances
+from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg, linear_model
+from flexmech.control.pid import CrankPID, tune_crank_pid
+from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
+from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+from flexmech.simulation.sampled_data import simulate_sampled
+from flexmech.simulation.sensors import encoder_resolution, linear_sensor
+from flexmech.simulation.trajectories import CrankSpeedReference
+
+CONTROLLERS = ("noc-lqg", "pid")
+RATE_SOURCES = ("finite-difference", "tachometer")
+PID_INERTIAS = ("min", "mean")
+
+
+@dataclass(frozen=True)
+class Gauge:
+    """A strain gauge reading the curvature [1/m] at node ``node`` (0-based, ends included)
+    of a flexible link."""
+
+    link: str
+    node: int
+    noise_std: float = 2e-4
+    offset: float = 0.0
+    gain_error: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return f"{self.link}_curvature@{self.node}"
+
+
+@dataclass(frozen=True)
+class SensorSet:
+    """The sensors of the experiment (Sec. 7.3).
+
+    Parameters
+    ----------
+    encoder_counts : int
+        Counts per revolution of the crank encoder (quantum ``2 pi / counts``).
+    crank_rate : {"finite-difference", "tachometer"}
+        Source of the crank rate: the encoder's backward difference (the thesis' PID) or a
+        tachometer channel with white noise ``tachometer_noise`` [rad/s].
+    gauges : tuple of Gauge
+        ``None`` in :func:`run_fourbar_loop` means the midspans of coupler and rocker.
+    """
+
+    encoder_counts: int = 4096
+    crank_rate: str = "finite-difference"
+    tachometer_noise: float = 0.01
+    gauges: tuple[Gauge, ...] | None = None
+
+
+def midspan_node(model: FourBarModel, link: str) -> int:
+    """Index of the node nearest to the midspan of a flexible link."""
+    beam = model.fourbar.beams[LINK_NAMES.index(link)]
+    if beam is None:
+        raise ConfigError(field_error("sensors.gauge_links", "must name flexible links", link))
+    return int(np.argmin(np.abs(beam.x - beam.properties.length / 2)))
+
+
+def default_gauges(model: FourBarModel, noise_std: float = 2e-4) -> tuple[Gauge, ...]:
+    return tuple(Gauge(link, midspan_node(model, link), noise_std)
+                 for link in ("coupler", "rocker"))
+
+
+def curvature_row(model: FourBarModel, link: str, node: int) -> np.ndarray:
+    """The row ``c`` with ``c @ x`` the curvature [1/m] at a node of a link (x = [phi, v])."""
+    if link not in LINK_NAMES:
+        raise ConfigError(field_error("sensors.gauge_links", f"must be one of {LINK_NAMES}",
+                                      link))
+    i = LINK_NAMES.index(link)
+    beam = model.fourbar.beams[i]
+    if beam is None:
+        raise ConfigError(field_error("sensors.gauge_links", "must name a flexible link", link,
+                                      f"{link} is rigid in this config"))
+    if not (isinstance(node, (int, np.integer)) and 0 <= node < beam.x.size):
+        raise ConfigError(field_error("sensors.gauge_nodes",
+                                      f"must be a node index in [0, {beam.x.size - 1}] for the "
+                                      f"{link}", node))
+    row = np.zeros(2 * model.num_dof)
+    row[model.layout.elastic_in_phi(i)] = beam.nodal_curvature[node]
+    return row
+
+
+@dataclass(frozen=True)
+class SamplingCheck:
+    """The pre-run comparison of the sampling rate with the plant's resonances."""
+
+    sample_time: float
+    highest_resonance_hz: float
+    too_slow: bool
+    message: str
+
+
+def check_loop_sampling(model: FourBarModel, sample_time: float, *, angles: int = 12
+                        ) -> SamplingCheck:
+    """Is ``1 / T`` faster than twice the highest resonance of the model (Sec. 6.4.3)?
+
+    The resonances are those of :func:`~flexmech.control.noc_lqg.linear_model` at ``angles``
+    equally spaced crank angles (they move by a few % over a turn).
+    """
+    highest = 0.0
+    for angle in np.arange(angles) * 2 * math.pi / angles:
+        w = resonances(linear_model(model, float(angle))[0])
+        if w.size:
+            highest = max(highest, float(w[-1]))
+    f_max = highest / (2 * math.pi)
+    rate = 1.0 / sample_time
+    too_slow = rate < 2 * f_max
+    message = (f"sampling at {rate:g} Hz (T = {sample_time:g} s) is slower than twice the highest "
+               f"modelled resonance {f_max:.4g} Hz; the controller cannot see that mode "
+               f"(Sec. 6.4.3); use T < {1 / (2 * f_max):.4g} s or fewer nodes"
+               if too_slow else
+               f"sampling at {rate:g} Hz is faster than twice the highest modelled resonance "
+               f"{f_max:.4g} Hz")
+    return SamplingCheck(float(sample_time), f_max, bool(too_slow), message)
+
+
+@dataclass(frozen=True)
+class FourBarLoopResult:
+    """A closed-loop run, one row per sample ``time[k] = k T`` (the state before the held
+    torque of that sample is applied).
+
+    Attributes
+    ----------
+    time : (K,) [s]
+    states : (K, 2 r) true ``[phi, v]``
+    reference : (K, 3) crank ``[angle, rate, acceleration]`` demanded
+    measurements : (K, p), channel_names : tuple of str
+        Raw sensor readings (units of each channel).
+    measured_rate : (K,)
+        The crank rate the controller used [rad/s] (tachometer or finite difference).
+    estimates : (K, 2 r) or None
+        The NOC-LQG's a-priori state estimates (None for the PID).
+    torque : (K,)
+        Held, saturated crank torque [N m].
+    curvatures : dict link -> (K, n_i)
+        True nodal curvatures [1/m] of each flexible link (ends included).
+    midspan_nodes : dict link -> int
+    metrics : dict
+        RMS after the settling time and other headline numbers (see :func:`loop_metrics`).
+    sampling : SamplingCheck
+    controller : str
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    reference: np.ndarray
+    measurements: np.ndarray
+    channel_names: tuple[str, ...]
+    measured_rate: np.ndarray
+    estimates: np.ndarray | None
+    torque: np.ndarray
+    curvatures: dict[str, np.ndarray]
+    midspan_nodes: dict[str, int]
+    metrics: dict[str, Any]
+    sampling: SamplingCheck
+    controller: str
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def columns(self) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+        """Flat columns (name -> (K,) array) and units for CSV / NetCDF output."""
+        r = self.states.shape[1] // 2
+        cols: dict[str, np.ndarray] = {"time": self.time,
+                                       "theta2_ref": self.reference[:, 0],
+                                       "theta2_dot_ref": self.reference[:, 1],
+                                       "theta2": self.states[:, 0],
+                                       "theta2_dot": self.states[:, r],
+                                       "theta2_dot_measured": self.measured_rate,
+                                       "torque": self.torque}
+        units = {"time": "s", "theta2_ref": "rad", "theta2_dot_ref": "rad/s", "theta2": "rad",
+                 "theta2_dot": "rad/s", "theta2_dot_measured": "rad/s", "torque": "N m"}
+        for j, name in enumerate(self.channel_names):
+            cols[f"measured_{name}"] = self.measurements[:, j]
+            units[f"measured_{name}"] = "rad" if name == "crank_angle" else \
+                "rad/s" if name == "crank_rate" else "1/m"
+        for i in range(1, r):
+            cols[f"q{i}"] = self.states[:, i]
+            cols[f"q{i}_dot"] = self.states[:, r + i]
+            units[f"q{i}"], units[f"q{i}_dot"] = "1/m", "1/(m s)"
+        if self.estimates is not None:
+            cols["theta2_est"] = self.estimates[:, 0]
+            cols["theta2_dot_est"] = self.estimates[:, r]
+            units["theta2_est"], units["theta2_dot_est"] = "rad", "rad/s"
+            for i in range(1, r):
+                cols[f"q{i}_est"] = self.estimates[:, i]
+                cols[f"q{i}_dot_est"] = self.estimates[:, r + i]
+                units[f"q{i}_est"], units[f"q{i}_dot_est"] = "1/m", "1/(m s)"
+        for link, values in self.curvatures.items():
+            for k in range(values.shape[1]):
+                cols[f"{link}_curvature_{k}"] = values[:, k]
+                units[f"{link}_curvature_{k}"] = "1/m"
+        return cols, units
+
+
+def _rms(values: np.ndarray) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+
+def loop_metrics(time: np.ndarray, speed_error: np.ndarray, midspans: dict[str, np.ndarray],
+                 torque: np.ndarray, *, settling_time: float) -> dict[str, Any]:
+    """RMS speed error and midspan curvatures after ``settling_time``; peak torque.
+
+    ``speed_settling_time_s`` is the last instant the speed error is outside 10 % of its
+    peak (0 if never), informative only: the doublet disturbances of Sec. 7.5.1 recur every turn.
+    """
+    after = time >= settling_time
+    peak = np.max(np.abs(speed_error)) if speed_error.size else 0.0
+    outside = np.flatnonzero(np.abs(speed_error) > 0.1 * peak)
+    out = {"settling_time_s": float(settling_time),
+           "rms_speed_error_rad_s": _rms(speed_error[after]),
+           "max_abs_speed_error_after_settling_rad_s":
+               float(np.max(np.abs(speed_error[after]))) if after.any() else math.nan,
+           "speed_settling_time_s": float(time[outside[-1]]) if outside.size else 0.0,
+           "max_abs_torque_Nm": float(np.max(np.abs(torque))) if torque.size else 0.0}
+    for link, values in midspans.items():
+        out[f"rms_curvature_{link}_mid"] = _rms(values[after])
+    return out
+
+
+def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
+                     controller: str = "noc-lqg", sensors: SensorSet | None = None,
+                     sample_time: float = 0.005, duration: float = 5.0,
+                     settling_time: float = 1.0, torque_limit: float = 5.0,
+                     noc_options: NocLqgOptions | None = None, pid_inertia: str = "min",
+                     pid_filter_cutoff_hz: float | None = None, seed: int = 0,
+                     method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
+                     max_curvature: float = 10.0) -> FourBarLoopResult:
+    """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
+
+    Parameters
+    ----------
+    model : FourBarModel
+        The plant (and, for the NOC-LQG, the design model).
+    reference : CrankSpeedReference
+        Demanded crank motion.
+    controller : {"noc-lqg", "pid"}
+    sensors : SensorSet
+    sample_time, duration, settling_time : float
+        [s]. RMS values are taken over ``t >= settling_time``.
+    torque_limit : float
+        Actuator saturation [N m].
+    noc_options : NocLqgOptions
+    pid_inertia : {"min", "mean"}
+        Rigid generalized inertia the ZN tuning uses (see :mod:`flexmech.control.pid`).
+    pid_filter_cutoff_hz : float or None
+        4th-order Butterworth on the PID's measured rate; None: no filter.
+    seed : int
+        Seed of the sensor noise.
+    method, rtol, atol
+        The plant integrator between samples (:func:`scipy.integrate.solve_ivp`). DOP853 at
+        ``rtol = 1e-6`` keeps the curvature error ~1e-7 1/m over a sample (0.1 % of the
+        suppressed vibration); ``"LSODA"`` or ``"BDF"`` (Gear's method, Sec. 7.2) for models
+        with many nodes.
+    max_curvature : float
+        [1/m] A curvature beyond this is a divergence (10 1/m is a strain of 1.5 % in the
+        3 mm Table 7.1 links, far beyond yield).
+
+    Raises
+    ------
+    ConfigError
+        Bad option values (every problem at once).
+    SimulationError
+        The run diverged; the message names the time and the quantity.
+
+    Warns
+    -----
+    SamplingWarning
+        Before the run, if ``1 / sample_time`` is slower than twice the highest resonance.
+    """
+    sensors = sensors or SensorSet()
+    problems = []
+    if controller not in CONTROLLERS:
+        problems.append(field_error("simulation.controller", f"must be one of {CONTROLLERS}",
+                                    controller))
+    if sensors.crank_rate not in RATE_SOURCES:
+        problems.append(field_error("sensors.crank_rate", f"must be one of {RATE_SOURCES}",
+                                    sensors.crank_rate))
+    if pid_inertia not in PID_INERTIAS:
+        problems.append(field_error("controller.pid_inertia", f"must be one of {PID_INERTIAS}",
+                                    pid_inertia))
+    for name, value in (("simulation.sample_time", sample_time),
+                        ("simulation.duration", duration),
+                        ("simulation.torque_limit", torque_limit),
+                        ("simulation.max_curvature", max_curvature)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            problems.append(field_error(name, "must be a positive number", value))
+    if not (isinstance(settling_time, (int, float)) and 0 <= settling_time):
+        problems.append(field_error("simulation.settling_time", "must be >= 0", settling_time))
+    elif isinstance(duration, (int, float)) and settling_time >= duration:
+        problems.append(field_error("simulation.settling_time",
+                                    f"must be shorter than the duration {duration:g} s",
+                                    settling_time))
+    if not (isinstance(sensors.encoder_counts, int) and sensors.encoder_counts >= 1):
+        problems.append(field_error("sensors.encoder_counts", "must be a positive integer",
+                                    sensors.encoder_counts))
+    if problems:
+        raise ConfigError(problems)
+    sampling = check_loop_sampling(model, sample_time)
+    if sampling.too_slow:
+        warnings.warn(sampling.message, SamplingWarning, stacklevel=2)
+    r = model.num_dof
+    n = 2 * r
+    gauges = sensors.gauges if sensors.gauges is not None else default_gauges(model)
+    resolution = encoder_resolution(sensors.encoder_counts)
+    angle_row = np.zeros(n)
+    angle_row[0] = 1.0
+    rate_row = np.zeros(n)
+    rate_row[r] = 1.0
+    channels = [linear_sensor("crank_angle", angle_row, resolution=resolution)]
+    rows = [angle_row]
+    stds = [resolution / math.sqrt(12.0)]     # uniform quantization error
+    if sensors.crank_rate == "tachometer":
+        channels.append(linear_sensor("crank_rate", rate_row,
+                                      noise_std=sensors.tachometer_noise))
+        rows.append(rate_row)
+        stds.append(max(sensors.tachometer_noise, 1e-6))
+    for gauge in gauges:
+        row = curvature_row(model, gauge.link, gauge.node)
+        channels.append(linear_sensor(gauge.name, row, noise_std=gauge.noise_std,
+                                      offset=gauge.offset, gain_error=gauge.gain_error))
+        rows.append(row)
+        # A noiseless gauge still has rounding; keep the filter's V positive definite.
+        stds.append(max(gauge.noise_std, 1e-6))
+    C = np.array(rows)
+    rate_channel = 1 if sensors.crank_rate == "tachometer" else None
+    initial_angle = float(reference(0.0)[0])
+    details: dict[str, Any] = {}
+    if controller == "noc-lqg":
+        control = design_noc_lqg(model, reference, C, np.array(stds), sample_time=sample_time,
+                                 options=noc_options, input_limit=torque_limit)
+        details["schedule_points"] = control.angles.size
+    else:
+        rigid = RigidFourBar.from_fourbar(model.fourbar)
+        inertias = np.array([rigid.inertia_terms(a)[0]
+                             for a in np.linspace(0, 2 * math.pi, 361)[:-1]])
+        inertia = float(inertias.min() if pid_inertia == "min" else inertias.mean())
+        gains, filter_ba = tune_crank_pid(inertia, sample_time, rate_source=sensors.crank_rate,
+                                          filter_cutoff_hz=pid_filter_cutoff_hz)
+        control = CrankPID(gains, reference, sample_time, angle_channel=0,
+                           rate_channel=rate_channel, filter_ba=filter_ba,
+                           initial_angle=initial_angle)
+        details.update(pid_Kp=gains.Kp, pid_Ki=gains.Ki, pid_Kd=gains.Kd,
+                       pid_ultimate_gain=gains.ultimate.gain,
+                       pid_ultimate_period_s=gains.ultimate.period, pid_inertia_kg_m2=inertia,
+                       pid_filter_cutoff_hz=pid_filter_cutoff_hz)
+
+    names = [f"q{i}" for i in range(1, r)]
+
+    def plant(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise SimulationError(f"at t = {t:.4f} s the state {_state_name(int(bad[0]), r)} "
+                                  "is not finite")
+        q = x[1:r]
+        if q.size and np.max(np.abs(q)) > max_curvature:
+            j = int(np.argmax(np.abs(q)))
+            raise SimulationError(
+                f"at t = {t:.4f} s the curvature coordinate {names[j]} reached "
+                f"{q[j]:.3g} 1/m, beyond simulation.max_curvature = {max_curvature:g} 1/m: the "
+                f"loop diverged (last torque {float(u[0]):.3g} N m)")
+        try:
+            return model.torque_dynamics(t, x, float(u[0]))
+        except ModelError as exc:
+            raise SimulationError(f"at t = {t:.4f} s the loop cannot close: {exc}") from None
+
+    x0 = np.zeros(n)
+    x0[0] = initial_angle
+    run = simulate_sampled(plant, x0, control, channels, sample_time=sample_time,
+                           duration=duration, input_limit=torque_limit, method=method,
+                           rtol=rtol, atol=atol, seed=seed, state_limit=math.inf)
+    K = run.inputs.shape[0]
+    time = run.time[:K]
+    states = run.states[:K]
+    ref = np.array([reference(float(t)) for t in time])
+    measurements = run.measurements
+    if rate_channel is None:
+        angles = measurements[:, 0]
+        measured_rate = np.diff(np.concatenate([[initial_angle], angles])) / sample_time
+    else:
+        measured_rate = measurements[:, rate_channel]
+    estimates = run.estimates if controller == "noc-lqg" else None
+    curvatures = {}
+    flexible = [name for name, beam in zip(LINK_NAMES, model.fourbar.beams) if beam is not None]
+    for name, values in zip(flexible, model.nodal_curvatures(states[:, :r])):
+        curvatures[name] = values
+    mids = {name: midspan_node(model, name) for name in flexible}
+    speed_error = states[:, r] - ref[:, 1]
+    metrics = loop_metrics(time, speed_error,
+                           {name: curvatures[name][:, mids[name]] for name in flexible},
+                           run.inputs[:, 0], settling_time=settling_time)
+    metrics.update(realtime_factor=run.realtime_factor, wall_time_s=run.wall_time_s,
+                   rhs_evaluations=run.rhs_evaluations,
+                   saturated_fraction=run.saturated_fraction,
+                   sample_time_s=float(sample_time), duration_s=float(duration),
+                   crank_speed_rad_s=reference.speed, controller=controller,
+                   sampling_too_slow=sampling.too_slow,
+                   highest_resonance_hz=sampling.highest_resonance_hz)
+    if estimates is not None:
+        after = time >= 1.0
+        err = estimates[after, r + 1:] - states[after, r + 1:]
+        metrics["curvature_rate_estimation_error_ratio"] = (
+            _rms(err) / max(_rms(states[after, r + 1:]), 1e-300) if after.any() else math.nan)
+        for name in flexible:
+            row = curvature_row(model, name, mids[name])[:r]
+            true_rate = states[after, r:] @ row
+            est_rate = estimates[after, r:] @ row
+            metrics[f"{name}_mid_curvature_rate_estimation_error_ratio"] = (
+                _rms(est_rate - true_rate) / max(_rms(true_rate), 1e-300)
+                if after.any() else math.nan)
+        err_q = estimates[after, 1:r] - states[after, 1:r]
+        metrics["curvature_estimation_error_ratio"] = (
+            _rms(err_q) / max(_rms(states[after, 1:r]), 1e-300) if after.any() else math.nan)
+    metrics.update(details)
+    return FourBarLoopResult(time=time, states=states, reference=ref,
+                             measurements=measurements, channel_names=run.sensor_names,
+                             measured_rate=measured_rate, estimates=estimates,
+                             torque=run.inputs[:, 0], curvatures=curvatures,
+                             midspan_nodes=mids, metrics=metrics, sampling=sampling,
+                             controller=controller, details=details)
+
+
+def _state_name(index: int, r: int) -> str:
+    names = ["theta2"] + [f"q{i}" for i in range(1, r)]
+    return names[index] if index < r else names[index - r] + "_dot"
+
+
+# ---------------------------------------------------------------------------- from a config
+def sensors_from_config(model: FourBarModel, config: dict) -> SensorSet:
+    """The :class:`SensorSet` of a ``fourbar`` config's ``[sensors]`` table."""
+    sec = config["sensors"]
+    links, nodes = list(sec["gauge_links"]), list(sec["gauge_nodes"])
+    if len(links) != len(nodes):
+        raise ConfigError(field_error("sensors.gauge_nodes",
+                                      f"must list one node per gauge link ({len(links)})", nodes))
+    gauges = tuple(Gauge(link, int(node), sec["gauge_noise"], sec["gauge_offset"],
+                         sec["gauge_gain_error"]) for link, node in zip(links, nodes))
+    for gauge in gauges:
+        curvature_row(model, gauge.link, gauge.node)      # validates link and node
+    return SensorSet(encoder_counts=sec["encoder_counts"], crank_rate=sec["crank_rate"],
+                     tachometer_noise=sec["tachometer_noise"], gauges=gauges)
+
+
+def noc_options_from_config(config: dict) -> NocLqgOptions:
+    sec = config["controller"]
+    return NocLqgOptions(**{name: sec[name] for name in NocLqgOptions.__dataclass_fields__
+                            if name in sec})
+
+
+def reference_from_config(config: dict) -> CrankSpeedReference:
+    return CrankSpeedReference(config["drive"]["crank_speed"], config["simulation"]["reference"],
+                               config["simulation"]["spin_up_time"],
+                               config["drive"]["initial_angle"])
+
+
+def run_from_config(config: dict, *, controller: str | None = None,
+                    model: FourBarModel | None = None) -> FourBarLoopResult:
+    """:func:`run_fourbar_loop` with every option from a ``fourbar`` config
+    (``[drive]`` set speed and start, ``[simulation]``, ``[sensors]``, ``[controller]``)."""
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    model = model or FourBarModel(from_config(config))
+    sim = config["simulation"]
+    ctl = config["controller"]
+    return run_fourbar_loop(
+        model, reference_from_config(config), controller=controller or sim["controller"],
+        sensors=sensors_from_config(model, config), sample_time=sim["sample_time"],
+        duration=sim["duration"], settling_time=sim["settling_time"],
+        torque_limit=sim["torque_limit"], noc_options=noc_options_from_config(config),
+        pid_inertia=ctl["pid_inertia"],
+        pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
+        seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
+        max_curvature=sim["divergence_curvature"])

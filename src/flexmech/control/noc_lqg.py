@@ -228,6 +228,7 @@ class NocLqgController:
     input_limit: float = math.inf
     initial_estimate: np.ndarray | None = None
     open_loop_resonances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    predictor_substeps: int = 1
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -286,6 +287,22 @@ class NocLqgController:
         drift[r:] = accel - vdot
         return w_ref, torque_ref, drift
 
+    def _propagate(self, t: float, x: np.ndarray, torque: float) -> np.ndarray:
+        """``x(t + T)`` of the coupled equations under the held torque: classical RK4 with
+        ``predictor_substeps`` steps (each step ``h`` has ``h w_max <= 0.5`` for the highest
+        resonance of the design model, an amplitude error below 1e-5 per step)."""
+        steps = self.predictor_substeps
+        h = self.sample_time / steps
+        f = self.model.torque_dynamics
+        for _ in range(steps):
+            k1 = f(t, x, torque)
+            k2 = f(t, x + 0.5 * h * k1, torque)
+            k3 = f(t, x + 0.5 * h * k2, torque)
+            k4 = f(t, x + h * k3, torque)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += h
+        return x
+
     # ------------------------------------------------------------------ protocol
     def reset(self, x0: np.ndarray) -> np.ndarray:
         if self.initial_estimate is not None:
@@ -314,11 +331,11 @@ class NocLqgController:
         T = self.sample_time
         if self.options.estimator == "nonlinear":
             try:
-                rate = self.model.torque_dynamics(t, xhat, applied)
+                predicted = self._propagate(t, xhat, applied)
             except ValueError:   # estimate outside the closable range: linear prediction
-                rate = None
-            if rate is not None:
-                return np.array([u]), xhat + T * (E_e @ rate + H @ innovation), xhat
+                predicted = None
+            if predicted is not None:
+                return np.array([u]), predicted + T * (H @ innovation), xhat
         e_next = e + T * (A_e @ e + E_e @ (B * (applied - torque_ref) + drift)
                           + H @ innovation)                               # eq. 6.10
         x_ref_next, _ = self.reference_state(t + T)
@@ -457,7 +474,10 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
                       f"twice the highest resonance of the design model "
                       f"({found.max() / (2 * math.pi):.4g} Hz); use T < {limit:.4g} s "
                       "(Sec. 6.4.3)", SamplingWarning, stacklevel=2)
+    w_max = float(found.max()) if found.size else 0.0
+    substeps = max(1, math.ceil(w_max * sample_time / 0.5))
     return NocLqgController(model=model, reference=reference, sample_time=float(sample_time),
+                            predictor_substeps=substeps,
                             angles=angles, A_e=A_e, E_e=E_e, B=Bs, K=Ks, H=Hs, C=C,
                             options=options, input_limit=float(input_limit),
                             initial_estimate=initial_estimate, open_loop_resonances=found)

@@ -1,0 +1,153 @@
+"""The NOC-LQG controller of Fig. 6.1 (Secs. 6.2-6.3).
+
+References: the rigid four-bar's inverse dynamics by the power balance
+(:class:`~flexmech.mechanisms.fourbar.rigid.RigidFourBar`, itself checked against a
+Lagrange-multiplier formulation) for the NOC-filtered feedforward; the generalized symmetric
+eigenproblem ``K'' x = w^2 M'' x`` (scipy.linalg.eigh) for the design model; SciPy's shift-form
+DARE against the Euler Riccati iteration (``S_e = S_q``, ``H_e = H_q / T``, eq. 6.16); the
+discrete-time stability criterion (spectral radius < 1) for the frozen LQG loops.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flexmech.control.digital import SamplingWarning, digital_kalman, digital_lqr, resonances
+from flexmech.control.noc_lqg import (
+    NocLqgOptions,
+    bryson_weights,
+    design_noc_lqg,
+    linear_model,
+)
+from flexmech.errors import ConfigError, DesignError
+from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+from flexmech.simulation.fourbar_loop import curvature_row
+from flexmech.simulation.trajectories import CrankSpeedReference
+
+T = 0.005
+
+
+def _model(nodes):
+    config = load_config(preset="cho1995-fourbar",
+                         overrides=[f"coupler.nodes={nodes}", f"rocker.nodes={nodes}"])
+    return FourBarModel(from_config(config))
+
+
+@pytest.fixture(scope="module")
+def model3():
+    return _model(3)
+
+
+def _outputs(model, nodes):
+    n = 2 * model.num_dof
+    mid = (nodes - 1) // 2
+    C = np.array([np.eye(n)[0], curvature_row(model, "coupler", mid),
+                  curvature_row(model, "rocker", mid)])
+    return C, np.array([2 * math.pi / 4096 / math.sqrt(12), 2e-4, 2e-4])
+
+
+def _design(model, nodes, **options):
+    C, std = _outputs(model, nodes)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)
+        return design_noc_lqg(model, CrankSpeedReference(2.4166), C, std, sample_time=T,
+                              options=NocLqgOptions(**options))
+
+
+def test_noc_filtered_reference_forces_are_the_rigid_inverse_dynamics(model3):
+    # p^T N_r^T w_r, w_r the decoupled forces of the rigid motion: the constraint forces drop
+    # out (eq. 4.60) and what remains is the torque of the rigid four-bar (power balance).
+    controller = _design(model3, 3, schedule_points=1)
+    rigid = RigidFourBar.from_fourbar(model3.fourbar)
+    r = model3.num_dof
+    for angle, rate, acc in [(0.0, 2.4166, 0.0), (1.3, -1.0, 4.0), (4.9, 5.0, -2.0),
+                             (6.2, 2.4166, 0.5)]:
+        x_ref = np.zeros(2 * r)
+        x_ref[0], x_ref[r] = angle, rate
+        _, torque, _ = controller.reference_terms(x_ref, acc)
+        expected = rigid.inverse_dynamics(angle, rate, acc)
+        assert torque == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_design_model_resonances_solve_the_projected_eigenproblem(model3):
+    # M'' phi_dd + K'' phi = 0 with K'' = diag(0, Omega) (eq. 6.1 projected by the NOC).
+    for angle in (0.0, 2.0, 5.5):
+        A, B = linear_model(model3, angle)
+        phi = np.zeros(model3.num_dof)
+        phi[0] = angle
+        mass = model3.coupled(phi, np.zeros_like(phi)).mass
+        stiffness = scipy.linalg.block_diag([[0.0]], model3.elastic_stiffness)
+        squared = scipy.linalg.eigh(stiffness, mass, eigvals_only=True)
+        expected = np.sqrt(np.sort(squared[squared > 1e-9 * squared.max()]))
+        assert resonances(A) == pytest.approx(expected, rel=1e-9)
+        # B = [0; M''^-1 p]: the unit torque's accelerations.
+        assert B[model3.num_dof:] == pytest.approx(np.linalg.solve(mass, np.eye(len(phi))[0]))
+
+
+def test_shift_dare_and_euler_riccati_give_the_same_gains(model3):
+    A, B = linear_model(model3, 1.0)
+    Q, R = bryson_weights(model3, NocLqgOptions())
+    shift = digital_lqr(A, B[:, None], Q, R, T, operator="shift", check=False)
+    euler = digital_lqr(A, B[:, None], Q, R, T, operator="euler", check=False)
+    assert shift.K == pytest.approx(euler.K, rel=1e-7)
+    C, std = _outputs(model3, 3)
+    V = np.diag(std**2) * T
+    kf_q = digital_kalman(A, C, np.eye(1) * 1e-6, V, T, G=B[:, None], operator="shift",
+                          check=False)
+    kf_e = digital_kalman(A, C, np.eye(1) * 1e-6, V, T, G=B[:, None], operator="euler",
+                          check=False)
+    assert kf_q.H / T == pytest.approx(kf_e.H, rel=1e-6)           # eq. 6.16
+
+
+def test_schedule_interpolates_periodically(model3):
+    controller = _design(model3, 3, schedule_points=4)
+    grid = controller.angles
+    K1 = controller.schedule(grid[1])[3]
+    assert K1 == pytest.approx(controller.K[1])
+    assert controller.schedule(grid[1] + 2 * math.pi)[3] == pytest.approx(K1)
+    halfway = controller.schedule(0.5 * (grid[3] + 2 * math.pi))[3]   # between the last and 0
+    assert halfway == pytest.approx(0.5 * (controller.K[3] + controller.K[0]))
+
+
+def test_frozen_loops_are_stable_at_every_scheduling_angle():
+    # 5 nodes at 200 Hz: below twice the 130-143 Hz third modes, yet each frozen design
+    # (predictor-form LQG with the Euler gains, eq. 6.10 and 6.22) has spectral radius < 1.
+    model = _model(5)
+    controller = _design(model, 5, schedule_points=6)
+    C = controller.C
+    n = controller.num_states
+    for s in range(controller.angles.size):
+        Aq = np.eye(n) + T * controller.A_e[s]
+        Bq = T * controller.E_e[s] @ controller.B[s][:, None]
+        K = controller.K[s][None, :]
+        H = T * controller.H[s]
+        loop = np.block([[Aq, -Bq @ K], [H @ C, Aq - Bq @ K - H @ C]])
+        assert np.max(np.abs(np.linalg.eigvals(loop))) < 1.0
+
+
+def test_slow_sampling_warns_and_aliasing_is_refused(model3):
+    C, std = _outputs(model3, 3)
+    reference = CrankSpeedReference(2.4166)
+    w = resonances(linear_model(model3, 0.0)[0])
+    with pytest.warns(SamplingWarning, match="slower than twice the highest resonance"):
+        design_noc_lqg(model3, reference, C, std, sample_time=0.05,
+                       options=NocLqgOptions(schedule_points=1))
+    with pytest.raises(DesignError, match="scheduling crank angle.*aliased"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SamplingWarning)
+            design_noc_lqg(model3, reference, C, std, sample_time=math.pi / w[0],
+                           options=NocLqgOptions(schedule_points=1))
+
+
+def test_options_report_every_problem():
+    with pytest.raises(ConfigError) as info:
+        NocLqgOptions(max_torque=-1.0, estimator="oracle", schedule_points=0)
+    text = str(info.value)
+    assert "controller.max_torque" in text and "controller.estimator" in text
+    assert "controller.schedule_points" in text

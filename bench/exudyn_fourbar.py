@@ -131,22 +131,33 @@ def _crank_rigid_body(fourbar: FourBar) -> tuple[float, float, float]:
     return mass, centre, inertia
 
 
-def simulate_exudyn(fourbar: FourBar, crank: CrankTrajectory, *, duration: float, elements: int,
-                    step: float, sample_step: float, spectral_radius: float = 0.9,
-                    axial_stiffness: float = AXIAL_STIFFNESS) -> Run:
-    """The four-bar in Exudyn with ANCF cable coupler and rocker under the prescribed crank.
+@dataclass
+class ExudynModel:
+    """An assembled Exudyn system of the four-bar and the indices of its outputs."""
+
+    system_container: object
+    mbs: object
+    curvature_sensors: list      #: [[left, right] element sensors at midspan] for coupler, rocker
+    axial_sensors: list          #: midspan axial-force sensors of coupler, rocker
+
+
+def build_exudyn(fourbar: FourBar, crank: CrankTrajectory, *, elements: int,
+                 axial_stiffness: float = AXIAL_STIFFNESS) -> ExudynModel:
+    """The four-bar in Exudyn with ANCF cable coupler and rocker under the prescribed crank
+    (module docstring), assembled in the undeformed configuration at ``theta2(0)``.
 
     Parameters
     ----------
     fourbar : FourBar
         Rigid crank, flexible coupler and rocker (the preset's layout); only its geometry,
-        masses, EI and branch are used (nodes and the shortening switches are flexmech's).
+        masses, EI, damping and branch are used (nodes and the shortening switches are
+        flexmech's).
     crank : CrankTrajectory
         ``theta2(t)``; the linkage starts undeformed at rest at ``theta2(0)``.
     elements : int
         ANCF elements per flexible link, even (midspan is a node).
-    step, sample_step : float
-        Fixed time step and output period [s].
+    axial_stiffness : float
+        ``EA`` [N].
     """
     import exudyn as exu
     from exudyn.itemInterface import (
@@ -248,7 +259,25 @@ def simulate_exudyn(fourbar: FourBar, crank: CrankTrajectory, *, duration: float
         writeToFile=False, outputVariableType=exu.OutputVariableType.ForceLocal))
         for objects in (coupler_elements, rocker_elements)]
     mbs.Assemble()
+    return ExudynModel(SC, mbs, sensors, axial)
 
+
+def simulate_exudyn(fourbar: FourBar, crank: CrankTrajectory, *, duration: float, elements: int,
+                    step: float, sample_step: float, spectral_radius: float = 0.9,
+                    axial_stiffness: float = AXIAL_STIFFNESS) -> Run:
+    """Midspan curvatures of the Exudyn model (:func:`build_exudyn`) under the prescribed crank.
+
+    Parameters
+    ----------
+    duration, step, sample_step : float
+        End time, fixed time step and output period [s].
+    spectral_radius : float
+        Generalized-alpha ``rho_inf`` (< 1 for index-3 constraints).
+    """
+    import exudyn as exu
+
+    model = build_exudyn(fourbar, crank, elements=elements, axial_stiffness=axial_stiffness)
+    mbs, sensors, axial = model.mbs, model.curvature_sensors, model.axial_sensors
     settings = exu.SimulationSettings()
     settings.timeIntegration.endTime = duration
     settings.timeIntegration.numberOfSteps = int(round(duration / step))
@@ -287,6 +316,43 @@ def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: flo
     # Equally spaced nodes, an odd count: midspan is node (n - 1) / 2 (ends included).
     return Run(time=res.time, coupler=coupler[:, coupler.shape[1] // 2],
                rocker=rocker[:, rocker.shape[1] // 2], wall_time=wall)
+
+
+def frozen_modes(fourbar: FourBar, speed: float, *, angles: int = 24) -> dict:
+    """Why the variants differ: the linearized elastic equations of flexmech about the rigid
+    motion (``q = q_dot = 0``, crank at ``theta2`` turning at ``speed``, no crank acceleration),
+    frozen at ``angles`` crank angles over a turn.
+
+    The Jacobian of :meth:`FourBarModel.prescribed_dynamics` by central differences (step 1e-6,
+    truncation ~1e-12 relative to its entries of order omega^2 ~ 1e4) gives eigenvalues
+    ``lambda = sigma +- i omega``. Returns the range of the two lowest bending frequencies
+    [rad/s] and the largest ``sigma`` [1/s] (> 0: locally growing, e.g. two modes coalescing
+    under the axial joint loads), with the crank angles [rad] where ``sigma > 0``.
+    """
+    model = FourBarModel(fourbar)
+    size = 2 * model.num_elastic
+    step = 1e-6
+    lowest, growth, growing = [], [], []
+    for theta2 in np.linspace(0.0, 2 * math.pi, angles, endpoint=False):
+        J = np.empty((size, size))
+        for j in range(size):
+            e = np.zeros(size)
+            e[j] = step
+            J[:, j] = (model.prescribed_dynamics(0.0, e, (theta2, speed, 0.0))
+                       - model.prescribed_dynamics(0.0, -e, (theta2, speed, 0.0))) / (2 * step)
+        eig = np.linalg.eigvals(J)
+        omegas = np.sort(np.abs(eig.imag))
+        lowest.append(omegas[::2][:2])            # each frequency appears as a +- pair
+        sigma = float(np.max(eig.real))
+        growth.append(sigma)
+        if sigma > 1e-6 * omegas[-1]:
+            growing.append(float(theta2))
+    lowest = np.array(lowest)
+    return {"first_frequency_range_rad_s": [float(lowest[:, 0].min()), float(lowest[:, 0].max())],
+            "second_frequency_range_rad_s": [float(lowest[:, 1].min()), float(lowest[:, 1].max())],
+            "max_growth_rate_1_s": max(growth), "growing_at_crank_angles_rad": growing,
+            "nearest_crank_harmonic": int(round(float(np.mean(lowest[:, 0])) / speed)),
+            "nodes_per_link": fourbar.coupler.nodes}
 
 
 def _relative(value: float, reference: float) -> float:
@@ -366,6 +432,14 @@ def run_speed(speed: float, *, spin_up_time: float, revolutions: float, elements
                 "coupler_max_history_difference": diffs[0],
                 "rocker_max_history_difference": diffs[1],
                 "wall_time_s": run.wall_time, "method": method, "rtol": flexmech_rtol})
+    case["frozen_modes"] = {}
+    for variant, chord in (("thesis", False), ("chord-shortening", True)):
+        f, _ = fourbar_from_preset(nodes=min(nodes), chord_shortening=chord)
+        modes = frozen_modes(f, speed)
+        case["frozen_modes"][variant] = modes
+        log(f"  frozen modes {variant}: first {modes['first_frequency_range_rad_s']}, second "
+            f"{modes['second_frequency_range_rad_s']} rad/s, max growth "
+            f"{modes['max_growth_rate_1_s']:.3g} 1/s")
     case["matched_accuracy"] = _matched(case)
     return case
 
@@ -412,6 +486,12 @@ def _table(report: dict) -> str:
                          f"{f['coupler_amplitude']:9.5f} {f['coupler_deviation_from_exudyn']:+8.2%} "
                          f"{f['rocker_amplitude']:9.5f} {f['rocker_deviation_from_exudyn']:+8.2%} "
                          f"{f['wall_time_s']:8.2f}")
+        for variant, modes in case["frozen_modes"].items():
+            lines.append(f"frozen-time modes, {variant}: first bending {modes['first_frequency_range_rad_s'][0]:.1f}"
+                         f"-{modes['first_frequency_range_rad_s'][1]:.1f} rad/s, second "
+                         f"{modes['second_frequency_range_rad_s'][0]:.1f}-{modes['second_frequency_range_rad_s'][1]:.1f}"
+                         f" rad/s (crank harmonic ~{modes['nearest_crank_harmonic']}), max growth rate "
+                         f"{modes['max_growth_rate_1_s']:.3g} 1/s")
         for m in case["matched_accuracy"]:
             lines.append(f"B3 {m['variant']} {m['nodes_per_link']} nodes (error {m['flexmech_error']:.2%}, "
                          f"{m['flexmech_wall_time_s']:.2f} s) vs Exudyn {m['exudyn_elements_per_link']} el "

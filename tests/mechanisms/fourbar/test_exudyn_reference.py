@@ -53,3 +53,28 @@ def test_chord_shortening_matches_the_ancf_model_within_10_percent():
     reference = fine.amplitudes(spin_up)
     assert coarse.amplitudes(spin_up) == pytest.approx(reference, rel=0.02)
     assert ours.amplitudes(spin_up) == pytest.approx(reference, rel=0.10)
+
+
+def test_exudyn_model_has_the_closed_form_pinned_pinned_frequencies():
+    """The reference model itself, at rest with the crank held by its drive constraint: with A
+    and O4 fixed and inextensible links the triangle A-B-O4 fixes B, so coupler and rocker
+    vibrate as independent pinned-pinned Euler-Bernoulli beams, omega_n = (n pi / a)^2
+    sqrt(EI / m) (closed form). This checks the lengths, masses per length, EI and pins that
+    the Exudyn model takes from the preset. Tolerance 0.5 %: the finite EA of the links lets B
+    move a little (measured: first modes 0.05 % and second modes 0.25 % low with EA = 6.39e6 N,
+    both < 1e-5 with EA x 100); the 8 cubic elements per link add < 1e-5."""
+    import math
+
+    import numpy as np
+
+    bench = _bench_module()
+    fourbar, config = bench.fourbar_from_preset()
+    crank = CrankTrajectory(SpinUpProfile(8.0, 1.0), config["drive"]["initial_angle"])
+    model = bench.build_exudyn(fourbar, crank, elements=8)
+    values, _ = model.mbs.ComputeODE2Eigenvalues()
+    omegas = np.sqrt(np.abs(values))
+    omegas = omegas[omegas > 1.0][:4]            # drop the numerically zero ones
+    expected = sorted((n * math.pi / link.length) ** 2
+                      * math.sqrt(link.flexural_rigidity / link.mass_per_length)
+                      for link in (fourbar.coupler, fourbar.rocker) for n in (1, 2))
+    assert omegas == pytest.approx(expected, rel=5e-3)

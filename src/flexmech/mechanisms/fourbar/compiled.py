@@ -1,0 +1,878 @@
+"""Compiled (Numba) equations of motion of the flexible four-bar: the hot path of every run.
+
+Same equations as :mod:`flexmech.mechanisms.fourbar.dynamics` (eqs. 4.46-4.67), the per-link
+terms of :mod:`flexmech.mechanisms.links` (Tables 4.1-4.2) and the NOC of
+:mod:`flexmech.mechanisms.fourbar.noc` (eqs. 3.70-3.80), written as ``@njit(cache=True)``
+kernels over arrays extracted once from a :class:`FourBarModel` by :func:`compile_model`.
+``tests/mechanisms/fourbar/test_compiled.py`` checks them against the plain path entry by entry.
+
+What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 6, B5):
+
+* **Structure of the NOC.** Of the ``N`` rows of ``N`` (eq. 3.75) only five are dense: the
+  crank angle, the coupler origin ``p3`` (2 rows, eq. 3.70 at ``x = a2``) and the ERLS angles
+  ``theta3, theta4`` (from the 2x2 loop Jacobian); the ground pivots ``p2, p4`` are zero rows
+  and every curvature row is a row of the identity. ``M'' = N^T M N`` is therefore assembled
+  link by link as ``D^T M_dd D + D^T M_dq P + P^T M_qd D + P^T M_qq P`` (``D`` the <= 3 dense
+  rows of the link, ``P`` the selection of its curvatures) in ``O(r^2)``, never forming the
+  ``(N, N)`` block-diagonal ``M`` or the ``(N, r)`` ``N``.
+* **``N_dot v`` without ``N_dot``.** The right-hand side needs only ``N_dot v``; with
+  ``J N_theta + G = 0`` it is ``-J^-1 (J_dot [theta3_dot, theta4_dot] + G_dot v)`` in ``O(r)``.
+* **A rank-11 mass matrix update** (:func:`_structured_solve`). Without shortening of a
+  flexible link its ``M_qq = Gamma`` is constant (Table 4.2), so
+  ``M'' = G + L C L^T`` with ``G = diag(g0, Gamma_2, Gamma_3, Gamma_4)`` constant and inverted
+  once, ``L = [D^T, P^T M_qd, e0]`` of width 11 (five non-zero dense rows of ``N``) and
+  ``C = [[M_dd, I, 0], [I, 0, 0], [0, 0, -g0]]``. The Woodbury identity then solves ``M'' v_dot = b`` in
+  ``O(nodes^2)`` instead of the ``O(nodes^3)`` of a dense Cholesky. The dense Cholesky is used
+  for small ``r`` (where it is faster) and whenever a flexible link shortens (its ``M_qq``
+  depends on ``q``).
+
+Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
+close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
+The Python wrappers turn a non-zero status into the same :class:`~flexmech.errors.ModelError`
+as the plain path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from flexmech.errors import ModelError
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.kinematics import link_ends
+
+#: Status codes of the kernels.
+OK, CANNOT_CLOSE, SINGULAR = 0, 1, 2
+
+#: Above this many independent coordinates the Woodbury solve replaces the dense Cholesky
+#: (measured in bench/run.py B5: the two cost the same near r = 15 on the reference machine).
+STRUCTURED_MIN_DOF = 16
+
+
+@dataclass(frozen=True)
+class CompiledFourBar:
+    """Arrays of a :class:`FourBarModel` laid out for the compiled kernels.
+
+    ``data`` is the tuple passed to every kernel (see :func:`compile_model` for its fields);
+    ``num_dof`` is ``r``. Build it with :func:`compile_model`, once per model.
+    """
+
+    model: FourBarModel
+    data: tuple
+    num_dof: int
+    structured: bool
+
+    def torque_dynamics(self, t: float, x: np.ndarray, u: float, params: object = None
+                        ) -> np.ndarray:
+        """``x_dot`` for ``x = [phi, v]`` under crank torque ``u`` [N m] (eq. 4.67), (2 r,).
+
+        Same contract as :meth:`FourBarModel.torque_dynamics`.
+        """
+        out = np.empty(2 * self.num_dof)
+        status = torque_rhs(np.asarray(x, dtype=float), float(u), self.data, out)
+        _check(status, x[0])
+        return out
+
+    def prescribed_dynamics(self, t: float, x: np.ndarray, u: tuple[float, float, float],
+                            params: object = None) -> np.ndarray:
+        """``x_dot`` for the elastic state ``x = [q, q_dot]`` under the crank motion ``u``."""
+        out = np.empty(2 * (self.num_dof - 1))
+        theta, rate, acc = (float(c) for c in u)
+        status, _ = prescribed_rhs(np.asarray(x, dtype=float), theta, rate, acc, self.data, out)
+        _check(status, theta)
+        return out
+
+    def prescribed_torque(self, t: float, x: np.ndarray, u: tuple[float, float, float],
+                          params: object = None) -> float:
+        """The crank torque [N m] of the prescribed motion ``u`` at the elastic state ``x``."""
+        out = np.empty(2 * (self.num_dof - 1))
+        theta, rate, acc = (float(c) for c in u)
+        status, torque = prescribed_rhs(np.asarray(x, dtype=float), theta, rate, acc,
+                                        self.data, out)
+        _check(status, theta)
+        return torque
+
+    def coupled(self, phi: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(M'', rhs)`` of eq. (4.61) (no torque): as :meth:`FourBarModel.coupled`."""
+        r = self.num_dof
+        mass = np.zeros((r, r))
+        rhs = np.zeros(r)
+        status = coupled_terms(np.asarray(phi, dtype=float), np.asarray(v, dtype=float),
+                               self.data, mass, rhs)
+        _check(status, phi[0])
+        return mass, rhs
+
+    def noc(self, phi: np.ndarray) -> np.ndarray:
+        """``N(phi)`` (N, r) (eq. 3.75), as :func:`flexmech.mechanisms.fourbar.noc.noc`."""
+        layout = self.model.layout
+        N = np.zeros((layout.size, self.num_dof))
+        status = noc_matrix(np.asarray(phi, dtype=float), self.data, N)
+        _check(status, phi[0])
+        return N
+
+
+def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
+    allocates nothing): one flat array and the ``(offset, shape)`` of each view into it. One
+    flat array instead of a tuple of arrays keeps the compiled signatures small (compile time)
+    and the reference counting per call low. One model's kernels must not run concurrently."""
+    nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
+    shapes = [(3,), (3, 2), (3, 2, 2), (2,), (3, 3, r), (2, 2), (3, 2), (3, nq_max),
+              (3, 3), (3, 2), (3, 2), (3, 3), (nz, nz), (nz,), (3, r), (nq_max,),
+              (r, k), (r, k), (r,), (r,), (r,), (k, k), (k, 1),
+              (r,), (r, 10), (5, 5), (0, 0), (r, r), (r,), (r,), (r,),
+              (ne,), (ne, ne), (ne,), (ne,)]
+    meta = np.zeros((len(shapes), 4), dtype=np.int64)
+    offset = 0
+    for j, shape in enumerate(shapes):
+        size = int(np.prod(shape))
+        meta[j, 0] = offset
+        meta[j, 1:1 + len(shape)] = shape
+        offset += size
+    return np.zeros(offset), meta
+
+
+@njit(cache=True)
+def _w1(ws, meta, j):
+    o = meta[j, 0]
+    return ws[o:o + meta[j, 1]]
+
+
+@njit(cache=True)
+def _w2(ws, meta, j):
+    o, a, b = meta[j, 0], meta[j, 1], meta[j, 2]
+    return ws[o:o + a * b].reshape((a, b))
+
+
+@njit(cache=True)
+def _w3(ws, meta, j):
+    o, a, b, c = meta[j, 0], meta[j, 1], meta[j, 2], meta[j, 3]
+    return ws[o:o + a * b * c].reshape((a, b, c))
+
+
+def _check(status: int, theta2: float) -> None:
+    if status == CANNOT_CLOSE:
+        raise ModelError(f"the loop cannot close at crank angle theta2 = {float(theta2):.6g} "
+                         "rad: B^2 - AC < 0 (eqs. 3.25-3.31)")
+    if status == SINGULAR:
+        raise ModelError(f"singular configuration at theta2 = {float(theta2):.6g} rad: coupler "
+                         "and rocker are collinear (det J = 0, eq. 7.2)")
+
+
+def compile_model(model: FourBarModel, *, structured: bool | None = None) -> CompiledFourBar:
+    """Extract the arrays of ``model`` once for the compiled kernels.
+
+    Parameters
+    ----------
+    model : FourBarModel
+    structured : bool, optional
+        Force the Woodbury solve (``True``) or the dense Cholesky (``False``). Default: Woodbury
+        when ``r >= STRUCTURED_MIN_DOF`` and no flexible link shortens. Forcing ``True`` with a
+        shortening flexible link is an error (its ``M_qq`` is not constant).
+
+    Notes
+    -----
+    ``data`` holds, in order: ``ints = [r, branch, nq0, nq1, nq2, K0, K1, K2, short0, short1,
+    short2, structured]``; ``floats = [a1, a2, a3, a4, mass0, mass1, mass2]``; per-link arrays
+    padded to the largest link (``quad_x (3, K)``, ``quad_w (3, K)``, ``Phi (3, K, nq)``,
+    ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``, ``int_Phi (3, nq)``, ``Omega``, ``Lambda``
+    (zeroed without damping), ``Upsilon`` and ``tip (3, nq)`` of the link ends); and the inverse
+    of the constant ``G`` of the Woodbury solve (``(r, r)``, zeros when unused).
+    """
+    fourbar = model.fourbar
+    links = model.links
+    ends = link_ends(fourbar)
+    nq = [link.num_elastic for link in links]
+    quads = [link._quad for link in links]
+    K = [q.x.size for q in quads]
+    nq_max, K_max = max(max(nq), 1), max(K)
+    quad_x = np.zeros((3, K_max))
+    quad_w = np.zeros((3, K_max))
+    Phi = np.zeros((3, K_max, nq_max))
+    S = np.zeros((3, K_max, nq_max, nq_max))
+    Gamma = np.zeros((3, nq_max, nq_max))
+    int_Phi = np.zeros((3, nq_max))
+    Omega = np.zeros((3, nq_max, nq_max))
+    Lambda = np.zeros((3, nq_max, nq_max))
+    Ups = np.zeros((3, nq_max, nq_max))
+    tip = np.zeros((3, nq_max))
+    short = [bool(link.axial_shortening) for link in links]
+    for i, (link, quad, end) in enumerate(zip(links, quads, ends, strict=True)):
+        n, k = nq[i], K[i]
+        quad_x[i, :k] = quad.x
+        quad_w[i, :k] = quad.w
+        Phi[i, :k, :n] = quad.Phi
+        S[i, :k, :n, :n] = quad.S
+        Gamma[i, :n, :n] = quad.Gamma
+        int_Phi[i, :n] = quad.int_Phi
+        Omega[i, :n, :n] = link.stiffness
+        if model.include_damping:
+            Lambda[i, :n, :n] = link.damping
+        if end.shortening != short[i]:
+            raise ModelError("link model and loop closure disagree on the shortening of link "
+                             f"{i}; rebuild the FourBarModel")
+        Ups[i, :n, :n] = end.Upsilon
+        tip[i, :n] = end.tip
+    r = model.num_dof
+    can_structure = not any(s and n > 0 for s, n in zip(short, nq, strict=True))
+    if structured is None:
+        structured = can_structure and r >= STRUCTURED_MIN_DOF
+    elif structured and not can_structure:
+        raise ModelError("structured=True needs constant M_qq: no flexible link may shorten "
+                         "(crank_shortening with a flexible crank, or chord_shortening)")
+    Ginv = np.zeros((r, r))
+    if structured:
+        # G = diag(g0, Gamma_2, Gamma_3, Gamma_4); g0 is any positive number (it is subtracted
+        # again in the rank-one column of L), chosen at the scale of the crank inertia.
+        g0 = sum(link.mass for link in links) * fourbar.crank.length ** 2
+        Ginv[0, 0] = 1.0 / g0
+        start = 1
+        for i in range(3):
+            n = nq[i]
+            if n:
+                Ginv[start:start + n, start:start + n] = np.linalg.inv(quads[i].Gamma)
+            start += n
+    ints = np.array([r, fourbar.branch, *nq, *K, *(int(s) for s in short), int(structured)],
+                    dtype=np.int64)
+    floats = np.array([fourbar.ground_length, *(spec.length for spec in fourbar.links),
+                       *(q.mass for q in quads)], dtype=float)
+    data = (ints, floats, quad_x, quad_w, Phi, S, Gamma, int_Phi, Omega, Lambda, Ups, tip, Ginv,
+            *_workspace(r, nq_max))
+    return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
+
+
+# ============================================================================ kernels
+#: The non-zero dense rows of N as (link, row of [p_x, p_y, theta]): crank angle, coupler
+#: origin p3 (x, y), coupler angle, rocker angle. The ground pivots p2, p4 have zero rows.
+_PAIR_LINK = np.array([0, 1, 1, 1, 2])
+_PAIR_ROW = np.array([2, 0, 1, 2, 2])
+
+@njit(cache=True)
+def _half_angle(A, B, C, K):
+    """``2 atan2(-B + K sqrt(B^2 - AC), A)`` (eqs. 3.30-3.31); ``nan`` if it cannot close."""
+    disc = B * B - A * C
+    scale = max(abs(A), abs(B), abs(C), 1.0)
+    if disc < -1e-12 * scale * scale:
+        return math.nan
+    return 2.0 * math.atan2(-B + K * math.sqrt(max(disc, 0.0)), A)
+
+
+@njit(cache=True)
+def _end_r(i, q, off, n, short, length, Ups, tip, out):
+    """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
+    s = 0.0
+    if short:
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += Ups[i, a, b] * q[off + b]
+            s += q[off + a] * acc
+        s *= 0.5
+    u = 0.0
+    for a in range(n):
+        u += tip[i, a] * q[off + a]
+    out[0] = length - s
+    out[1] = u
+
+
+@njit(cache=True)
+def _kinematics(phi, data, theta, rr, R, p3):
+    """Loop closure (eqs. 3.13-3.34): frame angles ``theta (3,)``, link ends ``rr (3, 2)``,
+    rotations ``R (3, 2, 2)`` and the coupler origin ``p3 (2,)``. Returns a status."""
+    ints, floats, Ups, tip = data[0], data[1], data[10], data[11]
+    branch = ints[1]
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        tmp = rr[i]
+        _end_r(i, phi, off, n, ints[8 + i] == 1, floats[1 + i], Ups, tip, tmp)
+        off += n
+    theta2 = phi[0]
+    c, s = math.cos(theta2), math.sin(theta2)
+    p3[0] = c * rr[0, 0] - s * rr[0, 1]
+    p3[1] = s * rr[0, 0] + c * rr[0, 1]
+    a2p = math.hypot(p3[0], p3[1])
+    psi2 = math.atan2(p3[1], p3[0])
+    d = psi2 - theta2
+    psi2 = theta2 + math.atan2(math.sin(d), math.cos(d))
+    a1, a3p, a4p = floats[0], rr[1, 0], rr[2, 0]
+    c, s = math.cos(psi2), math.sin(psi2)
+    k1 = (a1 * a1 + a2p * a2p - a3p * a3p + a4p * a4p) / (2 * a2p * a4p)
+    k2 = a1 / a2p
+    k3 = a1 / a4p
+    k1p = (a1 * a1 + a2p * a2p + a3p * a3p - a4p * a4p) / (2 * a2p * a3p)
+    k3p = a1 / a3p
+    theta4 = _half_angle(k1 - k2 + (1 - k3) * c, -s, k1 + k2 - (1 + k3) * c, branch)
+    theta3 = _half_angle(k1p + k2 - (k3p + 1) * c, s, k1p - k2 - (k3p - 1) * c, -branch)
+    if math.isnan(theta3) or math.isnan(theta4):
+        return 1
+    theta[0], theta[1], theta[2] = theta2, theta3, theta4
+    for i in range(3):
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        R[i, 0, 0] = c
+        R[i, 0, 1] = -s
+        R[i, 1, 0] = s
+        R[i, 1, 1] = c
+    return 0
+
+
+@njit(cache=True)
+def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
+    """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
+    theta]`` of ``N`` for crank, coupler, rocker. Also ``J^-1 (2, 2)``, ``E R_i r_i (3, 2)``
+    and the top rows ``-(Upsilon q)`` of ``dr/dq`` (``rq_top (3, nq)``). Returns a status."""
+    ints, Ups, tip = data[0], data[10], data[11]
+    r = ints[0]
+    for i in range(3):
+        # E R r = [-(R r)_y, (R r)_x]
+        x = R[i, 0, 0] * rr[i, 0] + R[i, 0, 1] * rr[i, 1]
+        y = R[i, 1, 0] * rr[i, 0] + R[i, 1, 1] * rr[i, 1]
+        ERr[i, 0] = -y
+        ERr[i, 1] = x
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        for a in range(n):
+            acc = 0.0
+            if ints[8 + i] == 1:
+                for b in range(n):
+                    acc += Ups[i, a, b] * phi[off + b]
+            rq_top[i, a] = -acc
+        off += n
+    J00, J10 = ERr[1, 0], ERr[1, 1]
+    J01, J11 = -ERr[2, 0], -ERr[2, 1]
+    det = J00 * J11 - J01 * J10
+    scale = math.hypot(rr[1, 0], rr[1, 1]) * math.hypot(rr[2, 0], rr[2, 1])
+    if abs(det) < 1e-12 * scale:
+        return 2
+    Jinv[0, 0] = J11 / det
+    Jinv[0, 1] = -J01 / det
+    Jinv[1, 0] = -J10 / det
+    Jinv[1, 1] = J00 / det
+    for i in range(3):
+        for a in range(3):
+            for b in range(r):
+                Dn[i, a, b] = 0.0
+    Dn[0, 2, 0] = 1.0
+    # G (2, r): col 0 = E R0 r0; crank elastic R0 r_q0; coupler R1 r_q1; rocker -R2 r_q2.
+    # Rows p3 of N: col 0 = E R0 r0, crank elastic = R0 r_q0 (eq. 3.70 at x = a2).
+    Dn[1, 0, 0] = ERr[0, 0]
+    Dn[1, 1, 0] = ERr[0, 1]
+    G0 = ERr[0, 0]
+    G1 = ERr[0, 1]
+    Dn[1, 2, 0] = -(Jinv[0, 0] * G0 + Jinv[0, 1] * G1)
+    Dn[2, 2, 0] = -(Jinv[1, 0] * G0 + Jinv[1, 1] * G1)
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        sign = -1.0 if i == 2 else 1.0
+        for a in range(n):
+            gx = sign * (R[i, 0, 0] * rq_top[i, a] + R[i, 0, 1] * tip[i, a])
+            gy = sign * (R[i, 1, 0] * rq_top[i, a] + R[i, 1, 1] * tip[i, a])
+            if i == 0:
+                Dn[1, 0, off + a] = gx
+                Dn[1, 1, off + a] = gy
+            Dn[1, 2, off + a] = -(Jinv[0, 0] * gx + Jinv[0, 1] * gy)
+            Dn[2, 2, off + a] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
+        off += n
+    return 0
+
+
+@njit(cache=True)
+def noc_matrix(phi, data, N):
+    """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
+    ints = data[0]
+    r = ints[0]
+    ws, meta = data[13], data[14]
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status != 0:
+        return status
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    if status != 0:
+        return status
+    row = 0
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        for a in range(3):
+            for b in range(r):
+                N[row + a, b] = Dn[i, a, b]
+        for a in range(n):
+            N[row + 3 + a, off + a] = 1.0
+        row += 3 + n
+        off += n
+    return 0
+
+
+@njit(cache=True)
+def _link_terms(i, theta_i, omega, q, qd, off, pdot, data, Mi, hi):
+    """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
+    :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
+    ints = data[0]
+    n = ints[2 + i]
+    Kp = ints[5 + i]
+    short = ints[8 + i] == 1
+    mass = data[1][4 + i]
+    X, W, Phi, S = data[2], data[3], data[4], data[5]
+    Gamma, int_Phi, Omega, Lambda = data[6], data[7], data[8], data[9]
+    c, s = math.cos(theta_i), math.sin(theta_i)
+    nz = 3 + n
+    for a in range(nz):
+        hi[a] = 0.0
+        for b in range(nz):
+            Mi[a, b] = 0.0
+    sum_wu = 0.0
+    sum_wxs = 0.0
+    m22 = 0.0
+    sg1 = 0.0
+    sg2 = 0.0
+    h2 = 0.0
+    om2 = omega * omega
+    Sq = _w1(data[13], data[14], 15)
+    for k in range(Kp):
+        w = W[i, k]
+        u = 0.0
+        ud = 0.0
+        for a in range(n):
+            u += Phi[i, k, a] * q[off + a]
+            ud += Phi[i, k, a] * qd[off + a]
+        xs = X[i, k]
+        g1 = -om2 * xs - 2.0 * omega * ud
+        g2 = -om2 * u
+        if short:
+            sq = 0.0
+            sdot = 0.0
+            sqd = 0.0
+            for a in range(n):
+                acc = 0.0
+                accd = 0.0
+                for b in range(n):
+                    acc += S[i, k, a, b] * q[off + b]
+                    accd += S[i, k, a, b] * qd[off + b]
+                Sq[a] = acc
+                sq += q[off + a] * acc
+                sdot += acc * qd[off + a]
+                sqd += qd[off + a] * accd
+            xs -= 0.5 * sq
+            g1 = -om2 * xs - 2.0 * omega * ud - sqd
+            g2 = -om2 * u - 2.0 * omega * sdot
+        wxs, wu = w * xs, w * u
+        sum_wu += wu
+        sum_wxs += wxs
+        m22 += wxs * xs + wu * u
+        wg1, wg2 = w * g1, w * g2
+        sg1 += wg1
+        sg2 += wg2
+        h2 += wg2 * xs - wg1 * u
+        for a in range(n):
+            Mi[2, 3 + a] += wxs * Phi[i, k, a]
+            hi[3 + a] += wg2 * Phi[i, k, a]
+        if short:
+            for a in range(n):
+                Mi[2, 3 + a] += wu * Sq[a]
+                hi[3 + a] -= wg1 * Sq[a]
+                Mi[0, 3 + a] -= w * Sq[a]      # first row of int m B, rotated below
+                for b in range(n):
+                    Mi[3 + a, 3 + b] += w * Sq[a] * Sq[b]
+    Mi[0, 0] = mass
+    Mi[1, 1] = mass
+    Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
+    Mi[1, 2] = s * (-sum_wu) + c * sum_wxs
+    Mi[2, 2] = m22
+    for a in range(n):
+        top = Mi[0, 3 + a]                     # -(w @ Sq)_a, zero without shortening
+        Mi[0, 3 + a] = c * top - s * int_Phi[i, a]
+        Mi[1, 3 + a] = s * top + c * int_Phi[i, a]
+        for b in range(n):
+            Mi[3 + a, 3 + b] += Gamma[i, a, b]
+    for a in range(3):
+        for b in range(a + 1, nz):
+            Mi[b, a] = Mi[a, b]
+    for a in range(n):
+        for b in range(a + 1, n):
+            avg = 0.5 * (Mi[3 + a, 3 + b] + Mi[3 + b, 3 + a])
+            Mi[3 + a, 3 + b] = avg
+            Mi[3 + b, 3 + a] = avg
+    hi[0] = c * sg1 - s * sg2
+    hi[1] = s * sg1 + c * sg2
+    hi[2] = h2
+    for a in range(n):
+        acc = 0.0
+        for b in range(n):
+            acc += Omega[i, a, b] * q[off + b] + Lambda[i, a, b] * qd[off + b]
+        hi[3 + a] += acc
+
+
+@njit(cache=True)
+def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
+    """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
+
+    When ``Lcols`` has columns (structured solve), ``mass_out`` receives nothing and ``Lcols``
+    ``(r, 10)`` / ``Mdd_all (5, 5)`` receive the low-rank factors of ``M'' - G + g0 e0 e0^T``
+    instead (see :func:`_structured_solve`). Returns a status.
+    """
+    ints = data[0]
+    r = ints[0]
+    structured = Lcols.shape[1] > 0
+    ws, meta = data[13], data[14]
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status != 0:
+        return status
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    if status != 0:
+        return status
+    Uq, tip = data[10], data[11]
+    # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
+    zd, Rr_dot = _w2(ws, meta, 8), _w2(ws, meta, 9)
+    Rrq_qd, bias = _w2(ws, meta, 10), _w2(ws, meta, 11)
+    for i in range(3):
+        for a in range(3):
+            acc = 0.0
+            for b in range(r):
+                acc += Dn[i, a, b] * v[b]
+            zd[i, a] = acc
+    # N_dot v on the dense rows (module notes): d/dt(R r) and d/dt(R r_q) q_dot.
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        w = zd[i, 2]
+        # R r_q q_dot
+        tq = 0.0
+        bq = 0.0
+        for a in range(n):
+            tq += rq_top[i, a] * v[off + a]
+            bq += tip[i, a] * v[off + a]
+        Rr_dot[i, 0] = w * ERr[i, 0] + R[i, 0, 0] * tq + R[i, 0, 1] * bq
+        Rr_dot[i, 1] = w * ERr[i, 1] + R[i, 1, 0] * tq + R[i, 1, 1] * bq
+        off += n
+    # (d/dt (R r_q)) q_dot = w E R r_q q_dot + R r_q_rate q_dot, r_q_rate = [-(Ups q_dot), 0]
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        w = zd[i, 2]
+        tq = 0.0
+        bq = 0.0
+        tqq = 0.0
+        for a in range(n):
+            tq += rq_top[i, a] * v[off + a]
+            bq += tip[i, a] * v[off + a]
+            if ints[8 + i] == 1:
+                acc = 0.0
+                for b in range(n):
+                    acc += Uq[i, a, b] * v[off + b]
+                tqq -= acc * v[off + a]
+        x = R[i, 0, 0] * tq + R[i, 0, 1] * bq
+        y = R[i, 1, 0] * tq + R[i, 1, 1] * bq
+        Rrq_qd[i, 0] = -w * y + R[i, 0, 0] * tqq
+        Rrq_qd[i, 1] = w * x + R[i, 1, 0] * tqq
+        off += n
+    w0 = v[0]
+    for i in range(3):                # N_dot v on the dense rows of each link
+        for a in range(3):
+            bias[i, a] = 0.0
+    # p3: E Rr_dot_0 v0 + Rrq_dot_0 q0_dot
+    bias[1, 0] = -Rr_dot[0, 1] * w0 + Rrq_qd[0, 0]
+    bias[1, 1] = Rr_dot[0, 0] * w0 + Rrq_qd[0, 1]
+    # theta3, theta4: -J^-1 (J_dot [w3, w4] + G_dot v)
+    w3, w4 = zd[1, 2], zd[2, 2]
+    gx = (-Rr_dot[1, 1]) * w3 - (-Rr_dot[2, 1]) * w4 + bias[1, 0] \
+        + Rrq_qd[1, 0] - Rrq_qd[2, 0]
+    gy = Rr_dot[1, 0] * w3 - Rr_dot[2, 0] * w4 + bias[1, 1] + Rrq_qd[1, 1] - Rrq_qd[2, 1]
+    bias[1, 2] = -(Jinv[0, 0] * gx + Jinv[0, 1] * gy)
+    bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
+    for a in range(r):
+        rhs_out[a] = 0.0
+        if not structured:
+            for b in range(r):
+                mass_out[a, b] = 0.0
+    Mi, hi, T1 = _w2(ws, meta, 12), _w1(ws, meta, 13), _w2(ws, meta, 14)
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
+        # a_i = M_i (N_dot v)_i + h_i + f_i; the curvature rows of N_dot are zero.
+        for a in range(3 + n):
+            acc = hi[a]
+            for b in range(3):
+                acc += Mi[a, b] * bias[i, b]
+            hi[a] = acc
+        # rhs -= N_i^T a_i
+        for b in range(r):
+            acc = 0.0
+            for a in range(3):
+                acc += Dn[i, a, b] * hi[a]
+            rhs_out[b] -= acc
+        for a in range(n):
+            rhs_out[off + a] -= hi[3 + a]
+        if structured:
+            # One (D^T row, P^T M_qd column) pair per non-zero dense row of N (_PAIRS).
+            for j in range(5):
+                if _PAIR_LINK[j] != i:
+                    continue
+                a = _PAIR_ROW[j]
+                for b in range(r):
+                    Lcols[b, j] = Dn[i, a, b]
+                    Lcols[b, 5 + j] = 0.0
+                for c in range(n):
+                    Lcols[off + c, 5 + j] = Mi[3 + c, a]
+                for jj in range(5):
+                    if _PAIR_LINK[jj] == i:
+                        Mdd_all[j, jj] = Mi[a, _PAIR_ROW[jj]]
+        else:
+            # Only the coupler has three non-zero dense rows; crank and rocker have their angle
+            # row alone (their pivots are fixed), so a0 skips the zero rows.
+            a0 = 0 if i == 1 else 2
+            # T1 = M_dd D + M_dq P   (rows a0..2, r)
+            for a in range(a0, 3):
+                for b in range(r):
+                    acc = 0.0
+                    for c in range(a0, 3):
+                        acc += Mi[a, c] * Dn[i, c, b]
+                    T1[a, b] = acc
+                for c in range(n):
+                    T1[a, off + c] += Mi[a, 3 + c]
+            # mass += D^T T1 + (P^T M_qd D) + P^T M_qq P
+            for b in range(r):
+                for e in range(r):
+                    acc = 0.0
+                    for a in range(a0, 3):
+                        acc += Dn[i, a, b] * T1[a, e]
+                    mass_out[b, e] += acc
+            for c in range(n):
+                for e in range(r):
+                    acc = 0.0
+                    for a in range(a0, 3):
+                        acc += Mi[3 + c, a] * Dn[i, a, e]
+                    mass_out[off + c, e] += acc
+                for d in range(n):
+                    mass_out[off + c, off + d] += Mi[3 + c, 3 + d]
+        off += n
+    if not structured:
+        for a in range(r):
+            for b in range(a + 1, r):
+                avg = 0.5 * (mass_out[a, b] + mass_out[b, a])
+                mass_out[a, b] = avg
+                mass_out[b, a] = avg
+    return 0
+
+
+@njit(cache=True)
+def coupled_terms(phi, v, data, mass_out, rhs_out):
+    """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
+    empty = _w2(data[13], data[14], 26)
+    return _assemble(phi, v, data, mass_out, rhs_out, empty, empty)
+
+
+@njit(cache=True)
+def cholesky_solve(A, b, n, out):
+    """Solve ``A out = b`` for SPD ``A`` (leading ``n x n``) by Cholesky; ``A`` is overwritten
+    by its factor. Returns False if ``A`` is not positive definite."""
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        if d <= 0.0:
+            return False
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * out[k]
+        out[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * out[k]
+        out[i] = s / A[i, i]
+    return True
+
+
+@njit(cache=True)
+def _lu_solve_small(A, b, n):
+    """Gaussian elimination with partial pivoting on the small Woodbury capacitance; ``b``
+    (n, m) is overwritten by the solution."""
+    m = b.shape[1]
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            for j in range(m):
+                b[k, j], b[p, j] = b[p, j], b[k, j]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            for j in range(k, n):
+                A[i, j] -= f * A[k, j]
+            for j in range(m):
+                b[i, j] -= f * b[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            s = b[k, j]
+            for i in range(k + 1, n):
+                s -= A[k, i] * b[i, j]
+            b[k, j] = s / A[k, k]
+
+
+@njit(cache=True)
+def _apply_Ginv(data, x, out):
+    """``G^-1 x`` with the block-diagonal ``G^-1`` of the structured solve (O(sum nq^2))."""
+    ints, Ginv = data[0], data[12]
+    out[0] = Ginv[0, 0] * x[0]
+    off = 1
+    for i in range(3):
+        n = ints[2 + i]
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += Ginv[off + a, off + b] * x[off + b]
+            out[off + a] = acc
+        off += n
+
+
+@njit(cache=True)
+def _structured_solve(data, Lcols, Mdd_all, b, out):
+    """Solve ``M'' out = b`` with ``M'' = G + L C L^T`` by the Woodbury identity.
+
+    ``L = [L_D (r, 5), L_Q (r, 5), e0]``: ``L_D`` the transposed non-zero dense rows of ``N``
+    (crank angle, ``p3``, ``theta3``, ``theta4``), ``L_Q`` the matching ``P^T M_qd`` columns and
+    ``e0`` the crank coordinate; ``C = [[M_dd, I, 0], [I, 0, 0], [0, 0, -g0]]``, so that
+    ``L C L^T = L_D M_dd L_D^T + L_D L_Q^T + L_Q L_D^T - g0 e0 e0^T`` (module notes), and
+    ``M''^-1 b = G^-1 b - G^-1 L (C^-1 + L^T G^-1 L)^-1 L^T G^-1 b`` with
+    ``C^-1 = [[0, I, 0], [I, -M_dd, 0], [0, 0, -1/g0]]``.
+    """
+    r = data[0][0]
+    g0 = 1.0 / data[12][0, 0]
+    k = 11
+    ws, meta = data[13], data[14]
+    L, GL = _w2(ws, meta, 16), _w2(ws, meta, 17)
+    col, res, Gb = _w1(ws, meta, 18), _w1(ws, meta, 19), _w1(ws, meta, 20)
+    cap, rhs = _w2(ws, meta, 21), _w2(ws, meta, 22)
+    for a in range(r):
+        for j in range(10):
+            L[a, j] = Lcols[a, j]
+    L[0, 10] = 1.0
+    for j in range(k):
+        for a in range(r):
+            col[a] = L[a, j]
+        _apply_Ginv(data, col, res)
+        for a in range(r):
+            GL[a, j] = res[a]
+    _apply_Ginv(data, b, Gb)
+    for a in range(k):
+        for c in range(k):
+            cap[a, c] = 0.0
+    for a in range(5):
+        cap[a, 5 + a] = 1.0
+        cap[5 + a, a] = 1.0
+        for c in range(5):
+            cap[5 + a, 5 + c] = -Mdd_all[a, c]
+    cap[10, 10] = -1.0 / g0
+    for a in range(k):
+        for c in range(k):
+            acc = 0.0
+            for e in range(r):
+                acc += L[e, a] * GL[e, c]
+            cap[a, c] += acc
+    for a in range(k):
+        acc = 0.0
+        for e in range(r):
+            acc += L[e, a] * Gb[e]
+        rhs[a, 0] = acc
+    _lu_solve_small(cap, rhs, k)
+    for e in range(r):
+        acc = Gb[e]
+        for a in range(k):
+            acc -= GL[e, a] * rhs[a, 0]
+        out[e] = acc
+
+
+@njit(cache=True)
+def accelerations(phi, v, torque, data, out):
+    """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status."""
+    ints = data[0]
+    r = ints[0]
+    ws, meta = data[13], data[14]
+    rhs = _w1(ws, meta, 23)
+    if ints[11] == 1:
+        Lcols, Mdd = _w2(ws, meta, 24), _w2(ws, meta, 25)
+        status = _assemble(phi, v, data, _w2(ws, meta, 26), rhs, Lcols, Mdd)
+        if status != 0:
+            return status
+        rhs[0] += torque
+        _structured_solve(data, Lcols, Mdd, rhs, out)
+        return 0
+    mass = _w2(ws, meta, 27)
+    status = _assemble(phi, v, data, mass, rhs, _w2(ws, meta, 26), _w2(ws, meta, 26))
+    if status != 0:
+        return status
+    rhs[0] += torque
+    if not cholesky_solve(mass, rhs, r, out):
+        return 2
+    return 0
+
+
+@njit(cache=True)
+def torque_rhs(x, torque, data, out):
+    """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
+    r = data[0][0]
+    phi = x[:r]
+    v = x[r:]
+    acc = _w1(data[13], data[14], 28)
+    status = accelerations(phi, v, torque, data, acc)
+    for a in range(r):
+        out[a] = v[a]
+        out[r + a] = acc[a]
+    return status
+
+
+@njit(cache=True)
+def prescribed_rhs(x, theta2, rate, acc, data, out):
+    """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
+    motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
+    r = data[0][0]
+    ne = r - 1
+    ws, meta = data[13], data[14]
+    phi, v = _w1(ws, meta, 29), _w1(ws, meta, 30)
+    phi[0] = theta2
+    v[0] = rate
+    for a in range(ne):
+        phi[1 + a] = x[a]
+        v[1 + a] = x[ne + a]
+    mass, rhs = _w2(ws, meta, 27), _w1(ws, meta, 23)
+    status = _assemble(phi, v, data, mass, rhs, _w2(ws, meta, 26), _w2(ws, meta, 26))
+    if status != 0:
+        return status, math.nan
+    m00 = mass[0, 0]
+    m0e, Mee, be, qdd = _w1(ws, meta, 31), _w2(ws, meta, 32), _w1(ws, meta, 33), _w1(ws, meta, 34)
+    for a in range(ne):
+        m0e[a] = mass[0, 1 + a]
+    for a in range(ne):
+        be[a] = rhs[1 + a] - mass[1 + a, 0] * acc
+        for b in range(ne):
+            Mee[a, b] = mass[1 + a, 1 + b]
+    if ne and not cholesky_solve(Mee, be, ne, qdd):
+        return 2, math.nan
+    torque = m00 * acc - rhs[0]
+    for a in range(ne):
+        torque += m0e[a] * qdd[a]
+        out[a] = x[ne + a]
+        out[ne + a] = qdd[a]
+    return 0, torque

@@ -1,0 +1,97 @@
+"""The compiled four-bar kernels agree with the plain NumPy path (issue 6).
+
+Reference values: :class:`FourBarModel` (``coupled``, ``torque_dynamics``, ``prescribed_*``) and
+:func:`flexmech.mechanisms.fourbar.noc.noc`, themselves checked against independent
+formulations in test_fourbar_dynamics.py / test_fourbar_noc.py. Tolerances: ``N``, ``M''`` and
+the right-hand side of eq. (4.61) are sums of the same products in another order, so they agree
+to a few ulp of their largest entry (1e-12 relative); the accelerations are a linear solve with
+``M''``, whose condition number (up to ~1e7 with a flexible clamped-free crank) multiplies that
+rounding, so they are compared at ``1e-15 * cond(M'')`` relative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fourbar_cases import VARIANTS, random_phi, table_7_1
+
+from flexmech.errors import ModelError
+from flexmech.mechanisms.fourbar.compiled import compile_model
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.kinematics import configuration
+from flexmech.mechanisms.fourbar.noc import noc
+
+
+def _close(a, b, rel):
+    scale = max(np.max(np.abs(a)), 1e-300) if np.size(a) else 1.0
+    return np.max(np.abs(np.asarray(a) - np.asarray(b)), initial=0.0) <= rel * scale
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+@pytest.mark.parametrize("damping", [0.0, 0.02])
+def test_compiled_matches_plain(name, damping):
+    fourbar = table_7_1(damping=damping, **VARIANTS[name])
+    model = FourBarModel(fourbar)
+    fast = compile_model(model)
+    rng = np.random.default_rng(7)
+    r = model.num_dof
+    for _ in range(3):
+        phi = random_phi(fourbar, rng)
+        v = np.concatenate([[rng.uniform(-5, 5)], rng.standard_normal(r - 1)])
+        terms = model.coupled(phi, v)
+        mass, rhs = fast.coupled(phi, v)
+        assert _close(terms.mass, mass, 1e-12)
+        assert _close(terms.rhs, rhs, 1e-12)
+        assert _close(noc(fourbar, configuration(fourbar, phi)), fast.noc(phi), 1e-12)
+        cond = max(np.linalg.cond(terms.mass), 100.0)   # >= 100 ulp for well-conditioned M
+        x = np.concatenate([phi, v])
+        assert _close(model.torque_dynamics(0.0, x, 0.4), fast.torque_dynamics(0.0, x, 0.4),
+                      1e-15 * cond)
+        elastic = np.concatenate([phi[1:], v[1:]])
+        crank = (phi[0], v[0], rng.uniform(-3, 3))
+        plain = model.prescribed_dynamics(0.0, elastic, crank)
+        assert _close(plain, fast.prescribed_dynamics(0.0, elastic, crank), 1e-15 * cond)
+        torque = model.prescribed_torque(0.0, elastic, crank)
+        assert abs(torque - fast.prescribed_torque(0.0, elastic, crank)) <= \
+            1e-15 * cond * max(abs(torque), 1.0)
+
+
+@pytest.mark.parametrize("nodes", [3, 9, 17])
+def test_structured_solve_matches_dense(nodes):
+    """The Woodbury solve (constant ``Gamma`` plus a rank-11 update) equals the dense Cholesky.
+
+    Tolerance: both are backward stable solves of the same ``M''``; their difference is bounded
+    by ``cond(M'') eps`` (cond ~ 1e3-1e5 here), far below 1e-9 relative.
+    """
+    fourbar = table_7_1(nodes=(5, nodes, nodes))
+    model = FourBarModel(fourbar)
+    dense = compile_model(model, structured=False)
+    woodbury = compile_model(model, structured=True)
+    assert woodbury.structured and not dense.structured
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x = np.concatenate([random_phi(fourbar, rng), rng.standard_normal(model.num_dof)])
+        a = dense.torque_dynamics(0.0, x, -0.2)
+        b = woodbury.torque_dynamics(0.0, x, -0.2)
+        assert _close(a, b, 1e-9)
+
+
+def test_structured_refused_with_shortening_links():
+    model = FourBarModel(table_7_1(crank_flexible=True))
+    with pytest.raises(ModelError, match="structured=True needs constant M_qq"):
+        compile_model(model, structured=True)
+
+
+def test_cannot_close_raises_model_error():
+    """A crank curvature so large that the crank tip leaves the reachable annulus."""
+    fourbar = table_7_1(crank_flexible=True)
+    model = FourBarModel(fourbar)
+    fast = compile_model(model)
+    phi = np.zeros(model.num_dof)
+    phi[0] = np.pi
+    phi[1:1 + fourbar.num_elastic[0]] = 60.0
+    x = np.concatenate([phi, np.zeros(model.num_dof)])
+    with pytest.raises(ModelError):
+        model.torque_dynamics(0.0, x, 0.0)
+    with pytest.raises(ModelError, match="cannot close|singular"):
+        fast.torque_dynamics(0.0, x, 0.0)

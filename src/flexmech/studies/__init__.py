@@ -20,7 +20,7 @@ from flexmech.errors import ConfigError, field_error
 
 #: Modules that define studies (imported on first use).
 STUDY_MODULES = ("flexmech.studies.ch5", "flexmech.studies.ch6", "flexmech.studies.ch7_rotating_beam",
-                 "flexmech.studies.spinup")
+                 "flexmech.studies.spinup", "flexmech.studies.ch7_fourbar")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,133 @@
+"""Closed loop of the flexible four-bar (Secs. 7.1-7.5) on a small model.
+
+The plant is the Table 7.1 linkage with 3-node coupler and rocker (one curvature each, the
+first bending modes at 14-18 Hz), sampled at the thesis' 200 Hz, crank at the thesis' set speed
+2.4166 rad/s from rest (the step of Sec. 7.3), 3.8 s: one full turn (2.6 s) after the 1 s
+settling time, so the RMS values include the "doublet" of the high-inertia configuration
+(Sec. 7.5.1) once, as a periodic steady state does.
+
+References: the issue's acceptance thresholds (speed held, curvature ratio PID / NOC-LQG >= 3,
+curvature-rate estimate error < 10 % of the signal after 1 s); the Kane et al. (1987) spin-up
+formula (:class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`) for the spin-up reference.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from flexmech.control.digital import SamplingWarning
+from flexmech.errors import ConfigError, SimulationError
+from flexmech.io.config import load_config
+from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.fourbar_loop import check_loop_sampling, run_from_config
+from flexmech.simulation.trajectories import (
+    CrankSpeedReference,
+    constant_speed_step,
+    smooth_spin_up,
+)
+
+SMALL = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
+         "simulation.duration=3.8", "simulation.settling_time=1.0"]
+
+
+def _config(*extra):
+    return load_config(preset="cho1995-fourbar", overrides=SMALL + list(extra))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    config = _config()
+    return {name: run_from_config(config, controller=name) for name in ("noc-lqg", "pid")}
+
+
+def test_noc_lqg_holds_the_crank_speed(runs):
+    m = runs["noc-lqg"].metrics
+    # "Holds the set speed": RMS error after settling under 5 % of the 2.4166 rad/s set speed,
+    # through a full turn including the high-inertia doublet.
+    assert m["rms_speed_error_rad_s"] < 0.05 * 2.4166
+    assert m["saturated_fraction"] < 0.1          # saturation only during the start
+
+
+@pytest.mark.parametrize("link", ["coupler", "rocker"])
+def test_noc_lqg_curvatures_lower_than_pid(runs, link):
+    noc = runs["noc-lqg"].metrics[f"rms_curvature_{link}_mid"]
+    pid = runs["pid"].metrics[f"rms_curvature_{link}_mid"]
+    assert pid / noc >= 3.0                        # the issue's threshold (thesis: ~10)
+
+
+def test_kalman_curvature_rates_converge(runs):
+    # Encoder + two midspan gauges: after 1 s the curvature-rate estimate error is below
+    # 10 % of the curvature-rate RMS (the issue's threshold).
+    m = runs["noc-lqg"].metrics
+    assert m["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+def test_result_series_are_consistent(runs):
+    result = runs["noc-lqg"]
+    K = result.time.size
+    assert result.states.shape[0] == result.estimates.shape[0] == result.torque.size == K
+    assert np.all(np.abs(result.torque) <= 5.0 + 1e-12)                  # saturation
+    # The stored midspan curvature is the state's curvature coordinate (3 nodes: q at node 1).
+    assert result.curvatures["coupler"][:, 1] == pytest.approx(result.states[:, 1])
+    # The measured crank angle is the encoder's floor quantization of the true angle.
+    quantum = 2 * math.pi / 4096
+    error = result.states[:, 0] - result.measurements[:, 0]
+    assert np.all((error >= -1e-12) & (error < quantum + 1e-12))
+    columns, units = result.columns()
+    assert set(columns) <= set(units) and all(v.size == K for v in columns.values())
+
+
+def test_sampling_rates_from_50_hz_to_1_khz_are_checked_before_the_run():
+    from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    model5 = FourBarModel(from_config(load_config(preset="cho1995-fourbar")))
+    # 5-node links: highest resonance 141-143 Hz, so 200 Hz is flagged and 1 kHz is not.
+    assert check_loop_sampling(model5, 0.005).too_slow
+    assert not check_loop_sampling(model5, 0.001).too_slow
+    assert 140 < check_loop_sampling(model5, 0.001).highest_resonance_hz < 145
+
+
+@pytest.mark.parametrize("sample_time", [0.02, 0.001])
+def test_short_runs_at_the_ends_of_the_sampling_range(sample_time):
+    # 50 Hz (slower than twice the 3-node model's 18 Hz mode: flagged, still runs) and 1 kHz.
+    config = _config(f"simulation.sample_time={sample_time}", "simulation.duration=0.6",
+                     "simulation.settling_time=0.3")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingWarning)
+        result = run_from_config(config, controller="noc-lqg")
+    flagged = any(issubclass(w.category, SamplingWarning) for w in caught)
+    assert flagged == (sample_time == 0.02) == result.sampling.too_slow
+    assert np.all(np.isfinite(result.states))
+    assert result.metrics["rms_curvature_coupler_mid"] < 0.1
+
+
+def test_divergence_names_time_and_quantity():
+    with pytest.raises(SimulationError, match=r"at t = 0\.0\d+ s the curvature coordinate q1"):
+        run_from_config(_config("simulation.divergence_curvature=1e-5",
+                                "simulation.duration=0.3", "simulation.settling_time=0.1"))
+    with pytest.raises(SimulationError, match="saturated at every one of the 20 samples"):
+        run_from_config(_config("simulation.torque_limit=1e-4", "simulation.duration=0.1",
+                                "simulation.settling_time=0.0"), controller="pid")
+
+
+def test_bad_options_are_reported_together():
+    with pytest.raises(ConfigError) as info:
+        run_from_config(_config("simulation.settling_time=9.0", "simulation.torque_limit=-1.0",
+                                'sensors.crank_rate="radar"'))
+    text = str(info.value)
+    for field in ("settling_time", "torque_limit", "crank_rate"):
+        assert field in text
+
+
+def test_references():
+    assert constant_speed_step(2.0, 2.4166, 0.5) == pytest.approx((0.5 + 4.8332, 2.4166, 0.0))
+    profile = SpinUpProfile(3.0, 1.5)
+    for t in (0.0, 0.3, 0.75, 1.2, 1.5, 2.0):
+        assert smooth_spin_up(t, 3.0, 1.5) == pytest.approx(profile(t), abs=1e-12)
+    reference = CrankSpeedReference(2.4166, "spin-up", 1.0, initial_angle=1.0)
+    assert reference(5.0)[0] == pytest.approx(1.0 + 2.4166 * 4.5)
+    with pytest.raises(ConfigError, match="reference.profile"):
+        CrankSpeedReference(1.0, "ramp")

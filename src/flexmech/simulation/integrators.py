@@ -1,0 +1,171 @@
+"""Compiled integration between samples: adaptive Dormand-Prince 5(4) in Numba (issue 6).
+
+Between two samples of the sampled-data loop (Sec. 7.2) the torque is held, so the plant is an
+autonomous ODE ``x_dot = f(x, u)`` over ``[t_k, t_k + T]``. :func:`dopri5` integrates it with the
+Dormand-Prince 5(4) pair (Dormand and Prince 1980; coefficients as in Hairer, Norsett and
+Wanner, *Solving ODEs I*, Table II.5.2, the tableau of SciPy's ``RK45``), local extrapolation,
+FSAL, the error norm of Hairer-Wanner eq. (II.4.11) (RMS of ``err / (atol + rtol max(|x|, |x_new|))``)
+and the step-size controller ``h *= min(10, max(0.2, 0.9 err^-1/5))`` (SciPy's rule), all inside
+compiled code: one call per sample, no Python per step. The last accepted step size is handed
+to the next sample so that the controller does not restart from a guess every 5 ms.
+
+Why an explicit method (measured in ``bench/run.py``, B1/B5, numbers in ``bench/README.md``):
+for the Table 7.1 discretization (5 nodes per link) the fastest elastic mode is ~900 rad/s, so
+DOPRI5's stability limit (``|h lambda| <~ 3.3`` on the imaginary axis) allows ~3.7 ms steps,
+near the 5 ms sample; a step of an implicit method costs a Jacobian factorization and Newton
+iterations and does not pay off. The eigenvalues grow as ``nodes^2`` (94 000 rad/s at 33
+nodes): there the explicit steps are stability-limited and an implicit scheme would win;
+B5 reports that growth.
+
+CyRK (PyPI ``CyRK`` 0.20, ``nbsolve_ivp``) was measured on the same plant in ``bench/run.py``
+(case ``B1-cyrk``): it works, but each call allocates its output arrays and re-initializes the
+step size, which at one call per 5 ms sample costs more than the integration itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from flexmech.mechanisms.fourbar.compiled import torque_rhs
+
+# Dormand-Prince 5(4) tableau (Hairer-Norsett-Wanner Table II.5.2).
+_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+])
+_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+#: b - b_hat (the 4th-order weights of the embedded pair), last entry the FSAL stage.
+_E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+#: Status codes: 0 ok, 1-2 the RHS' own (loop cannot close / singular), 3 step too small,
+#: 4 too many steps, 5 non-finite state.
+STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
+
+
+@njit(cache=True)
+def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000):
+    """Integrate ``x_dot = rhs(x, u, data)`` from ``t0`` to ``t1`` in place.
+
+    Parameters
+    ----------
+    rhs : compiled function
+        ``rhs(x, u, data, out) -> status`` (0 ok); e.g. :func:`fourbar_torque_rhs`.
+    x : (n,) array
+        State at ``t0``; overwritten by the state at ``t1``.
+    u : float
+        Held input.
+    rtol, atol : float
+        Tolerances of the error norm (module notes).
+    h : float
+        Initial step size [s]; ``<= 0``: ``0.01 (t1 - t0)``.
+    work : (8, n) array
+        Scratch: the seven stages and the trial state.
+    stats : (3,) int array
+        Incremented by ``[rhs evaluations, accepted steps, rejected steps]``.
+
+    Returns
+    -------
+    status : int
+        0 ok, else the RHS' status or one of ``STEP_TOO_SMALL``, ``TOO_MANY_STEPS``,
+        ``NOT_FINITE``.
+    h : float
+        The step size proposed for the next interval.
+    """
+    n = x.size
+    K = work[:7]
+    y = work[7]
+    span = t1 - t0
+    if h <= 0.0:
+        h = 0.01 * span
+    t = t0
+    status = rhs(x, u, data, K[0])
+    stats[0] += 1
+    if status != 0:
+        return status, h
+    steps = 0
+    while t < t1:
+        if steps >= max_steps:
+            return TOO_MANY_STEPS, h
+        last = False
+        h_full = h
+        if t + h >= t1 - 1e-14 * abs(span):
+            h = t1 - t
+            last = True
+        if h <= 1e-14 * max(abs(t), abs(span)):
+            return STEP_TOO_SMALL, h
+        for s in range(1, 6):
+            for i in range(n):
+                acc = x[i]
+                for j in range(s):
+                    acc += h * _A[s, j] * K[j, i]
+                y[i] = acc
+            status = rhs(y, u, data, K[s])
+            if status != 0:
+                return status, h
+        for i in range(n):
+            acc = x[i]
+            for j in range(6):
+                acc += h * _B[j] * K[j, i]
+            y[i] = acc
+        status = rhs(y, u, data, K[6])
+        stats[0] += 6
+        if status != 0:
+            return status, h
+        err = 0.0
+        for i in range(n):
+            e = 0.0
+            for j in range(7):
+                e += _E[j] * K[j, i]
+            scale = atol + rtol * max(abs(x[i]), abs(y[i]))
+            e = h * e / scale
+            err += e * e
+        err = math.sqrt(err / n)
+        if not math.isfinite(err):
+            # A stage left the domain: retry smaller, the usual remedy for a too-large step.
+            h *= 0.2
+            stats[2] += 1
+            continue
+        if err <= 1.0:
+            t = t1 if last else t + h
+            for i in range(n):
+                x[i] = y[i]
+                K[0, i] = K[6, i]
+            factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+            # After a step shortened to land on t1, keep the step that was planned.
+            h = h_full if (last and h < h_full) else h * factor
+            stats[1] += 1
+            steps += 1
+        else:
+            h *= max(0.2, 0.9 * err ** -0.2)
+            stats[2] += 1
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return NOT_FINITE, h
+    return 0, h
+
+
+#: The four-bar under a held crank torque in the ``rhs(x, u, data, out)`` form of :func:`dopri5`.
+fourbar_torque_rhs = torque_rhs
+
+
+def integrate_held(rhs, x0: np.ndarray, t0: float, t1: float, u: float, data: tuple, *,
+                   rtol: float = 1e-6, atol: float = 1e-9, h: float = 0.0
+                   ) -> tuple[np.ndarray, float, np.ndarray, int]:
+    """Python entry point of :func:`dopri5`: ``(x(t1), next h, stats, status)`` (tests, B1).
+
+    ``stats`` is ``[rhs evaluations, accepted steps, rejected steps]``.
+    """
+    x = np.array(x0, dtype=float)
+    work = np.zeros((8, x.size))
+    stats = np.zeros(3, dtype=np.int64)
+    status, h = dopri5(rhs, x, float(t0), float(t1), float(u), data, float(rtol), float(atol),
+                       float(h), work, stats)
+    return x, h, stats, int(status)

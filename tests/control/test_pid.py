@@ -134,7 +134,8 @@ def test_zn_on_the_smallest_inertia_holds_the_rigid_crank_and_the_mean_does_not(
         gains, _ = tune_crank_pid(float(value), T)
         pid = CrankPID(gains, reference, T)
         try:
-            run = simulate_sampled(lambda t, x, u, p: rigid.dynamics(t, x, float(u[0])), np.zeros(2), pid, sensors, sample_time=T,
+            run = simulate_sampled(lambda t, x, u, p: rigid.dynamics(t, x, float(u[0])),
+                                   np.zeros(2), pid, sensors, sample_time=T,
                                    duration=2.0, method="RK45", rtol=1e-6, atol=1e-9,
                                    state_limit=1e4)
             after = run.time[:-1] >= 0.8

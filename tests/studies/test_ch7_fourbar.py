@@ -13,8 +13,7 @@ import pytest
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.studies import get_study, write_study
-from flexmech.studies import ch7_fourbar
+from flexmech.studies import ch7_fourbar, get_study, write_study
 
 TINY = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
         "simulation.duration=0.5", "simulation.settling_time=0.25", "controller.schedule_points=12"]

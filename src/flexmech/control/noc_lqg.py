@@ -458,10 +458,10 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
         slow += [w for w in caught if issubclass(w.category, SamplingWarning)]
         found = np.union1d(found, np.round(resonances(A), 6))
         try:
-            K = _solve(lambda op: digital_lqr(A, B[:, None], Q, R, sample_time, operator=op,
-                                              check=False).K[0])
-            H = _solve(lambda op: digital_kalman(A, C, W, V, sample_time, G=G, operator=op,
-                                                 check=False).H
+            K = _solve(lambda op, A=A, B=B: digital_lqr(A, B[:, None], Q, R, sample_time,
+                                                        operator=op, check=False).K[0])
+            H = _solve(lambda op, A=A, G=G: digital_kalman(A, C, W, V, sample_time, G=G,
+                                                           operator=op, check=False).H
                        / (1.0 if op == "euler" else sample_time))   # H_e = H_q / T (6.16)
         except DesignError as exc:
             raise DesignError(f"{where}: {exc}") from None

@@ -378,20 +378,20 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                        pid_ultimate_period_s=gains.ultimate.period, pid_inertia_kg_m2=inertia,
                        pid_filter_cutoff_hz=pid_filter_cutoff_hz)
 
-    names = [f"q{i}" for i in range(1, r)]
+    names = coordinate_names(model)[1:r]
 
     def plant(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
-            raise SimulationError(f"at t = {t:.4f} s the state {_state_name(int(bad[0]), r)} "
-                                  "is not finite")
+            raise SimulationError(f"at t = {t:.4f} s the state "
+                                  f"{_state_name(model, int(bad[0]))} is not finite")
         q = x[1:r]
         if q.size and np.max(np.abs(q)) > max_curvature:
             j = int(np.argmax(np.abs(q)))
             raise SimulationError(
-                f"at t = {t:.4f} s the curvature coordinate {names[j]} reached "
-                f"{q[j]:.3g} 1/m, beyond simulation.max_curvature = {max_curvature:g} 1/m: the "
-                f"loop diverged (last torque {float(u[0]):.3g} N m)")
+                f"at t = {t:.4f} s the curvature {names[j]} reached {q[j]:.3g} 1/m, beyond "
+                f"simulation.divergence_curvature = {max_curvature:g} 1/m: the loop diverged "
+                f"(held torque {float(u[0]):.3g} N m)")
         try:
             return model.torque_dynamics(t, x, float(u[0]))
         except ModelError as exc:
@@ -414,8 +414,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         measured_rate = measurements[:, rate_channel]
     estimates = run.estimates if controller == "noc-lqg" else None
     curvatures = {}
-    flexible = [name for name, beam in zip(LINK_NAMES, model.fourbar.beams) if beam is not None]
-    for name, values in zip(flexible, model.nodal_curvatures(states[:, :r])):
+    flexible = [name for name, beam in zip(LINK_NAMES, model.fourbar.beams, strict=True) if beam is not None]
+    for name, values in zip(flexible, model.nodal_curvatures(states[:, :r]), strict=True):
         curvatures[name] = values
     mids = {name: midspan_node(model, name) for name in flexible}
     speed_error = states[:, r] - ref[:, 1]
@@ -453,9 +453,21 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                              controller=controller, details=details)
 
 
-def _state_name(index: int, r: int) -> str:
-    names = ["theta2"] + [f"q{i}" for i in range(1, r)]
-    return names[index] if index < r else names[index - r] + "_dot"
+def coordinate_names(model: FourBarModel) -> list[str]:
+    """Names of ``phi``: ``theta2`` and ``<link> u''_k`` (1-based node k of the curvature)."""
+    names = ["theta2"]
+    for link, beam in zip(LINK_NAMES, model.fourbar.beams, strict=True):
+        if beam is None:
+            continue
+        first = 2 if beam.boundary == "pinned-pinned" else 1
+        names += [f"{link} u''_{first + j}" for j in range(beam.num_coordinates)]
+    return names
+
+
+def _state_name(model: FourBarModel, index: int) -> str:
+    names = coordinate_names(model)
+    r = len(names)
+    return names[index] if index < r else names[index - r] + " rate"
 
 
 # ---------------------------------------------------------------------------- from a config
@@ -467,7 +479,7 @@ def sensors_from_config(model: FourBarModel, config: dict) -> SensorSet:
         raise ConfigError(field_error("sensors.gauge_nodes",
                                       f"must list one node per gauge link ({len(links)})", nodes))
     gauges = tuple(Gauge(link, int(node), sec["gauge_noise"], sec["gauge_offset"],
-                         sec["gauge_gain_error"]) for link, node in zip(links, nodes))
+                         sec["gauge_gain_error"]) for link, node in zip(links, nodes, strict=True))
     for gauge in gauges:
         curvature_row(model, gauge.link, gauge.node)      # validates link and node
     return SensorSet(encoder_counts=sec["encoder_counts"], crank_rate=sec["crank_rate"],

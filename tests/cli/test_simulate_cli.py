@@ -1,0 +1,56 @@
+"""``flexmech simulate --controller ...`` as a subprocess (closed loop, Ch. 7)."""
+
+import json
+
+import numpy as np
+
+SMALL = ["--nodes", "3", "--duration", "0.4", "--set", "simulation.settling_time=0.2",
+         "--set", "controller.schedule_points=12"]
+KEYS = {"rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_rocker_mid",
+        "max_abs_torque_Nm", "realtime_factor", "settling_time_s"}
+
+
+def test_closed_loop_json_and_files(flexmech, tmp_path):
+    out = tmp_path / "run"
+    result = flexmech("simulate", "--preset", "cho1995-fourbar", "--controller", "noc-lqg",
+                      "--crank-speed", "2.4166", *SMALL, "--out", str(out), "--json")
+    data = json.loads(result.stdout)
+    assert KEYS <= set(data)
+    assert data["settling_time_s"] == 0.2 and data["crank_speed_rad_s"] == 2.4166
+    assert sorted(p.name for p in out.iterdir()) == ["fourbar.csv", "fourbar.nc", "summary.json"]
+    import xarray as xr
+
+    with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
+        assert ds["torque"].attrs["units"] == "N m"
+        assert ds["coupler_curvature"].shape == (80, 3)          # 0.4 s at 200 Hz, 3 nodes
+        torque = ds["torque"].values
+    header = (out / "fourbar.csv").read_text().splitlines()[0].split(",")
+    assert "torque [N m]" in header and "theta2_dot_est [rad/s]" in header
+    # RMS-independent check of the written series: the JSON peak torque is the file's.
+    assert data["max_abs_torque_Nm"] == np.max(np.abs(torque))
+
+
+def test_pid_text_output(flexmech):
+    result = flexmech("simulate", "--controller", "pid", *SMALL)
+    assert "RMS speed error [rad/s]" in result.stdout and "controller" in result.stdout
+
+
+def test_divergence_stops_with_time_and_quantity_and_writes_nothing(flexmech, tmp_path):
+    out = tmp_path / "diverged"
+    result = flexmech("simulate", "--controller", "noc-lqg", *SMALL, "--set",
+                      "simulation.divergence_curvature=1e-5", "--out", str(out), check=False)
+    assert result.returncode == 2
+    assert "at t = " in result.stderr and "the curvature " in result.stderr
+    assert "u''_2 reached" in result.stderr and "divergence_curvature" in result.stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_slow_sampling_is_flagged_before_the_run(flexmech):
+    # 5-node links at 200 Hz: the 130-143 Hz third modes exceed the 100 Hz Nyquist rate.
+    result = flexmech("simulate", "--controller", "noc-lqg", "--duration", "0.05", "--set",
+                      "simulation.settling_time=0.0", "--set", "controller.schedule_points=2",
+                      "--json")
+    data = json.loads(result.stdout)
+    assert data["sampling_too_slow"] is True
+    assert any("slower than twice" in w for w in data["sampling_warnings"])
+    assert "slower than twice the highest modelled resonance" in data["sampling_check"]

@@ -27,7 +27,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from flexmech.mechanisms.fourbar.compiled import torque_rhs
 
@@ -50,14 +51,35 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
 
 
+#: ``rhs`` value selecting the four-bar under a held crank torque
+#: (:func:`flexmech.mechanisms.fourbar.compiled.torque_rhs`). Passing ``None`` rather than the
+#: compiled function itself keeps :func:`dopri5` free of a function-typed argument, which
+#: Numba cannot cache: the four-bar specialization then compiles once per install.
+fourbar_torque_rhs = None
+
+
+def _call(rhs, x, u, data, out):
+    """``rhs(x, u, data, out)``, or the four-bar torque RHS when ``rhs`` is None (typed at
+    compile time by the overload below)."""
+    raise NotImplementedError("only callable from compiled code")
+
+
+@overload(_call)
+def _call_overload(rhs, x, u, data, out):
+    if isinstance(rhs, types.NoneType):
+        return lambda rhs, x, u, data, out: torque_rhs(x, u, data, out)
+    return lambda rhs, x, u, data, out: rhs(x, u, data, out)
+
+
 @njit(cache=True)
 def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000):
     """Integrate ``x_dot = rhs(x, u, data)`` from ``t0`` to ``t1`` in place.
 
     Parameters
     ----------
-    rhs : compiled function
-        ``rhs(x, u, data, out) -> status`` (0 ok); e.g. :func:`fourbar_torque_rhs`.
+    rhs : compiled function or None
+        ``rhs(x, u, data, out) -> status`` (0 ok); ``None`` (:data:`fourbar_torque_rhs`): the
+        four-bar under crank torque ``u``, ``data`` from :func:`compile_model`.
     x : (n,) array
         State at ``t0``; overwritten by the state at ``t1``.
     u : float
@@ -86,7 +108,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     if h <= 0.0:
         h = 0.01 * span
     t = t0
-    status = rhs(x, u, data, K[0])
+    status = _call(rhs, x, u, data, K[0])
     stats[0] += 1
     if status != 0:
         return status, h
@@ -107,7 +129,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
                 for j in range(s):
                     acc += h * _A[s, j] * K[j, i]
                 y[i] = acc
-            status = rhs(y, u, data, K[s])
+            status = _call(rhs, y, u, data, K[s])
             if status != 0:
                 return status, h
         for i in range(n):
@@ -115,7 +137,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
             for j in range(6):
                 acc += h * _B[j] * K[j, i]
             y[i] = acc
-        status = rhs(y, u, data, K[6])
+        status = _call(rhs, y, u, data, K[6])
         stats[0] += 6
         if status != 0:
             return status, h
@@ -152,8 +174,6 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     return 0, h
 
 
-#: The four-bar under a held crank torque in the ``rhs(x, u, data, out)`` form of :func:`dopri5`.
-fourbar_torque_rhs = torque_rhs
 
 
 def integrate_held(rhs, x0: np.ndarray, t0: float, t1: float, u: float, data: tuple, *,

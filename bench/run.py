@@ -1,0 +1,374 @@
+"""flexmech performance benchmarks (issue 6). Not part of the test suite.
+
+Usage: ``python bench/run.py [--quick] [--json-only]``. Prints a human table, then one JSON
+document (machine info, every case with absolute times and the ratio against the baseline
+measured in the same run). Timings are medians of ``--repeats`` runs.
+
+Cases (see bench/README.md for what each one is and what it is not):
+
+* B1-plant / B2: the Table 7.1 four-bar (5 nodes per flexible link) under a held crank torque
+  that changes every 5 ms (200 Hz), 10 s simulated; compiled DOPRI5 on the compiled RHS (B1)
+  against the NumPy right-hand side with ``scipy.integrate.solve_ivp(method="BDF")`` once per
+  sample (B2, the way a user would write it). Accuracy: max |midspan curvature - reference|
+  over the run, the reference being the compiled DOPRI5 at rtol 1e-11.
+* B4: one step of the plain NOC-LQG controller called from Python.
+* B5: RHS cost (plain and compiled) and B1 wall time against nodes per link, fitted exponents.
+* B6: first use in a fresh process with an empty Numba cache (compilation included) and warm.
+* B3 (Exudyn) lives in bench/exudyn_fourbar.py (another engineer's); run it separately.
+"""
+
+# The timing lambdas below are called inside the loop iteration that defines them.
+# ruff: noqa: B023
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import scipy.integrate
+from numba import njit
+
+from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.simulation.integrators import dopri5, fourbar_torque_rhs
+
+SAMPLE = 0.005
+
+
+def model_with(nodes: int) -> FourBarModel:
+    cfg = load_config(preset="cho1995-fourbar",
+                      overrides=[f"coupler.nodes={nodes}", f"rocker.nodes={nodes}"])
+    return FourBarModel(from_config(cfg))
+
+
+def torque_at(k: int) -> float:
+    """A held torque sequence exciting crank and links (a rigid-body spin-up plus a 7 Hz
+    component): deterministic, the same for every method."""
+    t = k * SAMPLE
+    return 0.4 * (1.0 - math.exp(-t)) + 0.15 * math.sin(2 * math.pi * 7.0 * t)
+
+
+def midspans(model: FourBarModel, states: np.ndarray) -> np.ndarray:
+    r = model.num_dof
+    out = []
+    for curv in model.nodal_curvatures(states[:, :r]):
+        out.append(curv[:, curv.shape[1] // 2])
+    return np.stack(out, axis=1)
+
+
+@njit(cache=True)
+def _run_compiled(x, data, steps, rtol, atol, torques, states):
+    work = np.zeros((8, x.size))
+    stats = np.zeros(3, dtype=np.int64)
+    h = 0.0
+    states[0] = x
+    for k in range(steps):
+        status, h = dopri5(fourbar_torque_rhs, x, k * SAMPLE, (k + 1) * SAMPLE, torques[k],
+                           data, rtol, atol, h, work, stats)
+        if status != 0:
+            return status, stats
+        states[k + 1] = x
+    return 0, stats
+
+
+def run_compiled(fast, steps, rtol, atol):
+    r = fast.num_dof
+    x = np.zeros(2 * r)
+    torques = np.array([torque_at(k) for k in range(steps)])
+    states = np.zeros((steps + 1, 2 * r))
+    status, stats = _run_compiled(x, fast.data, steps, rtol, atol, torques, states)
+    if status != 0:
+        raise RuntimeError(f"compiled run failed with status {status}")
+    return states, int(stats[0])
+
+
+def run_scipy(model, steps, rtol, atol, method="BDF"):
+    r = model.num_dof
+    x = np.zeros(2 * r)
+    states = [x]
+    nfev = 0
+    for k in range(steps):
+        u = torque_at(k)
+        sol = scipy.integrate.solve_ivp(lambda t, y, u=u: model.torque_dynamics(t, y, u),
+                                        (k * SAMPLE, (k + 1) * SAMPLE), x, method=method,
+                                        rtol=rtol, atol=atol)
+        nfev += sol.nfev
+        x = sol.y[:, -1]
+        states.append(x)
+    return np.array(states), nfev
+
+
+def timed(fn, repeats):
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), times, out
+
+
+def machine() -> dict:
+    import numba
+    info = {"python": sys.version.split()[0], "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__,
+            "platform": platform.platform(), "processor": platform.processor(),
+            "cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    info["cpu"] = line.split(":", 1)[1].strip()
+                    break
+        info["loadavg_at_start"] = os.getloadavg()
+    except OSError:
+        pass
+    return info
+
+
+def b1_b2(quick: bool, repeats: int) -> dict:
+    duration = 1.0 if quick else 10.0
+    steps = int(round(duration / SAMPLE))
+    model = model_with(5)
+    fast = compile_model(model)
+    run_compiled(fast, 2, 1e-6, 1e-9)                       # compile / load the cache
+    reference, _ = run_compiled(fast, steps, 1e-11, 1e-14)
+    ref_mid = midspans(model, reference)
+    case = {"duration_s": duration, "sample_time_s": SAMPLE, "nodes": 5,
+            "reference": "compiled DOPRI5 rtol 1e-11 atol 1e-14",
+            "accuracy_measure": "max |midspan curvature - reference| over the run [1/m]",
+            "reference_max_abs_midspan_curvature": float(np.max(np.abs(ref_mid)))}
+    rows = []
+    for rtol in (1e-4, 1e-6):
+        atol = rtol * 1e-3
+        wall, _, (states, nfev) = timed(lambda: run_compiled(fast, steps, rtol, atol), repeats)
+        err = float(np.max(np.abs(midspans(model, states) - ref_mid)))
+        rows.append({"method": "B1 compiled DOPRI5", "rtol": rtol, "wall_s": wall,
+                     "realtime_factor": duration / wall, "rhs_evaluations": nfev,
+                     "midspan_error": err})
+    # B2: one run each (it is slow), at tolerances bracketing the B1 accuracies.
+    for rtol in ((1e-3,) if quick else (1e-3, 1e-5)):
+        atol = rtol * 1e-3
+        wall, _, (states, nfev) = timed(lambda: run_scipy(model, steps, rtol, atol), 1)
+        err = float(np.max(np.abs(midspans(model, states) - ref_mid)))
+        rows.append({"method": "B2 NumPy RHS + solve_ivp BDF", "rtol": rtol, "wall_s": wall,
+                     "realtime_factor": duration / wall, "rhs_evaluations": nfev,
+                     "midspan_error": err})
+    case["runs"] = rows
+    # Ratio at matched accuracy: the cheapest B1 run at least as accurate as each B2 run.
+    ratios = []
+    for b2 in (r for r in rows if r["method"].startswith("B2")):
+        ok = [r for r in rows if r["method"].startswith("B1") and
+              r["midspan_error"] <= b2["midspan_error"]]
+        if ok:
+            b1 = min(ok, key=lambda r: r["wall_s"])
+            ratios.append({"b2_rtol": b2["rtol"], "b1_rtol": b1["rtol"],
+                           "speedup": b2["wall_s"] / b1["wall_s"],
+                           "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
+    case["b1_vs_b2_at_matched_accuracy"] = ratios
+    return case
+
+
+def rhs_costs(repeats: int, quick: bool) -> dict:
+    nodes_list = [3, 5, 9, 17] if quick else [3, 5, 9, 17, 33]
+
+    @njit
+    def loop(x, data, out, reps):
+        acc = 0.0
+        for _ in range(reps):
+            x[0] += 1e-12
+            torque_rhs(x, 0.1, data, out)
+            acc += out[-1]
+        return acc
+
+    rows = []
+    for nodes in nodes_list:
+        model = model_with(nodes)
+        r = model.num_dof
+        x = np.zeros(2 * r)
+        x[0], x[r] = 0.3, 2.4
+        x[1:r], x[r + 1:] = 0.01, 0.1
+        row = {"nodes": nodes, "num_dof": r}
+        plain_reps = 20
+        row["plain_us"] = 1e6 * timed(lambda: [model.torque_dynamics(0, x, 0.1)
+                                               for _ in range(plain_reps)], repeats)[0] / plain_reps
+        for structured in (False, True):
+            fast = compile_model(model, structured=structured)
+            out = np.zeros(2 * r)
+            loop(x.copy(), fast.data, out, 1)
+            reps = 2000 if nodes < 20 else 300
+            t = timed(lambda: loop(x.copy(), fast.data, out, reps), repeats)[0] / reps
+            row["compiled_structured_us" if structured else "compiled_dense_us"] = 1e6 * t
+        row["compiled_default_us"] = row["compiled_structured_us"] if \
+            compile_model(model).structured else row["compiled_dense_us"]
+        row["speedup_plain_over_compiled"] = row["plain_us"] / row["compiled_default_us"]
+        rows.append(row)
+
+    def slope(key, subset=None):
+        sel = rows if subset is None else [r for r in rows if r["nodes"] in subset]
+        n = np.log([r["nodes"] for r in sel])
+        c = np.log([r[key] for r in sel])
+        return float(np.polyfit(n, c, 1)[0])
+
+    fits = {key: slope(key) for key in ("plain_us", "compiled_dense_us",
+                                        "compiled_structured_us", "compiled_default_us")}
+    big = [9, 17, 33] if not quick else [5, 9, 17]
+    fits_large = {key: slope(key, big) for key in ("compiled_dense_us",
+                                                    "compiled_structured_us")}
+    return {"rows": rows, "exponent_vs_nodes_all": fits,
+            f"exponent_vs_nodes_{big[0]}_{big[-1]}": fits_large}
+
+
+def b5_wall(quick: bool) -> dict:
+    """B1-plant wall time against nodes (rtol 1e-6) and against duration (5 nodes)."""
+    rows = []
+    duration = 0.25 if quick else 1.0
+    for nodes in ([3, 5, 9] if quick else [3, 5, 9, 17]):
+        fast = compile_model(model_with(nodes))
+        steps = int(round(duration / SAMPLE))
+        run_compiled(fast, 1, 1e-6, 1e-9)
+        wall, _, (_, nfev) = timed(lambda: run_compiled(fast, steps, 1e-6, 1e-9), 3)
+        rows.append({"nodes": nodes, "duration_s": duration, "wall_s": wall,
+                     "rhs_evaluations": nfev})
+    n = np.log([r["nodes"] for r in rows])
+    exponent = float(np.polyfit(n, np.log([r["wall_s"] for r in rows]), 1)[0])
+    fast = compile_model(model_with(5))
+    by_duration = []
+    for d in ((0.5, 1.0, 2.0) if quick else (1.0, 2.0, 5.0, 10.0)):
+        steps = int(round(d / SAMPLE))
+        wall, _, _ = timed(lambda: run_compiled(fast, steps, 1e-6, 1e-9), 3)
+        by_duration.append({"duration_s": d, "wall_s": wall})
+    exp_d = float(np.polyfit(np.log([r["duration_s"] for r in by_duration]),
+                             np.log([r["wall_s"] for r in by_duration]), 1)[0])
+    return {"vs_nodes": rows, "wall_exponent_vs_nodes": exponent,
+            "vs_duration": by_duration, "wall_exponent_vs_duration": exp_d}
+
+
+def b4(repeats: int) -> dict:
+    from flexmech.control.noc_lqg import design_noc_lqg
+    from flexmech.simulation.trajectories import CrankSpeedReference
+    model = model_with(5)
+    r = model.num_dof
+    C = np.zeros((1, 2 * r))
+    C[0, 0] = 1.0
+    reference = CrankSpeedReference(2.4166)
+    start = time.perf_counter()
+    ctrl = design_noc_lqg(model, reference, C, np.array([1e-3]), sample_time=SAMPLE)
+    design = time.perf_counter() - start
+    xhat = ctrl.reset(np.zeros(2 * r))
+    y = np.array([0.0])
+    reps = 20
+    wall = timed(lambda: [ctrl.step(0.1, y, xhat) for _ in range(reps)], repeats)[0] / reps
+    return {"plain_step_from_python_us": 1e6 * wall, "design_s": design,
+            "compiled_step": "not implemented (see bench/README.md)"}
+
+
+COLD_SCRIPT = """
+import time, numpy as np
+t0 = time.perf_counter()
+from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.compiled import compile_model
+from flexmech.simulation.integrators import integrate_held, fourbar_torque_rhs
+m = FourBarModel(from_config(load_config(preset="cho1995-fourbar")))
+fast = compile_model(m)
+x = np.zeros(2 * m.num_dof)
+integrate_held(fourbar_torque_rhs, x, 0.0, 0.005, 0.1, fast.data)
+print(time.perf_counter() - t0)
+"""
+
+
+def b6() -> dict:
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        times = []
+        for _ in range(2):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", COLD_SCRIPT], env=env, check=True,
+                           capture_output=True)
+            times.append(time.perf_counter() - start)
+    return {"cold_s": times[0], "warm_s": times[1],
+            "what": "fresh process: import, build the Table 7.1 model, compile (cold: empty "
+                    "NUMBA_CACHE_DIR) and integrate one sample"}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="1 s runs, fewer sizes")
+    parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument("--json-only", action="store_true")
+    parser.add_argument("--skip", nargs="*", default=[], help="cases to skip: B1 B4 B5 B6")
+    args = parser.parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 5)
+    result = {"machine": machine(), "repeats": repeats, "quick": args.quick}
+    if "B1" not in args.skip:
+        result["B1_B2"] = b1_b2(args.quick, repeats)
+    if "B5" not in args.skip:
+        result["B5_rhs"] = rhs_costs(repeats, args.quick)
+        result["B5_wall"] = b5_wall(args.quick)
+    if "B4" not in args.skip:
+        result["B4"] = b4(repeats)
+    if "B6" not in args.skip:
+        result["B6"] = b6()
+    result["machine"]["loadavg_at_end"] = os.getloadavg()
+    if not args.json_only:
+        print(table(result))
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+def table(result: dict) -> str:
+    lines = ["flexmech benchmarks (medians; see JSON below for everything)", ""]
+    if "B1_B2" in result:
+        c = result["B1_B2"]
+        lines.append(f"B1/B2  four-bar 5 nodes, {c['duration_s']:g} s simulated, 200 Hz held "
+                     "torque")
+        lines.append(f"  {'method':32s} {'rtol':>7s} {'wall [s]':>10s} {'x real time':>11s} "
+                     f"{'RHS evals':>10s} {'midspan err':>12s}")
+        for r in c["runs"]:
+            lines.append(f"  {r['method']:32s} {r['rtol']:7.0e} {r['wall_s']:10.4f} "
+                         f"{r['realtime_factor']:11.1f} {r['rhs_evaluations']:10d} "
+                         f"{r['midspan_error']:12.2e}")
+        for q in c["b1_vs_b2_at_matched_accuracy"]:
+            lines.append(f"  B1 (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
+                         f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
+                         f"{q['b2_error']:.1e} 1/m")
+    if "B5_rhs" in result:
+        lines += ["", "B5  RHS cost [us] vs nodes per flexible link"]
+        lines.append(f"  {'nodes':>5s} {'r':>4s} {'plain':>10s} {'dense':>8s} {'Woodbury':>9s} "
+                     f"{'plain/compiled':>15s}")
+        for r in result["B5_rhs"]["rows"]:
+            lines.append(f"  {r['nodes']:5d} {r['num_dof']:4d} {r['plain_us']:10.1f} "
+                         f"{r['compiled_dense_us']:8.2f} {r['compiled_structured_us']:9.2f} "
+                         f"{r['speedup_plain_over_compiled']:15.0f}")
+        for key, value in result["B5_rhs"].items():
+            if key.startswith("exponent"):
+                lines.append(f"  {key}: " + ", ".join(f"{k} {v:.2f}" for k, v in value.items()))
+        w = result["B5_wall"]
+        lines.append(f"  wall time exponent vs nodes {w['wall_exponent_vs_nodes']:.2f}, "
+                     f"vs duration {w['wall_exponent_vs_duration']:.2f}")
+    if "B4" in result:
+        lines += ["", f"B4  plain NOC-LQG step from Python: "
+                      f"{result['B4']['plain_step_from_python_us']:.0f} us"]
+    if "B6" in result:
+        lines += ["", f"B6  cold start {result['B6']['cold_s']:.1f} s, warm "
+                      f"{result['B6']['warm_s']:.1f} s"]
+    m = result["machine"]
+    lines += ["", f"machine: {m.get('cpu', m['processor'])}, {m['cpus']} cpus, load "
+                  f"{m.get('loadavg_at_start')} -> {m.get('loadavg_at_end')}", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -117,7 +117,7 @@ def test_too_slow_sampling_is_flagged_before_the_run():
                      "simulation.settling_time=0.1", "simulation.divergence_curvature=1e-6")
     with pytest.warns(SamplingWarning, match="slower than twice the highest modelled"):
         with pytest.raises(SimulationError, match="divergence_curvature"):
-            run_from_config(config, controller="pid")
+            run_from_config(config, controller="noc-lqg")
 
 
 def test_divergence_names_time_and_quantity():

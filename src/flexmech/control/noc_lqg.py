@@ -63,6 +63,22 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   Either way ``u_k`` is clipped at the actuator limit the controller is told about, so the
   estimator sees the torque the motor really applied.
 
+What the scheme achieves (Table 7.1 linkage, 2.4166 rad/s step from rest, encoder + midspan
+gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py):
+
+* 5-node links at the thesis' 200 Hz -- slower than twice the 130-143 Hz third modes, flagged
+  before the run, yet every frozen design is stable -- the loop holds the speed (RMS error
+  after 1 s about 6 % of the set speed, the "doublet" notch at the high-inertia configuration
+  near theta2 = 6.2 rad about 0.9 rad/s) and keeps the midspan curvatures at the level the
+  rigid motion itself forces (about 0.006 1/m RMS, the quasi-static bending of a prescribed
+  rigid motion): essentially no free vibration is left.
+* The curvature-rate estimate does not reach the issue's 10 % (error RMS over signal RMS after
+  1 s: 0.13 with 3-node links, 0.7 with 5-node links). With the vibration suppressed the rates
+  are at the level the 2e-4 1/m gauge noise leaves in any rate estimate, and the antisymmetric
+  second modes have no curvature at the midspan gauges (they are seen only through the
+  coupling). Quarter-span gauges or a quieter bridge would close it; the curvatures
+  themselves are estimated to 3-7 %.
+
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise
 variance, each times ``T`` so that ``R_q = V / T`` is the per-sample variance). Defaults are in

@@ -51,7 +51,8 @@ def run_describe(args: argparse.Namespace):
     config = config_from_args(args, "fourbar", DEFAULT_PRESET)
     fourbar = from_config(config)
     links = {}
-    for name, spec, beam in zip(("crank", "coupler", "rocker"), fourbar.links, fourbar.beams):
+    for name, spec, beam in zip(("crank", "coupler", "rocker"), fourbar.links, fourbar.beams,
+                                strict=True):
         links[name] = {"length_m": spec.length, "mass_kg": spec.mass,
                        "flexible": spec.flexible,
                        "num_elastic": 0 if beam is None else beam.num_coordinates,

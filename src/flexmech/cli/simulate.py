@@ -134,7 +134,7 @@ def run(args: argparse.Namespace):
 
 def _summary(model, response, columns, config, drive_name) -> dict:
     mids = {}
-    for name, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams):
+    for name, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
         if beam is None:
             continue
         # The node nearest to midspan (exactly midspan for odd equal spacings).
@@ -169,7 +169,7 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
                                               {"units": "1/m",
                                                "long_name": f"{link} nodal curvature"})
     coords = {"time": ("time", time, {"units": "s"})}
-    for link, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams):
+    for link, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
         if beam is not None:
             coords[f"{link}_node"] = (f"{link}_node", beam.x,
                                       {"units": "m", "long_name": f"{link} node abscissa"})

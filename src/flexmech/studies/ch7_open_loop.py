@@ -68,9 +68,10 @@ def compute(config: dict | None = None) -> StudyData:
               "crank_rate": response.v[:, 0], "desired_crank_angle": desired[:, 0],
               "crank_angle": response.phi[:, 0], "rigid_torque": response.torque}
     mids = {}
-    names = [n for n, b in zip(("crank", "coupler", "rocker"), fourbar.beams) if b is not None]
+    names = [n for n, b in zip(("crank", "coupler", "rocker"), fourbar.beams, strict=True)
+             if b is not None]
     for name, beam, curvature in zip(names, [b for b in fourbar.beams if b is not None],
-                                     model.nodal_curvatures(response.phi)):
+                                     model.nodal_curvatures(response.phi), strict=True):
         k = int(np.argmin(np.abs(beam.x - beam.properties.length / 2)))
         series[f"{name}_midspan_curvature"] = curvature[:, k]
         mids[name] = float(np.max(np.abs(curvature[:, k])))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from flexmech.mechanisms.fourbar.geometry import FourBar, LinkSpec
 
 # Table 7.1 (Cho 1995): lengths [m], masses per length [kg/m] (link mass / length), EI [N m^2].

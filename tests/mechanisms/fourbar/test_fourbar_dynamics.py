@@ -64,7 +64,7 @@ def _free_vibration(duration: float, chord: bool):
     times = np.linspace(0, duration, 51)
     res = simulate(model, drive="torque", duration=duration, initial_phi=phi0, initial_v=v0,
                    torque=lambda t, x: 0.0, output_times=times, rtol=1e-9, atol=1e-11)
-    energy = np.array([sum(model.energy(p, v)) for p, v in zip(res.phi, res.v)])
+    energy = np.array([sum(model.energy(p, v)) for p, v in zip(res.phi, res.v, strict=True)])
     return res, np.max(np.abs(energy / energy0 - 1))
 
 
@@ -171,3 +171,48 @@ def test_joint_reactions_balance_the_rigid_crank():
     a_G = -c * rate**2 * K.unit(theta2)
     # Force on the crank: at O2 (+row 0) and the reaction of the coupler at A (-row 1).
     assert np.allclose(forces[0] - forces[1], m * a_G, rtol=1e-10, atol=1e-12)
+
+
+def test_chord_shortening_adds_the_geometric_stiffness_of_the_axial_load():
+    """Issue 4 item 5. Linearized about q = 0 at a crank speed of 8 rad/s, the chord variant's
+    elastic stiffness exceeds the thesis variant's, for the rocker, by the geometric stiffness
+    int N(x) Phi'^T Phi' dx of its axial force N(x) = P_B + m w4^2 (a4^2 - x^2) / 2 (tension
+    positive): the joint load P_B (from the Lagrange multipliers) and the centrifugal load of a
+    link turning about its fixed pivot O4. Fitting the difference on the two parts must give
+    coefficients 1 within 2 % (observed 0.992 and 1.007; the rest is the axial inertia of the
+    elastic accelerations, which this textbook N(x) leaves out)."""
+    theta2, rate = 2.0, 8.0
+    jacobians = {}
+    for chord in (False, True):
+        model = FourBarModel(table_7_1(nodes=(3, 7, 6), chord_shortening=chord))
+        zero = np.zeros(model.num_elastic)
+        qddot, _ = model.prescribed_accelerations((theta2, rate, 0.0), zero, zero)
+        vdot = np.concatenate([[0.0], qddot])
+        v = np.concatenate([[rate], zero])
+
+        def force(q, model=model, vdot=vdot, v=v):
+            terms = model.coupled(np.concatenate([[theta2], q]), v)
+            return (terms.rhs - terms.mass @ vdot)[1:]
+
+        h = 1e-6
+        jacobians[chord] = np.column_stack([(force(h * e) - force(-h * e)) / (2 * h)
+                                            for e in np.eye(model.num_elastic)])
+    stiffening = -(jacobians[True] - jacobians[False])
+    f = model.fourbar
+    layout = K.Layout.of(f)
+    phi = np.concatenate([[theta2], np.zeros(model.num_elastic)])
+    v = np.concatenate([[rate], np.zeros(model.num_elastic)])
+    _, torque = model.prescribed_accelerations((theta2, rate, 0.0), phi[1:], v[1:])
+    config = K.configuration(f, phi)
+    load = -model.joint_reactions(phi, v, torque)[2] @ K.unit(config.theta[2])  # on rocker
+    omega4 = (noc(f, config) @ v)[layout.angle(2)]
+    beam, spec = f.beams[2], f.rocker
+    end = load * beam.Upsilon
+    centrifugal = beam.integrate(1, 1, weight=lambda x: spec.mass_per_length * omega4**2
+                                 * (spec.length**2 - x**2) / 2)
+    block = slice(layout.elastic_in_phi(2).start - 1, layout.elastic_in_phi(2).stop - 1)
+    basis = np.column_stack([end.ravel(), centrifugal.ravel()])
+    coefficients = np.linalg.lstsq(basis, stiffening[block, block].ravel(), rcond=None)[0]
+    assert np.allclose(coefficients, [1.0, 1.0], atol=0.02)
+    # The thesis variant has no such coupling: a' = a keeps the rocker's chord rigid.
+    assert np.abs(load) > 0.1

@@ -16,7 +16,7 @@ def test_preset_is_table_7_1(preset_fourbar):
     f = preset_fourbar
     # Table 7.1: lengths; link masses 0.0567, 0.1750, 0.1676 kg; joint masses 0.0613 kg.
     assert tuple(f.lengths) == (A1, A2, A3, A4)
-    for spec, mass in zip(f.links, (0.0567, 0.1750, 0.1676)):
+    for spec, mass in zip(f.links, (0.0567, 0.1750, 0.1676), strict=True):
         assert spec.mass_per_length * spec.length == pytest.approx(mass, rel=1e-4)  # 5 digits
         assert spec.flexural_rigidity == 4.7925
     assert (f.crank.distal_mass, f.coupler.distal_mass, f.rocker.proximal_mass) == (0.0613,) * 3

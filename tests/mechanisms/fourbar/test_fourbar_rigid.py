@@ -156,7 +156,8 @@ def test_inverse_and_forward_dynamics_equal_lagrange_multipliers(rigid_table):
 
 
 def test_motion_under_a_torque_equals_lagrange_multipliers():
-    """theta2(t) over 0.8 s (more than half a turn) under a varying torque, integrated at rtol 1e-12 for both models:
+    """theta2(t) over 0.8 s (more than half a turn) under a varying torque, integrated at
+    rtol 1e-12 for both models:
     agreement 1e-8 relative (integration error ~1e-11)."""
     f = table_7_1(flexible=False)
     ref = LagrangeFourBar(f)

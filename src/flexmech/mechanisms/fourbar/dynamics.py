@@ -32,6 +32,20 @@ with ``a_i' = a_i`` (the thesis, ``False``) that coupling is absent. The differe
 when the axial joint loads are a sizeable fraction of the Euler load ``pi^2 EI / a^2`` of a link
 (about 92 N for the Table 7.1 coupler, 100 N for the rocker): the first bending frequency of a
 pinned-pinned link under axial load P shifts by the factor ``sqrt(1 + P / P_Euler)``.
+test_fourbar_dynamics.py checks that the chord variant adds exactly this geometric stiffness
+for the rocker (joint load and centrifugal load, coefficients 1 within 1 %).
+
+Measured on the Table 7.1 preset (rigid crank, 5 nodes, undamped, prescribed spin-up over 1 s,
+max |midspan curvature| for 1 s <= t <= 3 s):
+
+* 2.4166 rad/s (the experiment's speed, Sec. 7.5.3): joint loads of a few newtons; thesis
+  variant 0.0128 / 0.0121 1/m (coupler / rocker), chord shortening 0.0136 / 0.0115 1/m: the
+  variants differ by 5-6 %.
+* 8 rad/s: the thesis variant's joint loads reach 59 N compression / 77 N tension in the coupler
+  and 78 N compression in the rocker (9 nodes), 0.6-0.8 of the Euler loads. With chord shortening
+  that periodic compression pumps the bending: the midspan curvature grows from 0.55 1/m in the
+  first second at speed to 3.6 1/m after two (thesis variant: steady near 0.3 1/m). The linkage
+  is then dynamically unstable without damping, and only the chord variant can show it.
 """
 
 from __future__ import annotations
@@ -63,7 +77,8 @@ CrankMotion = tuple[float, float, float]
 def link_models(fourbar: FourBar) -> tuple[LinkModel, LinkModel, LinkModel]:
     """The per-link models of crank, coupler and rocker (eqs. 4.1-4.45)."""
     models = []
-    for spec, beam, shortening in zip(fourbar.links, fourbar.beams, fourbar.shortening):
+    for spec, beam, shortening in zip(fourbar.links, fourbar.beams, fourbar.shortening,
+                                      strict=True):
         models.append(LinkModel(length=spec.length, beam=beam,
                                 mass_per_length=spec.mass_per_length,
                                 axial_shortening=shortening, proximal_mass=spec.proximal_mass,
@@ -515,9 +530,9 @@ def response_columns(model: FourBarModel, response: FourBarResponse
                "loop_residual": response.loop_residual}
     units = {"time": "s", "theta2": "rad", "theta3": "rad", "theta4": "rad",
              "crank_rate": "rad/s", "crank_torque": "N m", "loop_residual": "m"}
-    names = [n for n, b in zip(("crank", "coupler", "rocker"), model.fourbar.beams)
+    names = [n for n, b in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True)
              if b is not None]
-    for name, curvature in zip(names, model.nodal_curvatures(response.phi)):
+    for name, curvature in zip(names, model.nodal_curvatures(response.phi), strict=True):
         for k in range(curvature.shape[1]):
             key = f"{name}_curvature_{k}"
             columns[key] = curvature[:, k]

@@ -94,7 +94,8 @@ class LinkEnd:
 def link_ends(fourbar: FourBar) -> tuple[LinkEnd, LinkEnd, LinkEnd]:
     """The :class:`LinkEnd` of crank, coupler and rocker (precomputed spline integrals)."""
     ends = []
-    for spec, beam, shortening in zip(fourbar.links, fourbar.beams, fourbar.shortening):
+    for spec, beam, shortening in zip(fourbar.links, fourbar.beams, fourbar.shortening,
+                                      strict=True):
         if beam is None:
             ends.append(LinkEnd(spec.length, 0, False, np.zeros((0, 0)), np.zeros(0)))
             continue

@@ -24,8 +24,8 @@ import numpy as np
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.geometry import FourBar
 from flexmech.mechanisms.fourbar.kinematics import (
-    E,
     Configuration,
+    E,
     Layout,
     link_ends,
     rotation,

@@ -17,9 +17,10 @@ iterations and does not pay off. The eigenvalues grow as ``nodes^2`` (94 000 rad
 nodes): there the explicit steps are stability-limited and an implicit scheme would win;
 B5 reports that growth.
 
-CyRK (PyPI ``CyRK`` 0.20, ``nbsolve_ivp``) was measured on the same plant in ``bench/run.py``
-(case ``B1-cyrk``): it works, but each call allocates its output arrays and re-initializes the
-step size, which at one call per 5 ms sample costs more than the integration itself.
+CyRK (PyPI ``CyRK`` 0.20, ``nbsolve_ivp`` / ``pysolve_ivp``) installs and imports here but was
+not timed on this plant (issue 6 asked for that measurement first; it is still to do). The
+scheme here was chosen because it keeps the step size across samples and allocates nothing per
+call, which matters at one call per 5 ms sample.
 """
 
 from __future__ import annotations

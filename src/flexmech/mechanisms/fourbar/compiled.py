@@ -47,9 +47,10 @@ from flexmech.mechanisms.fourbar.kinematics import link_ends
 #: Status codes of the kernels.
 OK, CANNOT_CLOSE, SINGULAR = 0, 1, 2
 
-#: Above this many independent coordinates the Woodbury solve replaces the dense Cholesky
-#: (measured in bench/run.py B5: the two cost the same near r = 15 on the reference machine).
-STRUCTURED_MIN_DOF = 16
+#: From this many independent coordinates on the Woodbury solve replaces the dense Cholesky
+#: (bench/run.py B5: equal cost near r = 31, i.e. 17 nodes per link; Woodbury 25 % faster at
+#: r = 63 and 2x at r = 127).
+STRUCTURED_MIN_DOF = 40
 
 
 @dataclass(frozen=True)

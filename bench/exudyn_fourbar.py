@@ -506,8 +506,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speeds", type=float, nargs="+", default=[2.4166, 8.0],
                         help="final crank speeds [rad/s] (2.4166: the experiment's, Sec. 7.5.3)")
     parser.add_argument("--spin-up-time", type=float, default=1.0, help="T_s [s]")
-    parser.add_argument("--revolutions", type=float, default=2.0,
-                        help="crank revolutions simulated after the spin-up")
+    parser.add_argument("--revolutions", type=float, nargs="+", default=[2.0, 1.0],
+                        help="crank revolutions simulated after the spin-up, one per speed (the "
+                             "last repeats). Undamped, the linkage at 8 rad/s is dynamically "
+                             "unstable (see README): its amplitudes grow past 1 1/m in the second "
+                             "revolution and neither model converges there")
     parser.add_argument("--elements", type=int, nargs="+", default=[4, 8, 16, 32],
                         help="ANCF elements per link (even); the largest is the reference")
     parser.add_argument("--steps", type=float, nargs="+", default=[1e-3, 5e-4, 2.5e-4, 1.25e-4],
@@ -515,15 +518,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--nodes", type=int, nargs="+", default=[9, 17],
                         help="flexmech nodes per flexible link (odd)")
     parser.add_argument("--sample-step", type=float, default=5e-4, help="output period [s]")
-    parser.add_argument("--flexmech-method", default="auto",
-                        help="solve_ivp method; auto: DOP853 up to 9 nodes, Radau above")
+    parser.add_argument("--flexmech-method", default="Radau",
+                        help="solve_ivp method (auto: DOP853 up to 9 nodes, Radau above). Radau "
+                             "with flexmech's linearized Jacobian was measured faster: 9 nodes, "
+                             "6.2 s at 2.4166 rad/s, DOP853 119 s against Radau at 17 nodes 66 s")
     parser.add_argument("--flexmech-rtol", type=float, default=1e-6)
     parser.add_argument("--quick", action="store_true",
                         help="one speed (8 rad/s), 0.5 s spin-up, 1 revolution, 8/16 elements, 9 nodes")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
     args = parser.parse_args(argv)
     if args.quick:
-        args.speeds, args.spin_up_time, args.revolutions = [8.0], 0.5, 1.0
+        args.speeds, args.spin_up_time, args.revolutions = [8.0], 0.5, [1.0]
         args.elements, args.steps, args.nodes = [8, 16], [5e-4, 2.5e-4], [9]
     import exudyn
 
@@ -542,10 +547,11 @@ def main(argv: list[str] | None = None) -> int:
                          "newton_absolute_tolerance": NEWTON_ABSOLUTE_TOLERANCE,
                          "crank": "rigid body, rotation prescribed by a coordinate constraint"},
         "cases": []}
-    for speed in args.speeds:
+    for k, speed in enumerate(args.speeds):
         log(f"crank speed {speed} rad/s")
         report["cases"].append(run_speed(
-            speed, spin_up_time=args.spin_up_time, revolutions=args.revolutions,
+            speed, spin_up_time=args.spin_up_time,
+            revolutions=args.revolutions[min(k, len(args.revolutions) - 1)],
             elements=args.elements, steps=args.steps, nodes=args.nodes,
             sample_step=args.sample_step, flexmech_method=args.flexmech_method,
             flexmech_rtol=args.flexmech_rtol, log=log))

@@ -147,3 +147,19 @@ def test_references():
     assert reference(5.0)[0] == pytest.approx(1.0 + 2.4166 * 4.5)
     with pytest.raises(ConfigError, match="reference.profile"):
         CrankSpeedReference(1.0, "ramp")
+
+
+def test_tachometer_and_gauge_errors():
+    # Sensor model of flexmech.simulation.sensors: reading = (true + offset + noise)(1 + gain).
+    config = _config('sensors.crank_rate="tachometer"', "sensors.gauge_offset=0.01",
+                     "sensors.gauge_gain_error=0.05", "sensors.gauge_noise=1e-6",
+                     "simulation.duration=0.3", "simulation.settling_time=0.1")
+    result = run_from_config(config, controller="pid")
+    assert result.channel_names == ("crank_angle", "crank_rate", "coupler_curvature@1",
+                                    "rocker_curvature@1")
+    assert result.measured_rate == pytest.approx(result.measurements[:, 1])
+    r = result.states.shape[1] // 2
+    # 60 samples: the sample std scatters by ~9 % (1 / sqrt(2 * 60)); 25 % is ~3 sigma.
+    assert np.std(result.measured_rate - result.states[:, r]) == pytest.approx(0.01, rel=0.25)
+    expected = (result.curvatures["coupler"][:, 1] + 0.01) * 1.05
+    assert result.measurements[:, 2] == pytest.approx(expected, abs=1e-5)   # 10 sigma of noise

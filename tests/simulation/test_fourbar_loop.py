@@ -163,3 +163,21 @@ def test_tachometer_and_gauge_errors():
     assert np.std(result.measured_rate - result.states[:, r]) == pytest.approx(0.01, rel=0.25)
     expected = (result.curvatures["coupler"][:, 1] + 0.01) * 1.05
     assert result.measurements[:, 2] == pytest.approx(expected, abs=1e-5)   # 10 sigma of noise
+
+
+def test_nonlinear_predictor_beats_the_linear_one():
+    # flexmech/control/noc_lqg.py: the thesis' linear predictor is biased by the linearization
+    # error, which is of the size of the suppressed vibration. Measured on this case: 15x
+    # (curvatures) and 18x (curvature rates) smaller errors with the nonlinear predictor; the
+    # test asks for 5x, well clear of run-to-run changes in the noise.
+    errors = {}
+    for estimator in ("nonlinear", "linear"):
+        result = run_from_config(_config("simulation.duration=1.5", "simulation.settling_time=0.5",
+                                         f'controller.estimator="{estimator}"'))
+        after = result.time >= 0.5
+        r = result.states.shape[1] // 2
+        err = result.estimates[after] - result.states[after]
+        errors[estimator] = (np.sqrt(np.mean(err[:, 1:r] ** 2)),
+                             np.sqrt(np.mean(err[:, r + 1:] ** 2)))
+    assert errors["nonlinear"][0] < errors["linear"][0] / 5
+    assert errors["nonlinear"][1] < errors["linear"][1] / 5

@@ -47,14 +47,15 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   rocker -- and once the loop has suppressed the vibration the residual curvatures are of the
   order of the linearization's own error (the load changes with the crank speed error, the
   dropped velocity terms), so the linear predictor leaves a bias of the size of the signal
-  (measured: rocker curvature-rate error 2.3 times its RMS after 1 s, 3-node links, 200 Hz).
-  ``estimator="nonlinear"`` (default) therefore predicts with the coupled equations (4.67)
-  and the ZOH averaging matrix ``E_e = (1/T) int_0^T e^{A s} ds`` of the design model::
+  (measured: 15 times larger curvature and 18 times larger curvature-rate estimate errors
+  than the nonlinear predictor, 3-node links at 200 Hz, tests/simulation/test_fourbar_loop.py).
+  ``estimator="nonlinear"`` (default) therefore integrates the coupled equations (4.67) over
+  the sample under the held torque (``Phi_T``, classical RK4 with ``h w_max <= 0.5``)::
 
-      xhat_{k+1} = xhat_k + T (E_e f(xhat_k, u_k) + H_e (y_k - C xhat_k)),
+      xhat_{k+1} = Phi_T(xhat_k, u_k) + T H_e (y_k - C xhat_k),
 
-  which for a linear plant ``f = A x + B u`` is eq. (6.10) exactly (``A_e = E_e A``,
-  ``B_e = E_e B``): a constant-gain extended Kalman predictor. ``estimator="linear"`` keeps
+  which for a linear plant is eq. (6.10) exactly (``Phi_T(x, u) = x + T (A_e x + B_e u)``
+  under ZOH): a constant-gain extended Kalman predictor. ``estimator="linear"`` keeps
   the thesis' linear predictor on the deviation ``e = x - x_r``, with the reference's elastic
   load ``c_k = f(x_r, tau_r) - x_r_dot`` as a known input::
 
@@ -76,8 +77,11 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   1 s: 0.13 with 3-node links, 0.7 with 5-node links). With the vibration suppressed the rates
   are at the level the 2e-4 1/m gauge noise leaves in any rate estimate, and the antisymmetric
   second modes have no curvature at the midspan gauges (they are seen only through the
-  coupling). Quarter-span gauges or a quieter bridge would close it; the curvatures
-  themselves are estimated to 3-7 %.
+  coupling). Measured with 5-node links at 200 Hz over 2.5 s: gauges at the quarter points as
+  well give 0.66, ten times quieter gauges (2e-5 1/m) 0.84 overall but 0.23-0.27 for the
+  midspan rates; neither closes it. Untried: sampling faster than twice the 143 Hz third
+  modes together with a quieter bridge, or an estimator restricted to the modes below the
+  Nyquist frequency. The curvatures themselves are estimated to 2-7 %.
 
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise

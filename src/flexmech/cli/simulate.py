@@ -54,8 +54,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="controller sampling interval [s] (default simulation.sample_time)")
     loop.add_argument("--reference", choices=("step", "spin-up"),
                       help="crank-speed reference (default simulation.reference = step)")
-    loop.add_argument("--pid-filter", action="store_true",
-                      help="4th-order Butterworth on the PID's measured rate")
+    loop.add_argument("--no-pid-filter", action="store_true",
+                      help="drop the 4th-order Butterworth on the PID's measured rate "
+                           "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
@@ -81,8 +82,8 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
     out = [f"{path}={value}" for path, value in pairs if value is not None]
     if args.reference:
         out.append(f'simulation.reference="{args.reference}"')
-    if args.pid_filter:
-        out.append("controller.pid_filter=true")
+    if args.no_pid_filter:
+        out.append("controller.pid_filter=false")
     if args.nodes is not None:
         out += [f"{link}.nodes={args.nodes}" for link in ("crank", "coupler", "rocker")]
         out.append(f"sensors.gauge_nodes=[{(args.nodes - 1) // 2}, {(args.nodes - 1) // 2}]")

@@ -37,8 +37,8 @@ simulation (:func:`flexmech.mechanisms.fourbar.dynamics.simulate`, ``drive="pres
 thesis' chords (``a_i' = a_i``) and with chord shortening, at 9 and 17 nodes per flexible link, the
 relative differences against the finest Exudyn run, and the wall times of both (issue 6, B3).
 
-Run: ``/tmp/venv/bin/python bench/exudyn_fourbar.py`` (about 30 min on one core; ``--quick`` for a
-minute-long smoke run). Needs ``pip install exudyn`` (the ``bench`` extra).
+Run: ``python bench/exudyn_fourbar.py`` (about 15 min; ``--quick`` for a two-minute smoke run).
+Needs ``pip install exudyn`` (the ``bench`` extra).
 """
 
 from __future__ import annotations

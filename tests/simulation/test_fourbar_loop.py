@@ -58,11 +58,10 @@ def test_noc_lqg_curvatures_lower_than_pid(runs, link):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 5's 10 % is not met: measured 0.13 here (3-node links, a-priori estimate, one turn "
-    "after 1 s) and 0.72 with the preset's 5-node links at 200 Hz. Once the loop has "
-    "suppressed the vibration the curvature rates are a few 0.01 1/(m s), the level the "
-    "2e-4 1/m gauge noise leaves in any rate estimate, and the antisymmetric second modes have "
-    "no curvature at the midspan gauges. See flexmech/control/noc_lqg.py."))
+    "issue 5's 10 % is not met with the preset's 2e-4 1/m gauges: measured 0.13 here (3-node "
+    "links, one turn after 1 s; 0.088 with ten times quieter gauges) and 0.72-0.77 with the "
+    "preset's 5-node links at 200 Hz, which quieter or more gauges, 500 Hz or damping do not "
+    "close. See the notes in flexmech/control/noc_lqg.py."))
 def test_kalman_curvature_rates_converge(runs):
     # Encoder + two midspan gauges: after 1 s the curvature-rate estimate error is below
     # 10 % of the curvature-rate RMS (the issue's threshold).

@@ -73,15 +73,14 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   near theta2 = 6.2 rad about 0.9 rad/s) and keeps the midspan curvatures at the level the
   rigid motion itself forces (about 0.006 1/m RMS, the quasi-static bending of a prescribed
   rigid motion): essentially no free vibration is left.
-* The curvature-rate estimate does not reach the issue's 10 % (error RMS over signal RMS after
-  1 s: 0.13 with 3-node links, 0.7 with 5-node links). With the vibration suppressed the rates
-  are at the level the 2e-4 1/m gauge noise leaves in any rate estimate, and the antisymmetric
-  second modes have no curvature at the midspan gauges (they are seen only through the
-  coupling). Measured with 5-node links at 200 Hz over 2.5 s: gauges at the quarter points as
-  well give 0.66, ten times quieter gauges (2e-5 1/m) 0.84 overall but 0.23-0.27 for the
-  midspan rates; neither closes it. Untried: sampling faster than twice the 143 Hz third
-  modes together with a quieter bridge, or an estimator restricted to the modes below the
-  Nyquist frequency. The curvatures themselves are estimated to 2-7 %.
+* The curvature-rate estimate does not reach the issue's 10 % (error RMS over signal RMS of
+  all curvature-rate coordinates after 1 s) with the preset's sensors. 3-node links: 0.13,
+  limited by the 2e-4 1/m gauge noise (ten times quieter gauges: 0.088; a 65536-count encoder
+  or structural damping c = 0.0095 N s: no change). 5-node links at 200 Hz: 0.72-0.77, and
+  none of quarter-point gauges (0.66), ten times quieter gauges (0.84; the midspan rates alone
+  0.23-0.27), 500 Hz sampling (0.94) or damping (1.01) closes it: the error sits in the
+  higher-mode coordinates, whose cause is not established here. The curvatures themselves
+  are estimated to 2-7 %.
 
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise

@@ -13,12 +13,11 @@ order, so a run with the same seed sees the same noise samples as the reference 
 
 from __future__ import annotations
 
-import time as _time
 from collections.abc import Sequence
 
 import numpy as np
 
-from flexmech.errors import ConfigError, SimulationError, field_error
+from flexmech.errors import SimulationError
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import (
     NOT_FINITE,
@@ -27,8 +26,8 @@ from flexmech.simulation.integrators import (
     dopri5,
     fourbar_torque_rhs,
 )
-from flexmech.simulation.sampled_data import Controller, SampledDataResult
-from flexmech.simulation.sensors import Sensor, measure_all
+from flexmech.simulation.sampled_data import Advance, Controller, SampledDataResult, run_sampled_loop
+from flexmech.simulation.sensors import Sensor
 
 _MESSAGES = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
              2: "singular configuration (det J = 0, eq. 7.2)",
@@ -62,54 +61,27 @@ def simulate_fourbar_sampled(plant: CompiledFourBar, x0: np.ndarray, controller:
         When the integration fails (the message names the time and the reason), a state
         exceeds ``state_limit``, or the input saturates at every sample.
     """
-    problems = []
-    for name, value in (("sample_time", sample_time), ("duration", duration)):
-        if not np.isfinite(value) or value <= 0:
-            problems.append(field_error(name, "must be a positive number of seconds", value))
-    if problems:
-        raise ConfigError(problems)
-    steps = int(round(duration / sample_time))
-    rng = np.random.default_rng(seed)
-    x = np.asarray(x0, dtype=float).copy()
-    n = x.size
-    state = controller.reset(x)
-    states = np.empty((steps + 1, n))
-    states[0] = x
-    measurements, inputs, estimates = [], [], []
-    work = np.zeros((8, n))
-    stats = np.zeros(3, dtype=np.int64)
-    h = 0.0
-    saturated = 0
-    data = plant.data
-    start = _time.perf_counter()
-    for k in range(steps):
-        t = k * sample_time
-        y = measure_all(sensors, x, rng)
-        u, state, estimate = controller.step(t, y, state)
-        u = np.atleast_1d(np.asarray(u, dtype=float))
-        if not np.all(np.isfinite(u)):
-            raise SimulationError(f"the controller returned a non-finite input at t = {t:.4f} s")
-        held = np.clip(u, -input_limit, input_limit)
-        saturated += bool(np.any(held != u))
-        status, h = dopri5(fourbar_torque_rhs, x, t, t + sample_time, float(held[0]), data,
-                           rtol, atol, h, work, stats)
+    advance = dopri5_advance(plant, rtol=rtol, atol=atol)
+    return run_sampled_loop(advance, x0, controller, sensors, sample_time=sample_time,
+                            duration=duration, input_limit=input_limit, seed=seed,
+                            state_limit=state_limit)
+
+
+def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 1e-9) -> Advance:
+    """Advance the torque-driven compiled four-bar over one sample by the compiled DOPRI5; the
+    step size is carried from one sample to the next."""
+    memory = {"h": 0.0, "work": None, "stats": np.zeros(3, dtype=np.int64)}
+
+    def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
+        x = np.array(x, dtype=float)          # dopri5 integrates in place
+        if memory["work"] is None or memory["work"].shape[1] != x.size:
+            memory["work"] = np.zeros((8, x.size))
+        before = int(memory["stats"][0])
+        status, memory["h"] = dopri5(fourbar_torque_rhs, x, t0, t1, float(u[0]), plant.data,
+                                     rtol, atol, memory["h"], memory["work"], memory["stats"])
         if status != 0:
-            raise SimulationError(f"the integrator failed in [{t:.4f}, {t + sample_time:.4f}] s: "
+            raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
                                   f"{_MESSAGES.get(int(status), f'status {status}')}")
-        bad = np.flatnonzero(np.abs(x) > state_limit)
-        if bad.size:
-            raise SimulationError(f"state {bad[0]} diverged at t = {t + sample_time:.4f} s "
-                                  f"(value {x[bad[0]]:.3g}, limit {state_limit:g})")
-        states[k + 1] = x
-        measurements.append(y)
-        inputs.append(held)
-        estimates.append(np.asarray(estimate, dtype=float))
-    wall = _time.perf_counter() - start
-    if steps and saturated == steps:
-        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
-                              f"t = {duration:g} s: the controller cannot act within the limit "
-                              f"{input_limit}")
-    return SampledDataResult(np.arange(steps + 1) * sample_time, states, np.array(measurements),
-                             np.array(inputs), np.array(estimates),
-                             tuple(s.name for s in sensors), sample_time, int(stats[0]), wall,
-                             saturated / max(steps, 1))
+        return x, int(memory["stats"][0]) - before
+
+    return advance

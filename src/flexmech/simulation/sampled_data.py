@@ -60,13 +60,32 @@ class SampledDataResult:
         return (self.time[-1] - self.time[0]) / max(self.wall_time_s, 1e-12)
 
 
+#: ``advance(t0, t1, x, u) -> (x(t1), rhs_evaluations)``: the plant over one held sample.
+Advance = Callable[[float, float, np.ndarray, np.ndarray], tuple[np.ndarray, int]]
+
+
+def scipy_advance(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray], params: Any,
+                  *, method: str = "LSODA", rtol: float = 1e-8, atol: float = 1e-10) -> Advance:
+    """Integrate ``plant`` over one sample with ``scipy.integrate.solve_ivp``."""
+
+    def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
+        solution = solve_ivp(lambda tt, xx: plant(tt, xx, u, params), (t0, t1), x,
+                             method=method, rtol=rtol, atol=atol)
+        if not solution.success:
+            raise SimulationError(f"the integrator failed at t = {t0:.4f} s: {solution.message}")
+        return solution.y[:, -1], solution.nfev
+
+    return advance
+
+
 def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray],
                      x0: np.ndarray, controller: Controller, sensors: Sequence[Sensor], *,
                      sample_time: float, duration: float, params: Any = None,
                      input_limit: float | np.ndarray = np.inf, method: str = "LSODA",
                      rtol: float = 1e-8, atol: float = 1e-10, seed: int = 0,
                      state_limit: float = 1e6) -> SampledDataResult:
-    """Run the sampled-data loop of Sec. 7.2 for ``duration`` seconds.
+    """Run the sampled-data loop of Sec. 7.2 for ``duration`` seconds, the plant integrated
+    between samples by ``solve_ivp(method, rtol, atol)``.
 
     Raises
     ------
@@ -76,6 +95,16 @@ def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.nd
         When the integrator fails, a state becomes non-finite or exceeds ``state_limit``, or the
         input is saturated at every sample of the run.
     """
+    return run_sampled_loop(scipy_advance(plant, params, method=method, rtol=rtol, atol=atol),
+                            x0, controller, sensors, sample_time=sample_time, duration=duration,
+                            input_limit=input_limit, seed=seed, state_limit=state_limit)
+
+
+def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
+                     sensors: Sequence[Sensor], *, sample_time: float, duration: float,
+                     input_limit: float | np.ndarray = np.inf, seed: int = 0,
+                     state_limit: float = 1e6) -> SampledDataResult:
+    """The loop itself, for any way of advancing the plant over a sample (``advance``)."""
     problems = []
     if not np.isfinite(sample_time) or sample_time <= 0:
         problems.append(field_error("sample_time", "must be a positive number of seconds",
@@ -102,12 +131,8 @@ def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.nd
             raise SimulationError(f"the controller returned a non-finite input at t = {t:.4f} s")
         held = np.clip(u, -input_limit, input_limit)
         saturated += bool(np.any(held != u))
-        solution = solve_ivp(lambda tt, xx, uu=held: plant(tt, xx, uu, params), (t, t + sample_time),
-                             x, method=method, rtol=rtol, atol=atol)
-        evaluations += solution.nfev
-        if not solution.success:
-            raise SimulationError(f"the integrator failed at t = {t:.4f} s: {solution.message}")
-        x = solution.y[:, -1]
+        x, nfev = advance(t, t + sample_time, x, held)
+        evaluations += nfev
         bad = np.flatnonzero(~np.isfinite(x) | (np.abs(x) > state_limit))
         if bad.size:
             raise SimulationError(f"state {bad[0]} diverged at t = {t + sample_time:.4f} s "

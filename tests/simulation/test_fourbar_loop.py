@@ -180,3 +180,38 @@ def test_nonlinear_predictor_beats_the_linear_one():
                              np.sqrt(np.mean(err[:, r + 1:] ** 2)))
     assert errors["nonlinear"][0] < errors["linear"][0] / 5
     assert errors["nonlinear"][1] < errors["linear"][1] / 5
+
+
+@pytest.mark.parametrize("controller", ["pid", "noc-lqg"])
+def test_compiled_backend_agrees_with_plain(controller):
+    """The same run with the plant advanced by the compiled DOPRI5 instead of solve_ivp(DOP853).
+
+    Reference: the plain backend (solve_ivp on FourBarModel.torque_dynamics). Controller, sensors
+    and noise seed are identical, so the runs differ only by the two integrators' errors. Both run
+    at rtol 1e-9 / atol 1e-12: the local error per sample is then ~1e-9 of the state, and the
+    closed loop (which only feeds back through the sensors) keeps it of that order over 0.6 s; the
+    margin 1e-6 of each state's peak covers its accumulation over 120 samples (measured: 4e-9). It is
+    tight enough that an encoder count flipping between the runs (1.5 mrad quantum) would fail it,
+    and such a flip needs the angle within ~1e-9 rad of a quantum boundary (probability ~1e-4 here).
+    """
+    overrides = ("simulation.duration=0.6", "simulation.settling_time=0.2",
+                 "simulation.rtol=1e-9", "simulation.atol=1e-12",
+                 "controller.schedule_points=12")
+    plain = run_from_config(_config(*overrides), controller=controller)
+    fast = run_from_config(_config(*overrides, 'simulation.backend="compiled"'),
+                           controller=controller)
+    assert plain.metrics["backend"] == "plain" and fast.metrics["backend"] == "compiled"
+    scale = np.max(np.abs(plain.states), axis=0)
+    assert np.all(np.abs(fast.states - plain.states) <= 1e-6 * scale + 1e-12)
+    np.testing.assert_allclose(fast.torque, plain.torque, rtol=1e-6, atol=1e-9)
+    for key in ("rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_rocker_mid"):
+        assert fast.metrics[key] == pytest.approx(plain.metrics[key], rel=1e-5)
+
+
+def test_compiled_backend_keeps_the_divergence_check():
+    """The curvature check of the plain plant, made at the end of each sample instead."""
+    with pytest.raises(SimulationError, match=r"at t = 0\.0\d+ s the curvature (coupler|rocker) u''_2 reached"):
+        run_from_config(_config("simulation.divergence_curvature=1e-5", 'simulation.backend="compiled"',
+                                "simulation.duration=0.3", "simulation.settling_time=0.1"))
+    with pytest.raises(ConfigError, match="simulation.backend"):
+        run_from_config(_config('simulation.backend="gpu"'))

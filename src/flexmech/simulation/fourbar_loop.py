@@ -36,13 +36,14 @@ from flexmech.errors import ConfigError, ModelError, SimulationError, field_erro
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.sampled_data import simulate_sampled
+from flexmech.simulation.sampled_data import run_sampled_loop, scipy_advance
 from flexmech.simulation.sensors import encoder_resolution, linear_sensor
 from flexmech.simulation.trajectories import CrankSpeedReference
 
 CONTROLLERS = ("noc-lqg", "pid")
 RATE_SOURCES = ("finite-difference", "tachometer")
 PID_INERTIAS = ("min", "mean")
+BACKENDS = ("plain", "compiled")
 
 
 @dataclass(frozen=True)
@@ -258,7 +259,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      noc_options: NocLqgOptions | None = None, pid_inertia: str = "min",
                      pid_filter_cutoff_hz: float | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
-                     max_curvature: float = 10.0) -> FourBarLoopResult:
+                     max_curvature: float = 10.0, backend: str = "plain"
+                     ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
     Parameters
@@ -288,6 +290,15 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     max_curvature : float
         [1/m] A curvature beyond this is a divergence (10 1/m is a strain of 1.5 % in the
         3 mm Table 7.1 links, far beyond yield).
+    backend : {"plain", "compiled"}
+        How the plant is advanced over a sample. ``"plain"``: ``solve_ivp(method)`` on
+        :meth:`FourBarModel.torque_dynamics`, the divergence checks made at every right-hand-side
+        evaluation. ``"compiled"``: the compiled DOPRI5 of
+        :func:`flexmech.simulation.compiled_loop.dopri5_advance` on
+        :func:`~flexmech.mechanisms.fourbar.compiled.compile_model` at the same ``rtol`` /
+        ``atol`` (``method`` is not used), the divergence checks made on the state at the end
+        of every sample. The controller, sensors and noise are the same; the first compiled run
+        in a fresh cache compiles the kernels (about a minute, then cached on disk).
 
     Raises
     ------
@@ -318,6 +329,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                         ("simulation.max_curvature", max_curvature)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             problems.append(field_error(name, "must be a positive number", value))
+    if backend not in BACKENDS:
+        problems.append(field_error("simulation.backend", f"must be one of {BACKENDS}", backend))
     if not (isinstance(settling_time, (int, float)) and 0 <= settling_time):
         problems.append(field_error("simulation.settling_time", "must be >= 0", settling_time))
     elif isinstance(duration, (int, float)) and settling_time >= duration:
@@ -380,7 +393,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
 
     names = coordinate_names(model)[1:r]
 
-    def plant(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+    def check(t: float, x: np.ndarray, u: np.ndarray) -> None:
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
             raise SimulationError(f"at t = {t:.4f} s the state "
@@ -392,16 +405,35 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                 f"at t = {t:.4f} s the curvature {names[j]} reached {q[j]:.3g} 1/m, beyond "
                 f"simulation.divergence_curvature = {max_curvature:g} 1/m: the loop diverged "
                 f"(held torque {float(u[0]):.3g} N m)")
-        try:
-            return model.torque_dynamics(t, x, float(u[0]))
-        except ModelError as exc:
-            raise SimulationError(f"at t = {t:.4f} s the loop cannot close: {exc}") from None
+
+    if backend == "compiled":
+        from flexmech.mechanisms.fourbar.compiled import compile_model
+        from flexmech.simulation.compiled_loop import dopri5_advance
+
+        compiled = dopri5_advance(compile_model(model), rtol=rtol, atol=atol)
+
+        def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray
+                    ) -> tuple[np.ndarray, int]:
+            # The compiled integrator cannot call back into Python: the same checks as the
+            # plain plant's, made on the state at the end of each sample.
+            x1, nfev = compiled(t0, t1, x, u)
+            check(t1, x1, u)
+            return x1, nfev
+    else:
+        def plant(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+            check(t, x, u)
+            try:
+                return model.torque_dynamics(t, x, float(u[0]))
+            except ModelError as exc:
+                raise SimulationError(f"at t = {t:.4f} s the loop cannot close: {exc}") from None
+
+        advance = scipy_advance(plant, None, method=method, rtol=rtol, atol=atol)
 
     x0 = np.zeros(n)
     x0[0] = initial_angle
-    run = simulate_sampled(plant, x0, control, channels, sample_time=sample_time,
-                           duration=duration, input_limit=torque_limit, method=method,
-                           rtol=rtol, atol=atol, seed=seed, state_limit=math.inf)
+    run = run_sampled_loop(advance, x0, control, channels, sample_time=sample_time,
+                           duration=duration, input_limit=torque_limit, seed=seed,
+                           state_limit=math.inf)
     K = run.inputs.shape[0]
     time = run.time[:K]
     states = run.states[:K]
@@ -426,7 +458,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                    rhs_evaluations=run.rhs_evaluations,
                    saturated_fraction=run.saturated_fraction,
                    sample_time_s=float(sample_time), duration_s=float(duration),
-                   crank_speed_rad_s=reference.speed, controller=controller,
+                   crank_speed_rad_s=reference.speed, controller=controller, backend=backend,
                    sampling_too_slow=sampling.too_slow,
                    highest_resonance_hz=sampling.highest_resonance_hz)
     if estimates is not None:
@@ -515,4 +547,4 @@ def run_from_config(config: dict, *, controller: str | None = None,
         pid_inertia=ctl["pid_inertia"],
         pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
         seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
-        max_curvature=sim["divergence_curvature"])
+        max_curvature=sim["divergence_curvature"], backend=sim["backend"])

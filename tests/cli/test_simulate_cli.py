@@ -54,3 +54,27 @@ def test_slow_sampling_is_flagged_before_the_run(flexmech):
     assert data["sampling_too_slow"] is True
     assert any("slower than twice" in w for w in data["sampling_warnings"])
     assert "slower than twice the highest modelled resonance" in data["sampling_check"]
+
+
+def test_compiled_backend_gives_the_plain_summary(flexmech):
+    """``--backend compiled`` against the plain backend on the same run (reference: plain).
+
+    Same controller, sensors and noise seed; only the plant integrator differs (compiled DOPRI5
+    vs solve_ivp DOP853, both at the preset's rtol 1e-6 / atol 1e-9), so the RMS values agree to
+    the integrators' error: measured <= 2e-6 relative here, checked at 1e-4 (50x margin; an encoder
+    count flipped between the runs, 1.5 mrad, would change the torque by far more).
+    """
+    runs = {}
+    for backend in ("plain", "compiled"):
+        result = flexmech("simulate", "--controller", "pid", "--crank-speed", "2.4166", *SMALL,
+                          "--backend", backend, "--json")
+        runs[backend] = json.loads(result.stdout)
+    plain, fast = runs["plain"], runs["compiled"]
+    assert set(fast) == set(plain) and KEYS <= set(fast)
+    assert plain["backend"] == "plain" and fast["backend"] == "compiled"
+    for key in ("rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_rocker_mid",
+                "max_abs_torque_Nm"):
+        assert np.isclose(fast[key], plain[key], rtol=1e-4, atol=0), key
+    refused = flexmech("simulate", "--drive", "rigid-torque", "--backend", "compiled",
+                       check=False)
+    assert refused.returncode == 2 and "closed loop only" in refused.stderr

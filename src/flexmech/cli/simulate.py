@@ -9,7 +9,9 @@ motion (inverse dynamics, Sec. 7.5.1) is applied open loop to the flexible mecha
 the Ziegler-Nichols PID of Sec. 7.5.2, sampled at ``simulation.sample_time`` with encoder and
 midspan strain gauges, tracking the crank speed ``--crank-speed``. The summary reports the RMS
 speed error and midspan curvatures after ``simulation.settling_time``; the sampling rate is
-checked against the model's resonances before the run.
+checked against the model's resonances before the run. ``--backend compiled`` (closed loop
+only) advances the plant by the compiled DOPRI5 instead of ``solve_ivp``; the default stays
+``plain`` because the first compiled run compiles the kernels.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid
 DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
 CONTROLLERS = ("noc-lqg", "pid")
+BACKENDS = ("plain", "compiled")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,6 +61,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="drop the 4th-order Butterworth on the PID's measured rate "
                            "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
+    loop.add_argument("--backend", choices=BACKENDS,
+                      help="plant integrator between samples (default simulation.backend = "
+                           "plain): plain = solve_ivp(simulation.method) on the NumPy model; "
+                           "compiled = compiled DOPRI5 at simulation.rtol/atol, same controller "
+                           "and noise, faster per run but the first run in a fresh numba cache "
+                           "compiles for about a minute. Closed loop only")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -82,6 +91,8 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
     out = [f"{path}={value}" for path, value in pairs if value is not None]
     if args.reference:
         out.append(f'simulation.reference="{args.reference}"')
+    if args.backend:
+        out.append(f'simulation.backend="{args.backend}"')
     if args.no_pid_filter:
         out.append("controller.pid_filter=false")
     if args.nodes is not None:
@@ -93,6 +104,12 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
 def run(args: argparse.Namespace):
     if args.controller:
         return run_closed_loop(args)
+    if args.backend == "compiled":
+        # The open-loop drives integrate a continuously varying crank torque or motion once
+        # over the whole run; the compiled DOPRI5 advances a held torque per sample.
+        raise ConfigError(field_error("--backend", "applies to the closed loop only",
+                                      args.backend, "add --controller noc-lqg|pid, or drop "
+                                      "--backend for the open-loop drives"))
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
     fourbar = from_config(config)
     drive = config["drive"]
@@ -207,7 +224,7 @@ def run_closed_loop(args: argparse.Namespace):
                    sampling_check=result.sampling.message, sampling_warnings=flagged)
     if args.out:
         summary["files"] = _write_loop(Path(args.out), result, summary)
-    rows = [("controller", args.controller),
+    rows = [("controller", f"{args.controller} (plant backend {metrics['backend']})"),
             ("crank speed [rad/s]", f"{metrics['crank_speed_rad_s']:g} "
                                     f"({config['simulation']['reference']})"),
             ("sampling", f"{1 / metrics['sample_time_s']:g} Hz; {result.sampling.message}"),

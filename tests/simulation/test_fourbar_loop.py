@@ -60,8 +60,9 @@ def test_noc_lqg_curvatures_lower_than_pid(runs, link):
 @pytest.mark.xfail(strict=True, reason=(
     "issue 5's 10 % is not met with the preset's 2e-4 1/m gauges: measured 0.13 here (3-node "
     "links, one turn after 1 s; 0.088 with ten times quieter gauges) and 0.72-0.77 with the "
-    "preset's 5-node links at 200 Hz, which quieter or more gauges, 500 Hz or damping do not "
-    "close. See the notes in flexmech/control/noc_lqg.py."))
+    "preset's 5-node links at 200 Hz: midspan gauges sit on the curvature node of the "
+    "antisymmetric modes 3-4 (PBH margin 30-300x weaker) and modes 5-6 are above Nyquist; "
+    "modes 1-2 alone are estimated to 7 %. See the notes in flexmech/control/noc_lqg.py."))
 def test_kalman_curvature_rates_converge(runs):
     # Encoder + two midspan gauges: after 1 s the curvature-rate estimate error is below
     # 10 % of the curvature-rate RMS (the issue's threshold).

@@ -78,9 +78,17 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   limited by the 2e-4 1/m gauge noise (ten times quieter gauges: 0.088; a 65536-count encoder
   or structural damping c = 0.0095 N s: no change). 5-node links at 200 Hz: 0.72-0.77, and
   none of quarter-point gauges (0.66), ten times quieter gauges (0.84; the midspan rates alone
-  0.23-0.27), 500 Hz sampling (0.94) or damping (1.01) closes it: the error sits in the
-  higher-mode coordinates, whose cause is not established here. The curvatures themselves
-  are estimated to 2-7 %.
+  0.23-0.27), 500 Hz sampling (0.94) or damping (1.01) closes it. Cause (mode-by-mode
+  analysis of the design model, 5 crank angles): the antisymmetric modes 3-4 (55-63 Hz) have
+  their curvature node at midspan, so midspan gauges see them 30-300 times more weakly (PBH
+  margin 2.8e-5 to 2.2e-4 against 6.5e-3 for modes 1-2), and modes 5-6 (129-143 Hz) lie above
+  the 100 Hz Nyquist rate and below the gauge noise. They carry 58 % and 16 % of the
+  curvature-rate signal power and 81 % of the error power; restricted to modes 1-2 the error
+  is 7 %. Six decades of elastic process noise change nothing (no lag, no bias): the limit is
+  what the sensors tell the filter. Closing it needs off-midspan gauges (quarter points raise
+  the modes 3-4 margin 10-70 times) and either sampling above 286 Hz with ~3 times quieter
+  gauges or a design model truncated below Nyquist. The curvatures themselves are estimated
+  to 2-7 %.
 
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise

@@ -32,7 +32,7 @@ from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.simulation.fourbar_loop import FourBarLoopResult, curvature_row, run_from_config
 from flexmech.studies import Study, StudyData, register
-from flexmech.studies.plots import figure, finish
+from flexmech.studies.plots import figure, finish, time_series
 
 PRESET = "cho1995-fourbar"
 #: Multiples of ``drive.crank_speed`` for Fig. 7.16 (the thesis' speeds are not legible).
@@ -127,13 +127,6 @@ def noc_lqg_run(config: dict | None = None) -> StudyData:
     return StudyData({"run": table}, summary, units)
 
 
-def _plot_series(data: StudyData, columns, title, ylabel):
-    s = data.tables["run"]
-    fig, ax = figure()
-    for name, label in columns:
-        if name in s:
-            ax.plot(s["time"], s[name], label=label, lw=1.0)
-    return finish(fig, ax, title=title, xlabel="time t [s]", ylabel=ylabel)
 
 
 # ---------------------------------------------------------------------------- fig 7.14
@@ -230,25 +223,25 @@ def _study(name, title, compute, plot):
 _study("fig7.1", "Desired crank speed and the consequent coupler/rocker accelerations",
        desired_trajectory, plot_desired)
 _study("fig7.4", "NOC-LQG: crank torque", noc_lqg_run,
-       lambda d: _plot_series(d, [("torque", "applied torque")],
+       lambda d: time_series(d, [("torque", "applied torque")],
                               "Fig. 7.4: torque, NOC-LQG", "torque τ [N m]"))
 _study("fig7.5", "NOC-LQG: crank speed", noc_lqg_run,
-       lambda d: _plot_series(d, [("crank_speed", "crank speed"),
+       lambda d: time_series(d, [("crank_speed", "crank speed"),
                                   ("crank_speed_reference", "desired"),
                                   ("crank_speed_estimate", "Kalman estimate")],
                               "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]"))
 _study("fig7.6", "NOC-LQG: coupler midspan curvature", noc_lqg_run,
-       lambda d: _plot_series(d, [("coupler_mid_curvature_measured", "strain gauge"),
+       lambda d: time_series(d, [("coupler_mid_curvature_measured", "strain gauge"),
                                   ("coupler_mid_curvature", "true"),
                                   ("coupler_mid_curvature_estimate", "Kalman estimate")],
                               "Fig. 7.6: coupler midspan curvature", "curvature [1/m]"))
 _study("fig7.7", "NOC-LQG: rocker midspan curvature", noc_lqg_run,
-       lambda d: _plot_series(d, [("rocker_mid_curvature_measured", "strain gauge"),
+       lambda d: time_series(d, [("rocker_mid_curvature_measured", "strain gauge"),
                                   ("rocker_mid_curvature", "true"),
                                   ("rocker_mid_curvature_estimate", "Kalman estimate")],
                               "Fig. 7.7: rocker midspan curvature", "curvature [1/m]"))
 _study("fig7.14", "PID (ZN on the rigid motion): crank speed", pid_run,
-       lambda d: _plot_series(d, [("crank_speed_measured", "measured (encoder difference)"),
+       lambda d: time_series(d, [("crank_speed_measured", "measured (encoder difference)"),
                                   ("crank_speed", "true"),
                                   ("crank_speed_reference", "desired")],
                               "Fig. 7.14: crank speed, PID", "crank speed [rad/s]"))

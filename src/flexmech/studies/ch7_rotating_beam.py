@@ -27,7 +27,7 @@ from flexmech.simulation.sampled_data import simulate_sampled
 from flexmech.simulation.sensors import encoder_resolution, linear_sensor
 from flexmech.simulation.trajectories import cycloidal_rest_to_rest
 from flexmech.studies import Study, StudyData, register
-from flexmech.studies.plots import figure, finish
+from flexmech.studies.plots import time_series
 
 # The simulated plant is the design model itself (nominal case). With a 9-node plant the loop is
 # unstable at 500 Hz (divergence at t = 0.08 s): the root strain gauge sees the unmodelled modes
@@ -118,26 +118,20 @@ def reduced_measurement_run(config: dict | None = None) -> StudyData:
                       "root_curvature_estimate": "1/m", "tip_deflection": "m"})
 
 
-def _plot(data: StudyData, columns: list[tuple[str, str]], title: str, ylabel: str):
-    run = data.tables["run"]
-    fig, ax = figure()
-    for name, label in columns:
-        ax.plot(run["time"], run[name], label=label, lw=1.0)
-    return finish(fig, ax, title=title, xlabel="time t [s]", ylabel=ylabel)
 
 
 register(Study("fig7.8", "Rotating beam, reduced measurements: torque", reduced_measurement_run,
-               lambda d: _plot(d, [("torque", "applied torque")],
+               lambda d: time_series(d, [("torque", "applied torque")],
                                "Fig. 7.8: LQG torque, rotating beam", "torque τ [N m]"),
                preset=EXPERIMENT))
 register(Study("fig7.9", "Rotating beam, reduced measurements: hub angle",
                reduced_measurement_run,
-               lambda d: _plot(d, [("hub_angle", "hub angle"),
+               lambda d: time_series(d, [("hub_angle", "hub angle"),
                                    ("hub_angle_reference", "reference")],
                                "Fig. 7.9: hub angle", "hub angle θ [rad]"), preset=EXPERIMENT))
 register(Study("fig7.10", "Rotating beam, reduced measurements: root curvature",
                reduced_measurement_run,
-               lambda d: _plot(d, [("root_curvature_measured", "strain gauge"),
+               lambda d: time_series(d, [("root_curvature_measured", "strain gauge"),
                                    ("root_curvature", "true"),
                                    ("root_curvature_estimate", "Kalman estimate")],
                                "Fig. 7.10: curvature at the root", "curvature u''(0) [1/m]"),

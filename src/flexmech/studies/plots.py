@@ -30,3 +30,15 @@ def finish(fig: Figure, ax, *, title: str, xlabel: str, ylabel: str, legend: boo
         ax.legend()
     fig.tight_layout()
     return fig
+
+
+def time_series(data, columns: list[tuple[str, str]], title: str, ylabel: str, *,
+                table: str = "run") -> Figure:
+    """Curves ``(column, label)`` of ``data.tables[table]`` against its ``time`` column [s];
+    columns the table does not hold are skipped."""
+    run = data.tables[table]
+    fig, ax = figure()
+    for name, label in columns:
+        if name in run:
+            ax.plot(run["time"], run[name], label=label, lw=1.0)
+    return finish(fig, ax, title=title, xlabel="time t [s]", ylabel=ylabel)

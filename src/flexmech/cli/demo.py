@@ -16,6 +16,23 @@ HELP = "run the thesis studies into ./flexmech-out and print a table of headline
 DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig6.4", "fig7.9")
 
 
+#: Headline of each study's summary in the demo table: study -> (label, text from summary).
+HEADLINES = {
+    "fig5.6": ("zeta spline / modes (Fig. 5.6)",
+               lambda s: f"{s['zeta_ratio_spline_over_modes_min']:.3g} .. "
+                         f"{s['zeta_ratio_spline_over_modes_max']:.3g} over v in [0.01, 1]"),
+    "fig5.4": ("fraction of 1-1e4 rad/s with |S| < 0.5 (Fig. 5.4)",
+               lambda s: f"splines {s['spline']['fraction_of_band_abs_S_below_0.5']:.2f}, "
+                         f"modes {s['modes']['fraction_of_band_abs_S_below_0.5']:.2f}"),
+    "fig6.4": ("Euler bound zeta_e / zeta at T = 1e-6 s (Fig. 6.4)",
+               lambda s: f"{s['zeta_e_over_zeta_at_smallest_T']:.5f}; sampling must be faster "
+                         f"than T = {s['unacceptable_above_T_s'] * 1e3:.2f} ms"),
+    "fig7.9": ("rotating beam, hub angle + root gauge (Fig. 7.9)",
+               lambda s: f"tracking rms {s['hub_tracking_rms_error_rad']:.2e} rad, tip decay "
+                         f"{s['tip_decay_time_to_5_percent_s']:.2f} s"),
+}
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help=HELP, description=HELP)
     p.add_argument("--out", default="flexmech-out", metavar="DIR",
@@ -41,26 +58,9 @@ def run(args: argparse.Namespace):
     check = published_gain_check(load_config(preset=SCHEMA_PRESETS["rotating-beam"]))
     rows = [("spline LQ gain vs eq. (5.35)",
              f"max relative error {check['max_relative_error']:.2e}")]
-    if "fig5.6" in results:
-        s = results["fig5.6"]["summary"]
-        rows.append(("zeta spline / modes (Fig. 5.6)",
-                     f"{s['zeta_ratio_spline_over_modes_min']:.3g} .. "
-                     f"{s['zeta_ratio_spline_over_modes_max']:.3g} over v in [0.01, 1]"))
-    if "fig5.4" in results:
-        s = results["fig5.4"]["summary"]
-        rows.append(("fraction of 1-1e4 rad/s with |S| < 0.5 (Fig. 5.4)",
-                     f"splines {s['spline']['fraction_of_band_abs_S_below_0.5']:.2f}, "
-                     f"modes {s['modes']['fraction_of_band_abs_S_below_0.5']:.2f}"))
-    if "fig6.4" in results:
-        s = results["fig6.4"]["summary"]
-        rows.append(("Euler bound zeta_e / zeta at T = 1e-6 s (Fig. 6.4)",
-                     f"{s['zeta_e_over_zeta_at_smallest_T']:.5f}; sampling must be faster than "
-                     f"T = {s['unacceptable_above_T_s'] * 1e3:.2f} ms"))
-    if "fig7.9" in results:
-        s = results["fig7.9"]["summary"]
-        rows.append(("rotating beam, hub angle + root gauge (Fig. 7.9)",
-                     f"tracking rms {s['hub_tracking_rms_error_rad']:.2e} rad, tip decay "
-                     f"{s['tip_decay_time_to_5_percent_s']:.2f} s"))
+    for name, (label, describe) in HEADLINES.items():
+        if name in results:
+            rows.append((label, describe(results[name]["summary"])))
     for name, result in results.items():
         rows.append((f"{name}", f"{len(result['files'])} files, {result['seconds']:.2f} s"))
     rows.append(("output folder", str(out.resolve())))

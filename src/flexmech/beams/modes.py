@@ -43,6 +43,13 @@ def eigenvalues(boundary: str, count: int) -> np.ndarray:
     return np.array(roots)
 
 
+def check_modes(modes: object) -> int:
+    """The number of modes must be an integer >= 1."""
+    if not isinstance(modes, (int, np.integer)) or isinstance(modes, bool) or modes < 1:
+        raise ConfigError(field_error("modes", "must be an integer >= 1", modes))
+    return int(modes)
+
+
 @dataclass(frozen=True)
 class NormalModeBeam:
     """A uniform beam discretized by its first ``modes`` normal modes.
@@ -61,9 +68,7 @@ class NormalModeBeam:
 
     def __post_init__(self) -> None:
         check_boundary(self.boundary)
-        if not isinstance(self.modes, (int, np.integer)) or isinstance(self.modes, bool) \
-                or self.modes < 1:
-            raise ConfigError(field_error("modes", "must be an integer >= 1", self.modes))
+        check_modes(self.modes)
 
     @property
     def num_coordinates(self) -> int:

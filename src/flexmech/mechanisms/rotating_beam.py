@@ -28,7 +28,8 @@ from functools import cached_property
 
 import numpy as np
 
-from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam
+from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam, node_positions
+from flexmech.beams.modes import check_modes
 from flexmech.control.lti import StateSpaceModel, second_order_state_space
 from flexmech.errors import ConfigError, field_error, prefixed
 
@@ -180,15 +181,16 @@ def from_config(config: dict) -> RotatingBeam:
         problems += prefixed(exc.problems, "beam")
         beam = None
     disc = config["discretization"]
-    nodes = disc["nodes"]
-    if isinstance(nodes, int) and nodes < 3:
-        problems.append(field_error("discretization.nodes", "must be an integer >= 3", nodes,
-                                    "a cubic spline needs at least three supporting points"))
-    if disc["modes"] < 1:
-        problems.append(field_error("discretization.modes", "must be an integer >= 1",
-                                    disc["modes"]))
+    nodes = tuple(disc["nodes"]) if isinstance(disc["nodes"], list) else disc["nodes"]
+    # The rules live with the discretizations; here they are only applied up front so that
+    # every problem of the config is reported together, named by its config path.
+    for check in (lambda: node_positions(beam.length if beam else 1.0, nodes),
+                  lambda: check_modes(disc["modes"])):
+        try:
+            check()
+        except ConfigError as exc:
+            problems += prefixed(exc.problems, "discretization")
     if problems or beam is None:
         raise ConfigError(problems)
-    return RotatingBeam(beam, config["hub"]["inertia"], disc["method"],
-                        tuple(nodes) if isinstance(nodes, list) else nodes, disc["modes"],
+    return RotatingBeam(beam, config["hub"]["inertia"], disc["method"], nodes, disc["modes"],
                         tuple(config["sensors"]["strain_gauges"]))

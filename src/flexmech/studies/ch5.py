@@ -152,6 +152,7 @@ NYQUIST_OMEGA = np.logspace(-1, 4, 4000)
 def _nyquist(method: str, config: dict | None) -> StudyData:
     columns = {"omega": NYQUIST_OMEGA}
     summary = {"discretization": method, "q_position": 100.0}
+    high = NYQUIST_OMEGA > 1.5 * _models(config)[method].frequencies()[0]
     for v in NYQUIST_WEIGHTS:
         design = _designs(config, q_position=100.0, q_velocity=v)[method]
         plant = design.plant
@@ -159,7 +160,6 @@ def _nyquist(method: str, config: dict | None) -> StudyData:
                                  NYQUIST_OMEGA)
         columns[f"re_v{v:g}"] = H.real
         columns[f"im_v{v:g}"] = H.imag
-        high = NYQUIST_OMEGA > 1.5 * _models(config)[method].frequencies()[0]
         summary[f"v={v:g}"] = {"max_abs_H": float(np.max(np.abs(H))),
                                "max_abs_H_above_first_resonance": float(np.max(np.abs(H[high])))}
     return StudyData({"nyquist": columns}, summary, {"omega": "rad/s"})

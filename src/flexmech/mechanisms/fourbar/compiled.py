@@ -510,29 +510,15 @@ def _link_terms(i, theta_i, omega, q, qd, off, pdot, data, Mi, hi):
 
 
 @njit(cache=True)
-def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
-    """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
-
-    When ``Lcols`` has columns (structured solve), ``mass_out`` receives nothing and ``Lcols``
-    ``(r, 10)`` / ``Mdd_all (5, 5)`` receive the low-rank factors of ``M'' - G + g0 e0 e0^T``
-    instead (see :func:`_structured_solve`). Returns a status.
-    """
-    ints = data[0]
+def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
+    """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
+    and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
+    :func:`_kinematics` and :func:`_dense_rows` at the same ``phi``."""
+    ints, Uq, tip = data[0], data[10], data[11]
     r = ints[0]
-    structured = Lcols.shape[1] > 0
-    ws, meta = data[13], data[14]
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    status = _kinematics(phi, data, theta, rr, R, p3)
-    if status != 0:
-        return status
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
-    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
-    if status != 0:
-        return status
-    Uq, tip = data[10], data[11]
     # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
-    zd, Rr_dot = _w2(ws, meta, 8), _w2(ws, meta, 9)
-    Rrq_qd, bias = _w2(ws, meta, 10), _w2(ws, meta, 11)
+    ws, meta = data[13], data[14]
+    Rr_dot, Rrq_qd = _w2(ws, meta, 9), _w2(ws, meta, 10)
     for i in range(3):
         for a in range(3):
             acc = 0.0
@@ -588,6 +574,30 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     gy = Rr_dot[1, 0] * w3 - Rr_dot[2, 0] * w4 + bias[1, 1] + Rrq_qd[1, 1] - Rrq_qd[2, 1]
     bias[1, 2] = -(Jinv[0, 0] * gx + Jinv[0, 1] * gy)
     bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
+
+
+@njit(cache=True)
+def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
+    """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
+
+    When ``Lcols`` has columns (structured solve), ``mass_out`` receives nothing and ``Lcols``
+    ``(r, 10)`` / ``Mdd_all (5, 5)`` receive the low-rank factors of ``M'' - G + g0 e0 e0^T``
+    instead (see :func:`_structured_solve`). Returns a status.
+    """
+    ints = data[0]
+    r = ints[0]
+    structured = Lcols.shape[1] > 0
+    ws, meta = data[13], data[14]
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status != 0:
+        return status
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    if status != 0:
+        return status
+    zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)
+    _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias)
     for a in range(r):
         rhs_out[a] = 0.0
         if not structured:

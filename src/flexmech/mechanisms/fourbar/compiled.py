@@ -887,3 +887,66 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
         out[a] = x[ne + a]
         out[ne + a] = qdd[a]
     return 0, torque
+
+
+@njit(cache=True)
+def noc_crank_column(phi, data, col):
+    """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
+    ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
+    ws, meta = data[13], data[14]
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status != 0:
+        return status
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    if status != 0:
+        return status
+    for i in range(3):
+        for a in range(3):
+            col[i, a] = Dn[i, a, 0]
+    return 0
+
+
+@njit(cache=True)
+def rigid_motion_forces(theta2, rate, acc, data, w_dense):
+    """Decoupled forces ``w = M(Z) Z_ddot + h(Z, Z_dot)`` (eq. 4.46, ``f = 0``) of the rigid-body
+    motion ``(theta2, rate, acc)`` with undeformed links, on the dense rows: ``w_dense (3, 3)`` =
+    ``[f_x, f_y, moment]`` of crank, coupler, rocker (constraint forces included).
+
+    Returns ``(status, torque)`` with ``torque = p^T N^T w`` [N m], the rigid inverse-dynamics
+    torque (the constraint forces drop out, eq. 4.60). ``Z_ddot = N v_dot + N_dot v`` has no
+    curvature components here (``q = q_dot = q_ddot = 0``), so the curvature rows of ``w`` do
+    not enter, and neither do they enter ``N^T w`` through the crank column.
+    """
+    r = data[0][0]
+    ws, meta = data[13], data[14]
+    phi, v = _w1(ws, meta, 29), _w1(ws, meta, 30)
+    for a in range(r):
+        phi[a] = 0.0
+        v[a] = 0.0
+    phi[0] = theta2
+    v[0] = rate
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status != 0:
+        return status, math.nan
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    if status != 0:
+        return status, math.nan
+    zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)
+    _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias)
+    Mi, hi = _w2(ws, meta, 12), _w1(ws, meta, 13)
+    torque = 0.0
+    off = 1
+    for i in range(3):
+        _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
+        for a in range(3):
+            force = hi[a]
+            for b in range(3):
+                force += Mi[a, b] * (Dn[i, b, 0] * acc + bias[i, b])
+            w_dense[i, a] = force
+            torque += Dn[i, a, 0] * force
+        off += data[0][2 + i]
+    return 0, torque

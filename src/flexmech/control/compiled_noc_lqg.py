@@ -1,0 +1,266 @@
+"""The NOC-LQG controller step in compiled code (Fig. 6.1; issue 6, B4).
+
+:func:`noc_lqg_step` is one sample of :meth:`flexmech.control.noc_lqg.NocLqgController.step`
+as a Numba kernel over the controller's precomputed arrays and the four-bar kernels of
+:mod:`flexmech.mechanisms.fourbar.compiled`:
+
+1. the reference state ``x_r`` and the rigid-motion decoupled forces ``w_r``
+   (:func:`~flexmech.mechanisms.fourbar.compiled.rigid_motion_forces`, eq. 4.46);
+2. the gain schedule, interpolated linearly in the reference crank angle; the interpolation is
+   applied to the products (``(b K_i + a K_j) e = b K_i e + a K_j e``), which is the same
+   number and never forms the blended matrices;
+3. the NOC filter ``tau = p^T N(xhat)^T w`` (eq. 6.3) with the crank column of ``N`` at the
+   estimate (:func:`~flexmech.mechanisms.fourbar.compiled.noc_crank_column`), falling back to
+   ``N_r`` when the estimate leaves the closable range;
+4. ``u = tau_ff - K (xhat - x_r)`` (eq. 6.22), the clipped torque fed to the predictor;
+5. the Euler-form Kalman predictor: ``"nonlinear"`` integrates the coupled equations over the
+   sample with classical RK4 (``predictor_substeps`` steps, the compiled ``torque_rhs``), or
+   ``"linear"``, the thesis' eq. (6.10) on the deviation.
+
+:class:`CompiledNocLqg` wraps it in the controller protocol of the sampled-data loop
+(``reset``, ``step``); :func:`flexmech.simulation.compiled_loop.simulate_noc_lqg_compiled`
+calls the kernel directly inside the compiled loop. ``tests/control/test_compiled_noc_lqg.py``
+compares every output with the plain step.
+
+What a step costs is dominated by the predictor: the nonlinear one is ``4 x substeps``
+right-hand-side evaluations of the plant model itself (substeps = 9 for the Table 7.1 model
+with 5-node links at 200 Hz: 36 evaluations), the linear one a handful of ``(n, n)``
+matrix-vector products (``bench/run.py``, B4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
+from flexmech.mechanisms.fourbar.compiled import (
+    CompiledFourBar,
+    cholesky_solve,
+    compile_model,
+    coupled_terms,
+    noc_crank_column,
+    rigid_motion_forces,
+    torque_rhs,
+)
+
+#: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
+#: be evaluated, the plain step raises there too).
+REFERENCE_CANNOT_CLOSE = 1
+
+
+@dataclass(frozen=True)
+class CompiledNocLqg:
+    """A :class:`NocLqgController` with its step compiled; build with :func:`compile_controller`.
+
+    Same protocol and outputs as the plain controller: ``reset(x0) -> xhat`` and
+    ``step(t, y, xhat) -> (u, xhat_next, xhat)``.
+    """
+
+    controller: NocLqgController
+    plant: CompiledFourBar
+    data: tuple
+
+    @property
+    def sample_time(self) -> float:
+        return self.controller.sample_time
+
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        return self.controller.reset(x0)
+
+    def references(self, times: np.ndarray) -> np.ndarray:
+        """``(K, 6)`` rows ``[angle, rate, acc]`` at ``t`` and at ``t + T`` for every ``t``."""
+        T = self.controller.sample_time
+        reference = self.controller.reference
+        out = np.empty((np.size(times), 6))
+        for k, t in enumerate(np.ravel(times)):
+            out[k, :3] = reference(float(t))
+            out[k, 3:] = reference(float(t) + T)
+        return out
+
+    def step(self, t: float, y: np.ndarray, xhat: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ref = self.references(np.array([t]))[0]
+        xhat = np.asarray(xhat, dtype=float)
+        xhat_next = np.empty_like(xhat)
+        status, u = noc_lqg_step(ref, np.asarray(y, dtype=float), xhat, self.data,
+                                 self.plant.data, xhat_next)
+        if status != 0:
+            raise ValueError(f"the reference motion cannot close at t = {t:.4f} s "
+                             f"(theta2_r = {ref[0]:.6g} rad)")
+        return np.array([u]), xhat_next, xhat
+
+
+def compile_controller(controller: NocLqgController,
+                       plant: CompiledFourBar | None = None) -> CompiledNocLqg:
+    """Lay out the arrays of ``controller`` for :func:`noc_lqg_step`.
+
+    ``plant``: the compiled kernels of ``controller.model`` (built here if not given; pass the
+    loop's own to share it -- one model's kernels must not run concurrently, and the step and
+    the plant run one after the other).
+    """
+    if plant is None:
+        plant = compile_model(controller.model)
+    elif plant.model is not controller.model:
+        raise ValueError("plant must be compile_model(controller.model)")
+    n = controller.num_states
+    p = controller.C.shape[0]
+    ints = np.array([controller.angles.size, controller.predictor_substeps,
+                     ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
+    floats = np.array([controller.sample_time, controller.input_limit])
+    work = np.zeros((13, max(n, p, 9)))
+    mass = np.zeros((n // 2, n // 2))
+    data = (ints, floats, np.ascontiguousarray(controller.A_e), np.ascontiguousarray(controller.E_e),
+            np.ascontiguousarray(controller.B), np.ascontiguousarray(controller.K),
+            np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass)
+    return CompiledNocLqg(controller=controller, plant=plant, data=data)
+
+
+@njit(cache=True)
+def _matvec_add(A, x, scale, out):
+    """``out += scale * A @ x``."""
+    for a in range(A.shape[0]):
+        acc = 0.0
+        for b in range(A.shape[1]):
+            acc += A[a, b] * x[b]
+        out[a] += scale * acc
+
+
+@njit(cache=True)
+def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
+    """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
+    receives the predicted estimate.
+
+    Parameters
+    ----------
+    ref : (6,) array
+        Reference ``[angle, rate, acc]`` at ``t`` and at ``t + T``.
+    y : (p,) array
+        Measurements.
+    xhat : (n,) array
+        A-priori estimate ``[phi, v]``.
+    ctrl : tuple
+        :attr:`CompiledNocLqg.data`.
+    plant : tuple
+        :attr:`CompiledFourBar.data` of the design model.
+    """
+    ints, floats = ctrl[0], ctrl[1]
+    A_e, E_e, B, K, H, C, work, mass = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6], ctrl[7], \
+        ctrl[8], ctrl[9]
+    S, substeps, linear = ints[0], ints[1], ints[2] == 1
+    T, limit = floats[0], floats[1]
+    n = xhat.size
+    r = n // 2
+    p = y.size
+    e, innovation, w_ref, col = work[0, :n], work[1, :p], work[2, :9].reshape((3, 3)), \
+        work[3, :9].reshape((3, 3))
+    # Reference state and the rigid-motion forces (eqs. 4.46, 6.22).
+    angle, rate, acc = ref[0], ref[1], ref[2]
+    status, torque_ref = rigid_motion_forces(angle, rate, acc, plant, w_ref)
+    if status != 0:
+        return REFERENCE_CANNOT_CLOSE, math.nan
+    for a in range(n):
+        e[a] = xhat[a]
+    e[0] -= angle
+    e[r] -= rate
+    # Schedule: indices and weights of the linear (periodic) interpolation.
+    i, j, wi, wj = 0, 0, 1.0, 0.0
+    if S > 1:
+        position = (angle % (2 * math.pi)) / (2 * math.pi) * S
+        base = math.floor(position)
+        i = int(base) % S
+        j = (i + 1) % S
+        wj = position - base
+        wi = 1.0 - wj
+    # NOC filter at the estimate (eq. 6.3), N_r if the estimate cannot close.
+    if noc_crank_column(xhat[:r], plant, col) == 0:
+        feedforward = 0.0
+        for a in range(3):
+            for b in range(3):
+                feedforward += col[a, b] * w_ref[a, b]
+    else:
+        feedforward = torque_ref
+    ke_i = 0.0
+    ke_j = 0.0
+    for a in range(n):
+        ke_i += K[i, a] * e[a]
+        ke_j += K[j, a] * e[a]
+    u = feedforward - (wi * ke_i + wj * ke_j)                  # eq. 6.22
+    applied = min(max(u, -limit), limit)
+    for a in range(p):
+        acc_y = y[a]
+        for b in range(n):
+            acc_y -= C[a, b] * xhat[b]
+        innovation[a] = acc_y
+    if not linear and _rk4(xhat, applied, T, substeps, plant, work, xhat_next) == 0:
+        _matvec_add(H[i], innovation, T * wi, xhat_next)
+        _matvec_add(H[j], innovation, T * wj, xhat_next)
+        return 0, u
+    # Linear predictor (eq. 6.10): e + T (A_e e + E_e (B (u - tau_r) + c) + H (y - C xhat)).
+    drift = work[4, :n]
+    for a in range(n):
+        drift[a] = 0.0
+    phi_r, v_r = _reference_phi(work, angle, rate, r)
+    coupled_terms(phi_r, v_r, plant, mass, drift[r:])
+    drift[r] += torque_ref
+    accel = work[5, :r]
+    cholesky_solve(mass, drift[r:], r, accel)
+    for a in range(r):
+        drift[r + a] = accel[a]
+    drift[r] -= acc
+    du = applied - torque_ref
+    for a in range(n):
+        drift[a] += (wi * B[i, a] + wj * B[j, a]) * du
+    for a in range(n):
+        xhat_next[a] = e[a]
+    _matvec_add(A_e[i], e, T * wi, xhat_next)
+    _matvec_add(A_e[j], e, T * wj, xhat_next)
+    _matvec_add(E_e[i], drift, T * wi, xhat_next)
+    _matvec_add(E_e[j], drift, T * wj, xhat_next)
+    _matvec_add(H[i], innovation, T * wi, xhat_next)
+    _matvec_add(H[j], innovation, T * wj, xhat_next)
+    xhat_next[0] += ref[3]
+    xhat_next[r] += ref[4]
+    return 0, u
+
+
+@njit(cache=True)
+def _reference_phi(work, angle, rate, r):
+    """``(phi_r, v_r)``: the undeformed reference configuration and speeds, in scratch rows."""
+    phi, v = work[6, :r], work[7, :r]
+    for a in range(r):
+        phi[a] = 0.0
+        v[a] = 0.0
+    phi[0] = angle
+    v[0] = rate
+    return phi, v
+
+
+@njit(cache=True)
+def _rk4(x0, torque, T, steps, plant, work, out):
+    """``x(T)`` of the coupled equations under a held torque by classical RK4 (the plain
+    ``NocLqgController._propagate``) into ``out``; the RHS status (non-zero: cannot close)."""
+    n = x0.size
+    k1, k2, k3, k4, xs = work[8, :n], work[9, :n], work[10, :n], work[11, :n], work[12, :n]
+    h = T / steps
+    for a in range(n):
+        out[a] = x0[a]
+    for _ in range(steps):
+        status = torque_rhs(out, torque, plant, k1)
+        for a in range(n):
+            xs[a] = out[a] + 0.5 * h * k1[a]
+        status |= torque_rhs(xs, torque, plant, k2)
+        for a in range(n):
+            xs[a] = out[a] + 0.5 * h * k2[a]
+        status |= torque_rhs(xs, torque, plant, k3)
+        for a in range(n):
+            xs[a] = out[a] + h * k3[a]
+        status |= torque_rhs(xs, torque, plant, k4)
+        if status != 0:
+            return status
+        for a in range(n):
+            out[a] += h / 6.0 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a])
+    return 0

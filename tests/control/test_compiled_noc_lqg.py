@@ -1,0 +1,106 @@
+"""The compiled NOC-LQG step against the plain one (issue 6: "tests compare the two").
+
+References: :meth:`NocLqgController.step` (plain NumPy, the definition); the rigid four-bar's
+inverse dynamics (:class:`RigidFourBar`, a centre-of-mass formulation independent of the NOC)
+for the reference torque; :func:`flexmech.mechanisms.fourbar.noc.noc` for the crank column.
+Tolerances: both paths evaluate the same formulas in a different order, so they agree to
+round-off amplified by the conditioning of the mass matrix (~1e3): 1e-10 relative.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from flexmech.control.compiled_noc_lqg import compile_controller
+from flexmech.control.digital import SamplingWarning
+from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
+from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.compiled import compile_model, noc_crank_column, rigid_motion_forces
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.mechanisms.fourbar.kinematics import configuration
+from flexmech.mechanisms.fourbar.noc import noc
+from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+from flexmech.simulation.fourbar_loop import curvature_row
+from flexmech.simulation.trajectories import CrankSpeedReference
+
+T = 0.005
+
+
+@pytest.fixture(scope="module")
+def model():
+    config = load_config(preset="cho1995-fourbar", overrides=["coupler.nodes=5", "rocker.nodes=5"])
+    return FourBarModel(from_config(config))
+
+
+def _design(model, **options):
+    n = 2 * model.num_dof
+    C = np.array([np.eye(n)[0], curvature_row(model, "coupler", 2),
+                  curvature_row(model, "rocker", 2)])
+    std = np.array([2 * math.pi / 4096 / math.sqrt(12), 2e-4, 2e-4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)
+        return design_noc_lqg(model, CrankSpeedReference(2.4166, "spin-up", 0.5), C, std,
+                              sample_time=T, options=NocLqgOptions(**options), input_limit=3.0)
+
+
+def test_rigid_motion_forces_give_the_rigid_inverse_dynamics(model):
+    fast = compile_model(model)
+    rigid = RigidFourBar.from_fourbar(model.fourbar)
+    controller = _design(model, schedule_points=1)
+    r = model.num_dof
+    w = np.zeros((3, 3))
+    for angle, rate, acc in [(0.0, 2.4166, 0.0), (1.3, -1.0, 4.0), (4.9, 5.0, -2.0)]:
+        status, torque = rigid_motion_forces(angle, rate, acc, fast.data, w)
+        assert status == 0
+        assert torque == pytest.approx(rigid.inverse_dynamics(angle, rate, acc), rel=1e-9)
+        # The dense rows of the plain decoupled forces, link by link.
+        x_ref = np.zeros(2 * r)
+        x_ref[0], x_ref[r] = angle, rate
+        w_plain, _, _ = controller.reference_terms(x_ref, acc)
+        starts = np.cumsum([0] + [3 + link.num_elastic for link in model.links])[:3]
+        for i, start in enumerate(starts):
+            np.testing.assert_allclose(w[i], w_plain[start:start + 3], rtol=1e-10, atol=1e-12)
+
+
+def test_crank_column_of_the_noc(model):
+    fast = compile_model(model)
+    r = model.num_dof
+    rng = np.random.default_rng(4)
+    col = np.zeros((3, 3))
+    for angle in (0.3, 2.0, 5.1):
+        phi = np.concatenate([[angle], 0.05 * rng.standard_normal(r - 1)])
+        assert noc_crank_column(phi, fast.data, col) == 0
+        N = noc(model.fourbar, configuration(model.fourbar, phi))
+        starts = np.cumsum([0] + [3 + link.num_elastic for link in model.links])
+        for i in range(3):
+            np.testing.assert_allclose(col[i], N[starts[i]:starts[i] + 3, 0], rtol=1e-12, atol=1e-14)
+            assert np.all(N[starts[i] + 3:starts[i + 1], 0] == 0.0)   # curvature rows
+
+
+@pytest.mark.parametrize("estimator", ["nonlinear", "linear"])
+def test_compiled_step_matches_the_plain_step(model, estimator):
+    controller = _design(model, estimator=estimator)
+    fast = compile_controller(controller)
+    r = model.num_dof
+    rng = np.random.default_rng(7)
+    xhat = controller.reset(np.zeros(2 * r))
+    # During the spin-up (acceleration), at and between scheduling angles, with deformed
+    # estimates and innovations of the size the loop sees; the torque saturates at 3 N m in
+    # some of them (the predictor must see the clipped torque in both).
+    for t in (0.0, 0.1, 0.37, 1.0, 2.2):
+        angle, rate, _ = controller.reference(t)
+        x = np.zeros(2 * r)
+        x[0], x[r] = angle + 0.01 * rng.standard_normal(), rate + 0.1 * rng.standard_normal()
+        x[1:r] = 0.01 * rng.standard_normal(r - 1)
+        x[r + 1:] = 0.5 * rng.standard_normal(r - 1)
+        y = controller.C @ x + np.array([1e-3, 2e-3, -2e-3])
+        u_plain, next_plain, est_plain = controller.step(t, y, x)
+        u_fast, next_fast, est_fast = fast.step(t, y, x)
+        assert u_fast[0] == pytest.approx(u_plain[0], rel=1e-10, abs=1e-12)
+        np.testing.assert_allclose(next_fast, next_plain, rtol=1e-10,
+                                   atol=1e-10 * np.max(np.abs(next_plain)))
+        np.testing.assert_array_equal(est_fast, est_plain)
+    assert xhat.shape == (2 * r,)

@@ -58,3 +58,83 @@ def test_failure_names_the_interval():
     with pytest.raises(SimulationError, match=r"integrator failed in \[0\.0000, 0\.0050\] s"):
         simulate_fourbar_sampled(compile_model(model), x0, pid, sensors, sample_time=0.005,
                                  duration=0.1)
+
+
+def _noc_lqg_setup():
+    """3-node links (fast design), encoder + tachometer + two midspan gauges with noise, offset
+    and gain error: every branch of the sensor model and the noise order are exercised."""
+    import math
+    import warnings
+
+    from flexmech.control.digital import SamplingWarning
+    from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
+    from flexmech.simulation.fourbar_loop import curvature_row
+    from flexmech.simulation.trajectories import CrankSpeedReference
+
+    config = load_config(preset="cho1995-fourbar", overrides=["coupler.nodes=3", "rocker.nodes=3"])
+    model = FourBarModel(from_config(config))
+    n = 2 * model.num_dof
+    quantum = 2 * math.pi / 4096
+    sensors = [linear_sensor("crank_angle", np.eye(n)[0], resolution=quantum),
+               linear_sensor("crank_rate", np.eye(n)[model.num_dof], noise_std=0.01),
+               linear_sensor("coupler", curvature_row(model, "coupler", 1), noise_std=2e-4,
+                             offset=1e-4, gain_error=0.01),
+               linear_sensor("rocker", curvature_row(model, "rocker", 1), noise_std=2e-4)]
+    C = np.array([s.row for s in sensors])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)
+        controller = design_noc_lqg(model, CrankSpeedReference(2.4166, "spin-up", 0.4), C,
+                                    np.array([quantum / math.sqrt(12), 0.01, 2e-4, 2e-4]),
+                                    sample_time=0.005, options=NocLqgOptions(schedule_points=12),
+                                    input_limit=0.4)
+    x0 = np.zeros(n)
+    return model, sensors, controller, x0
+
+
+@pytest.mark.parametrize("estimator", ["nonlinear", "linear"])
+def test_compiled_noc_lqg_loop_matches_the_python_controller(estimator):
+    """The whole loop compiled against the same compiled plant driven by the plain Python
+    controller (:class:`NocLqgController`) in the reference loop, same seed: the same noise
+    samples, quantization and saturation, and the same integrator, so they differ only by the
+    controllers' round-off (~1e-13) carried through the loop over 0.5 s: 1e-8 of each state's peak."""
+    from dataclasses import replace
+
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.control.noc_lqg import NocLqgOptions
+    from flexmech.simulation.compiled_loop import simulate_noc_lqg_compiled
+
+    model, sensors, controller, x0 = _noc_lqg_setup()
+    controller = replace(controller, options=NocLqgOptions(schedule_points=12, estimator=estimator))
+    plant = compile_model(model)
+    common = dict(sample_time=0.005, duration=0.5, input_limit=0.4, rtol=1e-8, atol=1e-11, seed=3)
+    plain = simulate_fourbar_sampled(plant, x0, controller, sensors, **common)
+    fast = simulate_noc_lqg_compiled(plant, x0, compile_controller(controller, plant), sensors,
+                                     **common)
+    np.testing.assert_array_equal(fast.measurements[0], plain.measurements[0])
+    scale = np.max(np.abs(plain.states), axis=0)
+    assert np.all(np.abs(fast.states - plain.states) <= 1e-8 * scale + 1e-13)
+    assert np.all(np.abs(fast.estimates - plain.estimates) <= 1e-8 * scale + 1e-13)
+    np.testing.assert_allclose(fast.measurements, plain.measurements, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(fast.inputs, plain.inputs, rtol=1e-8, atol=1e-12)
+    # The 0.4 N m limit clips the spin-up torque: the predictor sees the clipped torque in both.
+    assert fast.saturated_fraction == plain.saturated_fraction > 0
+
+
+def test_compiled_noc_lqg_loop_refuses_and_reports():
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.errors import ConfigError
+    from flexmech.simulation.compiled_loop import simulate_noc_lqg_compiled
+    from flexmech.simulation.sensors import Sensor
+
+    model, sensors, controller, x0 = _noc_lqg_setup()
+    plant = compile_model(model)
+    fast = compile_controller(controller, plant)
+    with pytest.raises(ConfigError, match="must be linear"):
+        simulate_noc_lqg_compiled(plant, x0, fast, [Sensor("odd", lambda x: x[0] ** 2)],
+                                  sample_time=0.005, duration=0.1)
+    with pytest.raises(ConfigError, match="controller's sample time"):
+        simulate_noc_lqg_compiled(plant, x0, fast, sensors, sample_time=0.002, duration=0.1)
+    with pytest.raises(SimulationError, match=r"diverged at t = 0\.\d+ s") as caught:
+        simulate_noc_lqg_compiled(plant, x0, fast, sensors, sample_time=0.005, duration=0.3,
+                                  elastic_limit=1e-5)
+    assert np.max(np.abs(caught.value.state[1:model.num_dof])) > 1e-5

@@ -1,4 +1,4 @@
-"""The sampled-data loop of Sec. 7.2 with the plant integrated in compiled code (issue 6).
+"""The sampled-data loop of Sec. 7.2 with the plant, or the whole loop, in compiled code (issue 6).
 
 Same loop and same result as :func:`flexmech.simulation.sampled_data.simulate_sampled` (which
 stays the reference): at every sample the sensors read the state, the controller returns the
@@ -8,16 +8,26 @@ per sample, on the kernels of :mod:`flexmech.mechanisms.fourbar.compiled`. Only 
 the controller step remain in Python; the noise is drawn from the same generator in the same
 order, so a run with the same seed sees the same noise samples as the reference loop.
 
-``tests/simulation/test_compiled_loop.py`` compares the two loops sample by sample.
+:func:`simulate_noc_lqg_compiled` goes further for the NOC-LQG controller: sensors, controller
+step (:func:`flexmech.control.compiled_noc_lqg.noc_lqg_step`), saturation, hold and plant all
+run in one compiled call for the whole run. The sensor noise is drawn beforehand from the same
+generator in the same order (one standard normal per noisy channel per sample, channel order),
+so the run sees the same noise as the reference loop.
+
+``tests/simulation/test_compiled_loop.py`` compares the loops sample by sample.
 """
 
 from __future__ import annotations
 
+import math
+import time as _time
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
-from flexmech.errors import SimulationError
+from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step
+from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import (
     NOT_FINITE,
@@ -34,6 +44,9 @@ _MESSAGES = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
              STEP_TOO_SMALL: "the step size fell below the rounding level",
              TOO_MANY_STEPS: "more than 100000 steps in one sample",
              NOT_FINITE: "the state is not finite"}
+
+#: Status codes of :func:`_noc_lqg_loop` beyond the integrator's.
+REFERENCE_FAILED, INPUT_NOT_FINITE, STATE_LIMIT = 10, 11, 12
 
 
 def simulate_fourbar_sampled(plant: CompiledFourBar, x0: np.ndarray, controller: Controller,
@@ -85,3 +98,150 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
         return x, int(memory["stats"][0]) - before
 
     return advance
+
+
+def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller: CompiledNocLqg,
+                              sensors: Sequence[Sensor], *, sample_time: float, duration: float,
+                              input_limit: float = np.inf, rtol: float = 1e-6, atol: float = 1e-9,
+                              seed: int = 0, state_limit: float = 1e6,
+                              elastic_limit: float = np.inf) -> SampledDataResult:
+    """The whole NOC-LQG closed loop in one compiled call (module notes); the contract of
+    :func:`simulate_fourbar_sampled`, with the controller compiled.
+
+    Parameters
+    ----------
+    plant : CompiledFourBar
+        The simulated four-bar (may differ from the controller's design model).
+    controller : CompiledNocLqg
+        From :func:`flexmech.control.compiled_noc_lqg.compile_controller`; its
+        ``sample_time`` must be ``sample_time``.
+    sensors : sequence of Sensor
+        Linear sensors only (``Sensor.row`` set, as :func:`~flexmech.simulation.sensors.linear_sensor`
+        makes them).
+    state_limit : float
+        A state entry beyond this in magnitude is a divergence (as in the reference loop).
+    elastic_limit : float
+        A curvature coordinate beyond this [1/m] is a divergence.
+
+    Raises
+    ------
+    ConfigError
+        Bad sample time or duration, a nonlinear sensor, a controller sampled differently.
+    SimulationError
+        As :func:`simulate_fourbar_sampled`; the message names the time and the quantity.
+        ``error.state`` holds the state at that time (for the caller's own message).
+    """
+    problems = []
+    if not np.isfinite(sample_time) or sample_time <= 0:
+        problems.append(field_error("sample_time", "must be a positive number of seconds",
+                                    sample_time))
+    if not np.isfinite(duration) or duration <= 0:
+        problems.append(field_error("duration", "must be a positive number of seconds", duration))
+    if not problems and abs(controller.sample_time - sample_time) > 1e-12 * sample_time:
+        problems.append(field_error("sample_time", "must be the controller's sample time",
+                                    sample_time, f"design the controller at {sample_time:g} s"))
+    for sensor in sensors:
+        if sensor.row is None:
+            problems.append(field_error(f"sensors.{sensor.name}",
+                                        "must be linear (made by linear_sensor) in the compiled loop",
+                                        sensor.name, "use the plain loop for nonlinear sensors"))
+    if problems:
+        raise ConfigError(problems)
+    steps = int(round(duration / sample_time))
+    n = 2 * plant.num_dof
+    p = len(sensors)
+    rows = np.array([np.asarray(s.row, dtype=float) for s in sensors]).reshape(p, n)
+    std = np.array([s.noise_std for s in sensors])
+    offset = np.array([s.offset for s in sensors])
+    gain = np.array([s.gain_error for s in sensors])
+    resolution = np.array([s.resolution for s in sensors])
+    noisy = np.flatnonzero(std > 0)
+    noise = np.zeros((steps, p))
+    noise[:, noisy] = np.random.default_rng(seed).standard_normal((steps, noisy.size)) * std[noisy]
+    x = np.array(x0, dtype=float)
+    xhat = np.array(controller.reset(x), dtype=float)
+    start = _time.perf_counter()
+    refs = controller.references(np.arange(steps) * sample_time)
+    states = np.empty((steps + 1, n))
+    measurements = np.empty((steps, p))
+    inputs = np.empty(steps)
+    estimates = np.empty((steps, n))
+    stats = np.zeros(4, dtype=np.int64)
+    status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
+                              controller.data, plant.data, float(sample_time), float(input_limit),
+                              float(rtol), float(atol), float(state_limit), float(elastic_limit),
+                              states, measurements, inputs, estimates,
+                              np.zeros((8, n)), np.zeros((2, max(n, p))), stats)
+    wall = _time.perf_counter() - start
+    if status != 0:
+        t = k * sample_time
+        if status == REFERENCE_FAILED:
+            message = f"at t = {t:.4f} s the reference motion cannot close (the controller step)"
+        elif status == INPUT_NOT_FINITE:
+            message = f"the controller returned a non-finite input at t = {t:.4f} s"
+        elif status == STATE_LIMIT:
+            message = f"the state diverged at t = {t + sample_time:.4f} s (limit {state_limit:g})"
+        else:
+            message = (f"the integrator failed in [{t:.4f}, {t + sample_time:.4f}] s: "
+                       f"{_MESSAGES.get(int(status), f'status {status}')}")
+        error = SimulationError(message)
+        error.time, error.state, error.input = t + sample_time, x.copy(), float(inputs[k])
+        error.status = int(status)
+        raise error
+    saturated = int(stats[3])
+    if steps and saturated == steps:
+        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
+                              f"t = {duration:g} s: the controller cannot act within the limit "
+                              f"{input_limit}")
+    return SampledDataResult(np.arange(steps + 1) * sample_time, states, measurements,
+                             inputs[:, None], estimates, tuple(s.name for s in sensors),
+                             sample_time, int(stats[0]), wall, saturated / max(steps, 1))
+
+
+@njit(cache=True)
+def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
+                  rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
+                  estimates, work, scratch, stats):
+    """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
+    state where it stopped. ``stats``: ``[rhs evaluations, accepted, rejected steps,
+    saturated samples]``."""
+    n = x.size
+    r = n // 2
+    p = rows.shape[0]
+    y, xnext = scratch[0, :p], scratch[1, :n]
+    h = 0.0
+    for a in range(n):
+        states[0, a] = x[a]
+    for k in range(inputs.size):
+        t = k * T
+        for j in range(p):                   # Sensor.measure, channel by channel
+            value = 0.0
+            for b in range(n):
+                value += rows[j, b] * x[b]
+            value = (value + offset[j] + noise[k, j]) * (1.0 + gain[j])
+            if resolution[j] > 0.0:
+                value = resolution[j] * math.floor(value / resolution[j])
+            y[j] = value
+            measurements[k, j] = value
+        status, u = noc_lqg_step(refs[k], y, xhat, ctrl, plant, xnext)
+        if status != 0:
+            return REFERENCE_FAILED, k
+        if not math.isfinite(u):
+            return INPUT_NOT_FINITE, k
+        held = min(max(u, -limit), limit)
+        if held != u:
+            stats[3] += 1
+        inputs[k] = held
+        for a in range(n):
+            estimates[k, a] = xhat[a]
+            xhat[a] = xnext[a]
+        status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)
+        if status != 0:
+            return status, k
+        for a in range(n):
+            if not math.isfinite(x[a]):
+                return NOT_FINITE, k
+            if abs(x[a]) > state_limit or (0 < a < r and abs(x[a]) > elastic_limit):
+                return STATE_LIMIT, k
+            states[k + 1, a] = x[a]
+    return 0, inputs.size

@@ -297,8 +297,11 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         :func:`flexmech.simulation.compiled_loop.dopri5_advance` on
         :func:`~flexmech.mechanisms.fourbar.compiled.compile_model` at the same ``rtol`` /
         ``atol`` (``method`` is not used), the divergence checks made on the state at the end
-        of every sample. The controller, sensors and noise are the same; the first compiled run
-        in a fresh cache compiles the kernels (about a minute, then cached on disk).
+        of every sample. With the NOC-LQG the whole loop (sensors, the compiled controller step
+        of :mod:`flexmech.control.compiled_noc_lqg`, hold, plant) runs in one compiled call
+        (:func:`~flexmech.simulation.compiled_loop.simulate_noc_lqg_compiled`); the PID stays in
+        Python. The controller, sensors and noise are the same as with ``"plain"``; the first
+        compiled run in a fresh cache compiles the kernels (then cached on disk).
 
     Raises
     ------
@@ -410,7 +413,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         from flexmech.mechanisms.fourbar.compiled import compile_model
         from flexmech.simulation.compiled_loop import dopri5_advance
 
-        compiled = dopri5_advance(compile_model(model), rtol=rtol, atol=atol)
+        compiled_plant = compile_model(model)
+        compiled = dopri5_advance(compiled_plant, rtol=rtol, atol=atol)
 
         def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray
                     ) -> tuple[np.ndarray, int]:
@@ -431,9 +435,15 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
 
     x0 = np.zeros(n)
     x0[0] = initial_angle
-    run = run_sampled_loop(advance, x0, control, channels, sample_time=sample_time,
-                           duration=duration, input_limit=torque_limit, seed=seed,
-                           state_limit=math.inf)
+    if backend == "compiled" and controller == "noc-lqg":
+        run = _run_compiled_noc_lqg(compiled_plant, control, x0, channels, check,
+                                    sample_time=sample_time, duration=duration,
+                                    torque_limit=torque_limit, seed=seed, rtol=rtol, atol=atol,
+                                    max_curvature=max_curvature)
+    else:
+        run = run_sampled_loop(advance, x0, control, channels, sample_time=sample_time,
+                               duration=duration, input_limit=torque_limit, seed=seed,
+                               state_limit=math.inf)
     K = run.inputs.shape[0]
     time = run.time[:K]
     states = run.states[:K]
@@ -483,6 +493,26 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                              torque=run.inputs[:, 0], curvatures=curvatures,
                              midspan_nodes=mids, metrics=metrics, sampling=sampling,
                              controller=controller, details=details)
+
+
+def _run_compiled_noc_lqg(plant: Any, control: Any, x0: np.ndarray, channels: list, check: Any,
+                          *, sample_time: float, duration: float, torque_limit: float,
+                          seed: int, rtol: float, atol: float, max_curvature: float) -> Any:
+    """The NOC-LQG loop in one compiled call (:func:`simulate_noc_lqg_compiled`), the same
+    divergence messages as the plain loop (``check`` on the state where it stopped)."""
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.simulation.compiled_loop import STATE_LIMIT, simulate_noc_lqg_compiled
+
+    try:
+        return simulate_noc_lqg_compiled(plant, x0, compile_controller(control, plant), channels,
+                                         sample_time=sample_time, duration=duration,
+                                         input_limit=torque_limit, rtol=rtol, atol=atol,
+                                         seed=seed, state_limit=math.inf,
+                                         elastic_limit=max_curvature)
+    except SimulationError as error:
+        if getattr(error, "status", None) == STATE_LIMIT:
+            check(error.time, error.state, np.array([error.input]))
+        raise
 
 
 def coordinate_names(model: FourBarModel) -> list[str]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +34,9 @@ class Sensor:
         Relative scale error: the reading is multiplied by ``1 + gain_error``.
     resolution : float
         Quantization step (an encoder's ``2 pi / counts``); 0 means none.
+    row : (n,) array or None
+        For a linear sensor (:func:`linear_sensor`), the row with ``read(x) = row @ x``; compiled
+        loops need it, since they cannot call ``read``.
     """
 
     name: str
@@ -42,6 +45,7 @@ class Sensor:
     offset: float = 0.0
     gain_error: float = 0.0
     resolution: float = 0.0
+    row: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         problems = []
@@ -70,7 +74,7 @@ class Sensor:
 def linear_sensor(name: str, row: np.ndarray, **errors) -> Sensor:
     """A sensor reading ``row @ x`` (a row of a state-space C matrix)."""
     row = np.asarray(row, dtype=float).copy()
-    return Sensor(name, lambda x: float(row @ x), **errors)
+    return Sensor(name, lambda x: float(row @ x), row=row, **errors)
 
 
 def encoder_resolution(counts_per_revolution: int) -> float:

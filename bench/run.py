@@ -1,20 +1,26 @@
 """flexmech performance benchmarks (issue 6). Not part of the test suite.
 
-Usage: ``python bench/run.py [--quick] [--json-only]``. Prints a human table, then one JSON
-document (machine info, every case with absolute times and the ratio against the baseline
-measured in the same run). Timings are medians of ``--repeats`` runs.
+Usage: ``python bench/run.py [--quick] [--json-only] [--skip B2 ...]``. Prints a human table,
+then one JSON document (machine info, every case with absolute times and the ratio against the
+baseline measured in the same run). Timings are medians of ``--repeats`` runs.
 
 Cases (see bench/README.md for what each one is and what it is not):
 
-* B1-plant / B2: the Table 7.1 four-bar (5 nodes per flexible link) under a held crank torque
-  that changes every 5 ms (200 Hz), 10 s simulated; compiled DOPRI5 on the compiled RHS (B1)
-  against the NumPy right-hand side with ``scipy.integrate.solve_ivp(method="BDF")`` once per
-  sample (B2, the way a user would write it). Accuracy: max |midspan curvature - reference|
-  over the run, the reference being the compiled DOPRI5 at rtol 1e-11.
-* B4: one step of the plain NOC-LQG controller called from Python.
-* B5: RHS cost (plain and compiled) and B1 wall time against nodes per link, fitted exponents.
+* B1 / B2: the closed loop of issue 5, NOC-LQG on the Table 7.1 four-bar (5 nodes per flexible
+  link), 200 Hz, encoder + two midspan gauges, step to 2.4166 rad/s, 10 s simulated (2 s with
+  ``--quick``). B1: the whole loop compiled (``run_fourbar_loop(backend="compiled")``), with the
+  default nonlinear predictor and with the thesis' linear one. B2: the same controller and plant
+  the way a user would write them: the NumPy controller step and NumPy right-hand side with
+  ``scipy.integrate.solve_ivp(method="BDF")`` once per sample (``backend="plain"``).
+  Accuracy: max |midspan curvature - reference| over the run, the reference being the compiled
+  loop at rtol 1e-10 (same controller, same noise).
+* B1-plant: the plant alone under a held torque sequence (no controller), compiled DOPRI5 vs
+  NumPy + BDF, for the integrator's share.
+* B4: one NOC-LQG step: plain NumPy from Python; compiled kernel from Python; compiled kernel
+  called in a compiled loop; both predictors.
+* B5: RHS cost (plain and compiled) and B1-plant wall time against nodes per link, exponents.
 * B6: first use in a fresh process with an empty Numba cache (compilation included) and warm.
-* B3 (Exudyn) lives in bench/exudyn_fourbar.py (another engineer's); run it separately.
+* B3 (Exudyn) lives in bench/exudyn_fourbar.py; run it separately.
 """
 
 # The timing lambdas below are called inside the loop iteration that defines them.
@@ -37,6 +43,7 @@ import numpy as np
 import scipy.integrate
 from numba import njit
 
+from flexmech.control.compiled_noc_lqg import noc_lqg_step
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -136,7 +143,7 @@ def machine() -> dict:
     return info
 
 
-def b1_b2(quick: bool, repeats: int) -> dict:
+def b1_plant(quick: bool, repeats: int) -> dict:
     duration = 1.0 if quick else 10.0
     steps = int(round(duration / SAMPLE))
     model = model_with(5)
@@ -177,6 +184,131 @@ def b1_b2(quick: bool, repeats: int) -> dict:
                            "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
     case["b1_vs_b2_at_matched_accuracy"] = ratios
     return case
+
+
+def _loop_config(duration: float, backend: str, estimator: str, rtol: float, method: str = "DOP853"):
+    return load_config(preset="cho1995-fourbar", overrides=[
+        f"simulation.duration={duration}", f'simulation.backend="{backend}"',
+        f'controller.estimator="{estimator}"', f"simulation.rtol={rtol}",
+        f"simulation.atol={rtol * 1e-3}", f'simulation.method="{method}"',
+        f"simulation.settling_time={min(1.0, duration / 2)}"])
+
+
+def _closed_loop(config) -> tuple[float, float, np.ndarray, int]:
+    """(loop wall [s], design + loop wall [s], midspan curvatures (K, 2), RHS evaluations)."""
+    import warnings
+
+    from flexmech.control.digital import SamplingWarning
+    from flexmech.simulation.fourbar_loop import run_from_config
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)      # 200 Hz < 2 x 143 Hz, known
+        run = run_from_config(config, controller="noc-lqg")
+    total = time.perf_counter() - start
+    mid = np.column_stack([run.curvatures[k][:, run.midspan_nodes[k]] for k in ("coupler", "rocker")])
+    return run.metrics["wall_time_s"], total, mid, int(run.metrics["rhs_evaluations"])
+
+
+def b1_b2(quick: bool, repeats: int, skip_b2: bool) -> dict:
+    duration = 2.0 if quick else 10.0
+    case = {"duration_s": duration, "sample_time_s": SAMPLE, "nodes": 5,
+            "what": "NOC-LQG closed loop, encoder + 2 midspan gauges, step to 2.4166 rad/s",
+            "reference": "compiled loop at rtol 1e-10 atol 1e-13, same controller and noise",
+            "accuracy_measure": "max |midspan curvature - reference| over the run [1/m]",
+            "wall": "loop only (design excluded; design + loop reported as total_s)"}
+    rows = []
+    for estimator in ("nonlinear", "linear"):
+        _closed_loop(_loop_config(0.05, "compiled", estimator, 1e-3))      # compile / load cache
+        _, _, ref_mid, _ = _closed_loop(_loop_config(duration, "compiled", estimator, 1e-10))
+        for rtol in (1e-3, 1e-4, 1e-6):
+            runs = [_closed_loop(_loop_config(duration, "compiled", estimator, rtol))
+                    for _ in range(repeats)]
+            wall = statistics.median(r[0] for r in runs)
+            rows.append({"method": f"B1 compiled loop, {estimator} predictor", "estimator": estimator,
+                         "rtol": rtol, "wall_s": wall, "realtime_factor": duration / wall,
+                         "total_s": statistics.median(r[1] for r in runs),
+                         "rhs_evaluations": runs[0][3],
+                         "midspan_error": float(np.max(np.abs(runs[0][2] - ref_mid)))})
+        if not skip_b2:
+            # B2: one run (it is slow), BDF as the thesis' Gear's method, at rtol 1e-3.
+            b2_duration = min(duration, 2.0)
+            wall, total, mid, nfev = _closed_loop(_loop_config(b2_duration, "plain", estimator, 1e-3,
+                                                               method="BDF"))
+            rows.append({"method": f"B2 NumPy + solve_ivp BDF, {estimator} predictor",
+                         "estimator": estimator, "rtol": 1e-3, "duration_s": b2_duration,
+                         "wall_s": wall, "realtime_factor": b2_duration / wall, "total_s": total,
+                         "rhs_evaluations": nfev,
+                         "midspan_error": float(np.max(np.abs(mid - ref_mid[:mid.shape[0]])))})
+    case["runs"] = rows
+    # Ratio at matched accuracy: per estimator, the cheapest B1 run at least as accurate as B2,
+    # compared per simulated second (B2 may run a shorter span).
+    ratios = []
+    for b2 in (r for r in rows if r["method"].startswith("B2")):
+        ok = [r for r in rows if r["method"].startswith("B1") and r["estimator"] == b2["estimator"]
+              and r["midspan_error"] <= b2["midspan_error"]]
+        if ok:
+            b1 = min(ok, key=lambda r: r["wall_s"])
+            ratios.append({"estimator": b2["estimator"], "b1_rtol": b1["rtol"],
+                           "speedup": b1["realtime_factor"] / b2["realtime_factor"],
+                           "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
+    case["b1_vs_b2_at_matched_accuracy"] = ratios
+    return case
+
+
+def b1_integrators(quick: bool, repeats: int) -> dict:
+    """The B1-plant run integrated by CyRK (``nbsolve_ivp``, RK45 and DOP853, called once per
+    sample from a compiled loop) against our compiled DOPRI5: the measurement behind writing
+    our own integrator (issue 6 asks to prefer CyRK unless measured otherwise)."""
+    try:
+        from CyRK import nbsolve_ivp
+    except ImportError:
+        return {"skipped": "CyRK not installed (pip install -e '.[bench]')"}
+    import CyRK
+
+    @njit
+    def cyrk_rhs(t, y, torque, data):
+        out = np.empty_like(y)
+        torque_rhs(y, torque, data, out)
+        return out
+
+    @njit
+    def run_cyrk(x, data, steps, rtol, atol, torques, states, method):
+        states[0] = x
+        for k in range(steps):
+            result = nbsolve_ivp(cyrk_rhs, (k * SAMPLE, (k + 1) * SAMPLE), x,
+                                 args=(torques[k], data), rtol=rtol, atol=atol,
+                                 rk_method=method, warnings=False)
+            if not result.success:
+                return 1
+            x = result.y[:, -1].copy()
+            states[k + 1] = x
+        return 0
+
+    duration = 1.0 if quick else 10.0
+    steps = int(round(duration / SAMPLE))
+    model = model_with(5)
+    fast = compile_model(model)
+    torques = np.array([torque_at(k) for k in range(steps)])
+    reference, _ = run_compiled(fast, steps, 1e-11, 1e-14)
+    ref_mid = midspans(model, reference)
+    rows = []
+    for rtol in (1e-4, 1e-6):
+        atol = rtol * 1e-3
+        wall, _, (states, nfev) = timed(lambda: run_compiled(fast, steps, rtol, atol), repeats)
+        rows.append({"method": "flexmech DOPRI5 (step kept across samples)", "rtol": rtol,
+                     "wall_s": wall, "rhs_evaluations": nfev,
+                     "midspan_error": float(np.max(np.abs(midspans(model, states) - ref_mid)))})
+        for name, method in (("CyRK RK45", 1), ("CyRK DOP853", 2)):
+            states = np.zeros((steps + 1, 2 * fast.num_dof))
+            start = time.perf_counter()
+            run_cyrk(np.zeros(2 * fast.num_dof), fast.data, 2, rtol, atol, torques, states, method)
+            compile_s = time.perf_counter() - start
+            wall = timed(lambda: run_cyrk(np.zeros(2 * fast.num_dof), fast.data, steps, rtol, atol,
+                                          torques, states, method), repeats)[0]
+            rows.append({"method": name, "rtol": rtol, "wall_s": wall,
+                         "first_call_s": compile_s,
+                         "midspan_error": float(np.max(np.abs(midspans(model, states) - ref_mid)))})
+    return {"duration_s": duration, "cyrk": CyRK.__version__, "runs": rows}
 
 
 def rhs_costs(repeats: int, quick: bool) -> dict:
@@ -254,23 +386,60 @@ def b5_wall(quick: bool) -> dict:
             "vs_duration": by_duration, "wall_exponent_vs_duration": exp_d}
 
 
+@njit(cache=True)
+def _steps_in_compiled_loop(ref, y, xhat, ctrl, plant, out, reps):
+    total = 0.0
+    for _ in range(reps):
+        status, u = noc_lqg_step(ref, y, xhat, ctrl, plant, out)
+        total += u
+    return total
+
+
 def b4(repeats: int) -> dict:
-    from flexmech.control.noc_lqg import design_noc_lqg
+    """One NOC-LQG step on the B1 controller (5 nodes, 36 scheduling angles, 3 channels)."""
+    import warnings
+
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.control.digital import SamplingWarning
+    from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
+    from flexmech.simulation.fourbar_loop import curvature_row
     from flexmech.simulation.trajectories import CrankSpeedReference
     model = model_with(5)
-    r = model.num_dof
-    C = np.zeros((1, 2 * r))
-    C[0, 0] = 1.0
-    reference = CrankSpeedReference(2.4166)
-    start = time.perf_counter()
-    ctrl = design_noc_lqg(model, reference, C, np.array([1e-3]), sample_time=SAMPLE)
-    design = time.perf_counter() - start
-    xhat = ctrl.reset(np.zeros(2 * r))
-    y = np.array([0.0])
-    reps = 20
-    wall = timed(lambda: [ctrl.step(0.1, y, xhat) for _ in range(reps)], repeats)[0] / reps
-    return {"plain_step_from_python_us": 1e6 * wall, "design_s": design,
-            "compiled_step": "not implemented (see bench/README.md)"}
+    n = 2 * model.num_dof
+    C = np.array([np.eye(n)[0], curvature_row(model, "coupler", 2), curvature_row(model, "rocker", 2)])
+    std = np.array([2 * math.pi / 4096 / math.sqrt(12), 2e-4, 2e-4])
+    out = {"what": "one step at t = 0.1 s: reference forces, schedule, NOC filter, LQ law, "
+                   "Kalman predictor"}
+    for estimator in ("nonlinear", "linear"):
+        start = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SamplingWarning)
+            ctrl = design_noc_lqg(model, CrankSpeedReference(2.4166), C, std, sample_time=SAMPLE,
+                                  options=NocLqgOptions(estimator=estimator))
+        design = time.perf_counter() - start
+        fast = compile_controller(ctrl)
+        xhat = ctrl.reset(np.zeros(n))
+        xhat[n // 2] = 2.4166
+        y = C @ xhat
+        ref = fast.references(np.array([0.1]))[0]
+        nxt = np.empty(n)
+        noc_lqg_step(ref, y, xhat, fast.data, fast.plant.data, nxt)
+        _steps_in_compiled_loop(ref, y, xhat, fast.data, fast.plant.data, nxt, 2)
+        plain = timed(lambda: [ctrl.step(0.1, y, xhat) for _ in range(10)], repeats)[0] / 10
+        reps = 2000
+        kernel = timed(lambda: [noc_lqg_step(ref, y, xhat, fast.data, fast.plant.data, nxt)
+                                for _ in range(reps)], repeats)[0] / reps
+        wrapper = timed(lambda: [fast.step(0.1, y, xhat) for _ in range(reps // 10)],
+                        repeats)[0] / (reps // 10)
+        inner = timed(lambda: _steps_in_compiled_loop(ref, y, xhat, fast.data, fast.plant.data,
+                                                      nxt, reps), repeats)[0] / reps
+        out[estimator] = {"plain_step_from_python_us": 1e6 * plain,
+                          "compiled_kernel_from_python_us": 1e6 * kernel,
+                          "compiled_wrapper_from_python_us": 1e6 * wrapper,
+                          "compiled_step_in_compiled_loop_us": 1e6 * inner,
+                          "speedup_plain_over_compiled_loop": plain / inner,
+                          "predictor_substeps": ctrl.predictor_substeps, "design_s": design}
+    return out
 
 
 COLD_SCRIPT = """
@@ -308,12 +477,17 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="1 s runs, fewer sizes")
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--json-only", action="store_true")
-    parser.add_argument("--skip", nargs="*", default=[], help="cases to skip: B1 B4 B5 B6")
+    parser.add_argument("--skip", nargs="*", default=[],
+                        help="cases to skip: B1 (B1 and B2), B2, B1-plant, B1-integrators, B4, B5, B6")
     args = parser.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 5)
     result = {"machine": machine(), "repeats": repeats, "quick": args.quick}
     if "B1" not in args.skip:
-        result["B1_B2"] = b1_b2(args.quick, repeats)
+        result["B1_B2"] = b1_b2(args.quick, repeats, "B2" in args.skip)
+    if "B1-plant" not in args.skip:
+        result["B1_plant"] = b1_plant(args.quick, repeats)
+    if "B1-integrators" not in args.skip:
+        result["B1_integrators"] = b1_integrators(args.quick, repeats)
     if "B5" not in args.skip:
         result["B5_rhs"] = rhs_costs(repeats, args.quick)
         result["B5_wall"] = b5_wall(args.quick)
@@ -332,8 +506,19 @@ def table(result: dict) -> str:
     lines = ["flexmech benchmarks (medians; see JSON below for everything)", ""]
     if "B1_B2" in result:
         c = result["B1_B2"]
-        lines.append(f"B1/B2  four-bar 5 nodes, {c['duration_s']:g} s simulated, 200 Hz held "
-                     "torque")
+        lines.append(f"B1/B2  NOC-LQG closed loop, 5 nodes, {c['duration_s']:g} s simulated at 200 Hz")
+        lines.append(f"  {'method':44s} {'rtol':>7s} {'loop [s]':>9s} {'x real time':>11s} "
+                     f"{'total [s]':>9s} {'RHS evals':>10s} {'midspan err':>12s}")
+        for r in c["runs"]:
+            lines.append(f"  {r['method']:44s} {r['rtol']:7.0e} {r['wall_s']:9.4f} "
+                         f"{r['realtime_factor']:11.1f} {r['total_s']:9.2f} "
+                         f"{r['rhs_evaluations']:10d} {r['midspan_error']:12.2e}")
+        for q in c["b1_vs_b2_at_matched_accuracy"]:
+            lines.append(f"  {q['estimator']}: B1 (rtol {q['b1_rtol']:.0e}) vs B2: {q['speedup']:.0f}x "
+                         f"faster, errors {q['b1_error']:.1e} vs {q['b2_error']:.1e} 1/m")
+    if "B1_plant" in result:
+        c = result["B1_plant"]
+        lines.append(f"B1-plant  plant alone, held torque, {c['duration_s']:g} s simulated")
         lines.append(f"  {'method':32s} {'rtol':>7s} {'wall [s]':>10s} {'x real time':>11s} "
                      f"{'RHS evals':>10s} {'midspan err':>12s}")
         for r in c["runs"]:
@@ -344,6 +529,12 @@ def table(result: dict) -> str:
             lines.append(f"  B1 (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
                          f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
                          f"{q['b2_error']:.1e} 1/m")
+    if "B1_integrators" in result and "runs" in result["B1_integrators"]:
+        c = result["B1_integrators"]
+        lines += ["", f"B1-integrators  plant alone, {c['duration_s']:g} s: our DOPRI5 vs CyRK {c['cyrk']}"]
+        for r in c["runs"]:
+            lines.append(f"  {r['method']:44s} {r['rtol']:7.0e} {r['wall_s']:9.4f} s  "
+                         f"midspan err {r['midspan_error']:9.2e}")
     if "B5_rhs" in result:
         lines += ["", "B5  RHS cost [us] vs nodes per flexible link"]
         lines.append(f"  {'nodes':>5s} {'r':>4s} {'plain':>10s} {'dense':>8s} {'Woodbury':>9s} "
@@ -359,8 +550,14 @@ def table(result: dict) -> str:
         lines.append(f"  wall time exponent vs nodes {w['wall_exponent_vs_nodes']:.2f}, "
                      f"vs duration {w['wall_exponent_vs_duration']:.2f}")
     if "B4" in result:
-        lines += ["", f"B4  plain NOC-LQG step from Python: "
-                      f"{result['B4']['plain_step_from_python_us']:.0f} us"]
+        lines += ["", "B4  NOC-LQG step [us]: plain from Python / compiled from Python / compiled in a "
+                      "compiled loop"]
+        for est in ("nonlinear", "linear"):
+            b = result["B4"][est]
+            lines.append(f"  {est:10s} {b['plain_step_from_python_us']:9.0f} "
+                         f"{b['compiled_kernel_from_python_us']:9.1f} "
+                         f"{b['compiled_step_in_compiled_loop_us']:9.2f}   "
+                         f"({b['speedup_plain_over_compiled_loop']:.0f}x)")
     if "B6" in result:
         lines += ["", f"B6  cold start {result['B6']['cold_s']:.1f} s, warm "
                       f"{result['B6']['warm_s']:.1f} s"]

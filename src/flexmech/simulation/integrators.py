@@ -17,10 +17,16 @@ iterations and does not pay off. The eigenvalues grow as ``nodes^2`` (94 000 rad
 nodes): there the explicit steps are stability-limited and an implicit scheme would win;
 B5 reports that growth.
 
-CyRK (PyPI ``CyRK`` 0.20, ``nbsolve_ivp`` / ``pysolve_ivp``) installs and imports here but was
-not timed on this plant (issue 6 asked for that measurement first; it is still to do). The
-scheme here was chosen because it keeps the step size across samples and allocates nothing per
-call, which matters at one call per 5 ms sample.
+Why not CyRK (measured, ``bench/run.py`` case B1-integrators: the same plant, one call per
+sample from a compiled loop, 1 s simulated, same machine and run): at rtol 1e-4 our DOPRI5
+takes 0.030 s, CyRK 0.20's ``nbsolve_ivp`` RK45 0.034 s and DOP853 0.031 s (midspan errors
+8.0e-6, 7.5e-6, 4.1e-6 1/m); at rtol 1e-6 0.065, 0.073 and 0.049 s (7.2e-8, 7.1e-8,
+3.2e-8). So CyRK's DOP853 is up to 1.3 times faster at tight tolerances and equal at the
+loop's working tolerances, but its first call compiles for 18 s in every fresh process (it
+is not disk-cached), which alone is above issue 6's 10 s cold-start budget, and it allocates
+its output arrays at every call and has no way to return the right-hand side's status (loop
+cannot close, singular configuration). This scheme keeps the step size across samples,
+allocates nothing per call, returns a status, and is cached on disk with the kernels.
 """
 
 from __future__ import annotations

@@ -6,9 +6,21 @@ first bending modes at 14-18 Hz), sampled at the thesis' 200 Hz, crank at the th
 settling time, so the RMS values include the "doublet" of the high-inertia configuration
 (Sec. 7.5.1) once, as a periodic steady state does.
 
+The long runs use the compiled plant backend (``simulation.backend = "compiled"``): the same
+controller, sensors and noise, the plant advanced by the compiled DOPRI5, which agrees with the
+plain solve_ivp backend to 1e-6 of each state's peak (``test_compiled_backend_agrees_with_plain``).
+
+The curvature-rate estimate (issue 5: "With the encoder and two midspan strain gauges, the Kalman
+estimate of the curvature rates converges: estimation error RMS below 10 % of the signal RMS
+after 1 s") is tested on the preset's 5-node links as well (``PRESET``, 3.8 s: one turn after
+1 s), where it fails for physical reasons the 3-node model does not have (modes 3-6), and with
+the change that closes it. Analysis and measured numbers: flexmech/control/noc_lqg.py.
+
 References: the issue's acceptance thresholds (speed held, curvature ratio PID / NOC-LQG >= 3,
 curvature-rate estimate error < 10 % of the signal after 1 s); the Kane et al. (1987) spin-up
-formula (:class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`) for the spin-up reference.
+formula (:class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`) for the spin-up reference;
+the pinned-pinned beam's curvature mode shapes ``sin(k pi x / L)`` for the gauge visibility;
+the design's own Riccati solution for the size of the simulated estimation error.
 """
 
 import math
@@ -17,11 +29,20 @@ import warnings
 import numpy as np
 import pytest
 
-from flexmech.control.digital import SamplingWarning
+from flexmech.control.digital import SamplingWarning, digital_kalman
+from flexmech.control.noc_lqg import linear_model
 from flexmech.errors import ConfigError, SimulationError
 from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.fourbar_loop import check_loop_sampling, run_from_config
+from flexmech.simulation.fourbar_loop import (
+    check_loop_sampling,
+    curvature_row,
+    noc_options_from_config,
+    run_from_config,
+    sensors_from_config,
+)
 from flexmech.simulation.trajectories import (
     CrankSpeedReference,
     constant_speed_step,
@@ -30,16 +51,41 @@ from flexmech.simulation.trajectories import (
 
 SMALL = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
          "simulation.duration=3.8", "simulation.settling_time=1.0"]
+COMPILED = 'simulation.backend="compiled"'
+#: The preset (5-node links, midspan gauges, 200 Hz), one turn after the 1 s of the metric.
+PRESET = ["simulation.duration=3.8", "simulation.settling_time=1.0", COMPILED]
+#: A Kalman filter whose torque-disturbance intensity matches the simulated plant (none).
+MATCHED_FILTER = ["controller.torque_noise=0.0"]
+#: Gauges at the quarter point (node 1) and the midspan (node 2) of coupler and rocker.
+QUARTER_AND_MID = ['sensors.gauge_links=["coupler", "coupler", "rocker", "rocker"]',
+                   "sensors.gauge_nodes=[1, 2, 1, 2]"]
+FAST = ["simulation.sample_time=0.002"]           # 500 Hz > 2 x 143.4 Hz (highest mode)
 
 
 def _config(*extra):
     return load_config(preset="cho1995-fourbar", overrides=SMALL + list(extra))
 
 
+def _preset(*extra):
+    return load_config(preset="cho1995-fourbar", overrides=PRESET + list(extra))
+
+
 @pytest.fixture(scope="module")
 def runs():
-    config = _config()
+    config = _config(COMPILED)
     return {name: run_from_config(config, controller=name) for name in ("noc-lqg", "pid")}
+
+
+@pytest.fixture(scope="module")
+def preset_runs():
+    """NOC-LQG runs of the preset with some overrides, each computed once."""
+    cache = {}
+
+    def run(*extra):
+        if extra not in cache:
+            cache[extra] = run_from_config(_preset(*extra), controller="noc-lqg")
+        return cache[extra]
+    return run
 
 
 def test_noc_lqg_holds_the_crank_speed(runs):
@@ -57,17 +103,134 @@ def test_noc_lqg_curvatures_lower_than_pid(runs, link):
     assert pid / noc >= 3.0                        # the issue's threshold (thesis: ~10)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 5's 10 % is not met with the preset's 2e-4 1/m gauges: measured 0.13 here (3-node "
-    "links, one turn after 1 s; 0.088 with ten times quieter gauges) and 0.72-0.77 with the "
-    "preset's 5-node links at 200 Hz: midspan gauges sit on the curvature node of the "
-    "antisymmetric modes 3-4 (PBH margin 30-300x weaker) and modes 5-6 are above Nyquist; "
-    "modes 1-2 alone are estimated to 7 %. See the notes in flexmech/control/noc_lqg.py."))
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "issue 5's 10 % is not met by the preset's filter tuning on 3-node links: 0.132 (one turn "
+    "after 1 s; coupler / rocker midspan rates 0.127 / 0.138). The Kalman design assumes a white "
+    "torque disturbance (controller.torque_noise = 1e-6) that the simulated plant does not have, "
+    "so the filter follows the gauge noise; matched to the plant (0) the same sensors give 0.042 "
+    "(test_matched_kalman_filter_meets_it_on_3_node_links)."))
 def test_kalman_curvature_rates_converge(runs):
     # Encoder + two midspan gauges: after 1 s the curvature-rate estimate error is below
     # 10 % of the curvature-rate RMS (the issue's threshold).
     m = runs["noc-lqg"].metrics
     assert m["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+def test_matched_kalman_filter_meets_it_on_3_node_links():
+    # 3-node links: one curvature per link, modes at 14-18 Hz, far below the 100 Hz Nyquist rate,
+    # and the midspan gauge is on each mode's curvature peak -- only the filter's noise model is
+    # left to fix. Measured 0.042 (seeds 0, 1, 2: 0.042, 0.044, 0.041); the issue's 10 %.
+    result = run_from_config(_config(COMPILED, *MATCHED_FILTER), controller="noc-lqg")
+    assert result.metrics["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "issue 5's literal setup on the preset (5-node links, encoder + midspan gauges, 200 Hz, "
+    "default filter): 0.711 (midspan rates 0.467 coupler / 0.442 rocker). The filter follows the "
+    "gauge noise (its assumed torque disturbance), midspan gauges see the antisymmetric modes 3-4 "
+    "(55-63 Hz) at 1-13 % of their peak curvature, and at 200 Hz modes 5-6 (129-143 Hz) alias to "
+    "within 0.5 Hz of modes 3-4. See flexmech/control/noc_lqg.py."))
+def test_kalman_curvature_rates_converge_on_the_preset(preset_runs):
+    m = preset_runs().metrics
+    assert m["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "one ingredient of the closing change alone does not close it on 5-node links: the matched "
+    "filter with the issue's sensors at 200 Hz gives 0.150 (seeds 0-2: 0.150, 0.111, 0.144; the "
+    "error is in modes 3 and 6), the quarter-point gauges and 500 Hz with the preset's filter "
+    "0.508"))
+@pytest.mark.parametrize("change", ["matched filter", "sensors"])
+def test_kalman_curvature_rates_need_sensors_and_filter(preset_runs, change):
+    extra = MATCHED_FILTER if change == "matched filter" else QUARTER_AND_MID + FAST
+    assert preset_runs(*extra).metrics["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+def _design_rate_error_rms(config, angles=12):
+    """RMS over the curvature-rate coordinates of the a-priori Kalman error that the design's own
+    Riccati solution predicts, averaged over ``angles`` crank angles: the noise model of
+    :func:`flexmech.control.noc_lqg.design_noc_lqg` (encoder quantization and gauge noise per
+    sample; torque and elastic process noise of the options) on its design model."""
+    model = FourBarModel(from_config(config))
+    sensors = sensors_from_config(model, config)
+    options = noc_options_from_config(config)
+    T = config["simulation"]["sample_time"]
+    r, ne = model.num_dof, model.num_elastic
+    n = 2 * r
+    C = np.array([np.eye(n)[0]] + [curvature_row(model, g.link, g.node) for g in sensors.gauges])
+    std = np.array([2 * math.pi / sensors.encoder_counts / math.sqrt(12.0)]
+                   + [g.noise_std for g in sensors.gauges])
+    W = np.diag(np.concatenate([[options.torque_noise], np.full(ne, options.elastic_noise)]))
+    variances = []
+    for angle in np.arange(angles) * 2 * math.pi / angles:
+        A, B = linear_model(model, float(angle))
+        G = np.zeros((n, 1 + ne))
+        G[:, 0] = B
+        G[r + 1:, 1:] = np.eye(ne)
+        P = digital_kalman(A, C, W, np.diag(std**2) * T, T, G=G, operator="shift", check=False).P
+        variances.append(np.mean(np.diag(P)[r + 1:]))
+    return math.sqrt(np.mean(variances))
+
+
+def test_kalman_curvature_rates_converge_with_the_closing_change(preset_runs):
+    """The change that meets the issue's 10 % on the preset: a quarter-point gauge beside each
+    midspan gauge (every mode seen at >= its peak curvature, test_gauge_layouts_and_aliasing),
+    500 Hz (no mode above Nyquist) and the Kalman filter matched to the simulated plant.
+
+    Measured 0.069 here; over seeds 0-9 0.059-0.088 (mean 0.071), so seed 0 is not a lucky draw.
+    The midspan rates alone: coupler 0.045, rocker 0.083 here; over seeds 0-9 coupler 0.039-0.072,
+    rocker 0.055-0.103 (one seed of ten above 10 %), so they are not asserted below 10 %.
+    """
+    config = _preset(*MATCHED_FILTER, *QUARTER_AND_MID, *FAST)
+    result = preset_runs(*MATCHED_FILTER, *QUARTER_AND_MID, *FAST)
+    assert result.metrics["curvature_rate_estimation_error_ratio"] < 0.10
+    # The simulated error is the one the design's Riccati equation predicts (6.9e-3 1/(m s)):
+    # measured 0.79 of it (seeds 0-2: 0.79, 0.78, 1.00). The design assumes elastic process noise
+    # (1e-4) that the plant has only as predictor error, so it is an upper estimate; 0.5-1.25
+    # allows the seed scatter of one turn and fails if unmodelled effects dominated the error.
+    r = result.states.shape[1] // 2
+    after = result.time >= 1.0
+    simulated = np.sqrt(np.mean((result.estimates[after, r + 1:] - result.states[after, r + 1:]) ** 2))
+    assert 0.5 < simulated / _design_rate_error_rms(config) < 1.25
+
+
+def test_gauge_layouts_and_aliasing():
+    """Why midspan gauges at 200 Hz cannot give the rates of the 5-node links.
+
+    Reference: a pinned-pinned beam's k-th mode has the curvature shape sin(k pi x / L): at the
+    midspan 1, 0, -1 for k = 1, 2, 3, at the quarter point 0.71, 1, 0.71. The four-bar's modes are
+    those of coupler and rocker, coupled: modes 1-2 first bending (13.6-18.1 Hz), 3-4 second
+    (54.6-62.9 Hz), 5-6 third (129.0-143.4 Hz). Visibility = norm of the gauge readings of a mode
+    scaled to unit peak nodal curvature. Measured over 12 crank angles: midspan gauges see modes
+    3-4 at 0.010-0.130 and the others at >= 1.000; quarter + midspan see every mode at >= 1.000.
+    """
+    model = FourBarModel(from_config(load_config(preset="cho1995-fourbar")))
+    r = model.num_dof
+    layouts = {"midspan": [("coupler", 2), ("rocker", 2)],
+               "quarter and midspan": [("coupler", 1), ("coupler", 2), ("rocker", 1), ("rocker", 2)]}
+    visibility = {name: [] for name in layouts}
+    frequencies = []
+    for angle in np.arange(12) * 2 * math.pi / 12:
+        A, _ = linear_model(model, float(angle))
+        w2, shapes = np.linalg.eig(-A[r:, :r])             # M''^-1 K'': rigid mode first
+        order = np.argsort(w2.real)
+        w2, shapes = w2.real[order][1:], shapes.real[:, order][:, 1:]
+        frequencies.append(np.sqrt(w2) / (2 * math.pi))
+        shapes = shapes / np.max(np.abs(shapes[1:]), axis=0)
+        for name, gauges in layouts.items():
+            C = np.array([curvature_row(model, link, node)[:r] for link, node in gauges])
+            visibility[name].append(np.linalg.norm(C @ shapes, axis=0))
+    f = np.array(frequencies)
+    mid, both = np.array(visibility["midspan"]), np.array(visibility["quarter and midspan"])
+    # 0.15: above the measured 0.130 coupling residue, far below the 1.0 of a seen mode.
+    assert np.all(mid[:, 2:4] < 0.15)
+    assert np.all(mid[:, [0, 1, 4, 5]] > 0.99)           # 0.99: measured min 1.000
+    assert np.all(both > 0.99)
+    # At 200 Hz modes 5-6 fold to 200 - f = 56.6-71.0 Hz, onto the band of modes 3-4: measured
+    # closest approach 0.48 Hz (< 1 Hz asserted), two modes the sampled filter cannot separate.
+    folded = 200.0 - f[:, 4:6]
+    assert np.min(np.abs(folded[:, :, None] - f[:, None, 2:4])) < 1.0
+    assert 2 * f.max() < 500.0                          # at 500 Hz nothing folds
 
 
 def test_result_series_are_consistent(runs):
@@ -173,7 +336,7 @@ def test_nonlinear_predictor_beats_the_linear_one():
     errors = {}
     for estimator in ("nonlinear", "linear"):
         result = run_from_config(_config("simulation.duration=1.5", "simulation.settling_time=0.5",
-                                         f'controller.estimator="{estimator}"'))
+                                         f'controller.estimator="{estimator}"', COMPILED))
         after = result.time >= 0.5
         r = result.states.shape[1] // 2
         err = result.estimates[after] - result.states[after]

@@ -2,10 +2,12 @@
 
 References: the rigid linkage's coupler/rocker angles differenced twice in time (central
 differences, independent of the acceleration coefficients L3, L4 used by fig7.1); the RMS
-definitions recomputed from the written tables.
+definitions recomputed from the written tables; the node abscissae of equally spaced nodes for
+the quarter-point and midspan gauges of the closing change.
 """
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -76,3 +78,44 @@ def test_fig7_14_pid_and_fig7_16_speeds(config):
     speeds = get_study("fig7.16").compute(config)
     assert [r["crank_speed_rad_s"] for r in speeds.summary["runs"]] == pytest.approx(
         [2.4166 * f for f in ch7_fourbar.FIG7_16_SPEED_FACTORS])
+
+
+def test_closing_change_places_gauges_at_quarter_point_and_midspan():
+    # Equally spaced nodes x_k = k L / (n - 1): with 5 nodes the quarter point is node 1 and the
+    # midspan node 2; with 9 nodes 2 and 4; with 3 nodes the only interior node is the midspan.
+    for nodes, expected in ((5, [1, 2]), (9, [2, 4]), (3, [1])):
+        config = load_config(preset="cho1995-fourbar", overrides=[
+            f"coupler.nodes={nodes}", f"rocker.nodes={nodes}",
+            f"sensors.gauge_nodes=[{(nodes - 1) // 2}, {(nodes - 1) // 2}]"])
+        closing = ch7_fourbar.closing_config(config)
+        assert closing["sensors"]["gauge_links"] == ["coupler"] * len(expected) + ["rocker"] * len(expected)
+        assert closing["sensors"]["gauge_nodes"] == expected * 2
+        assert closing["simulation"]["sample_time"] == 0.002
+        assert closing["controller"]["torque_noise"] == 0.0
+        assert config["controller"]["torque_noise"] == 1e-6       # the input is not modified
+
+
+def test_fig7_6_reports_the_rate_estimate_for_both_setups(tmp_path):
+    # 1.5 s so that the metric's window (t >= 1 s) is not empty; the numbers themselves are
+    # tested in tests/simulation/test_fourbar_loop.py, here only that the JSON carries them.
+    config = load_config(preset="cho1995-fourbar", overrides=TINY + [
+        "simulation.duration=1.5", 'simulation.backend="compiled"'])
+    study = get_study("fig7.6")
+    data = study.compute(config)
+    report = data.summary["curvature_rate_estimate"]
+    assert report["threshold"] == 0.10
+    closing_config = ch7_fourbar.closing_config(config)
+    for name, cfg in (("issue_setup", config), ("closing_change", closing_config)):
+        metrics = ch7_fourbar.closed_loop_run(cfg, "noc-lqg").metrics
+        row = report[name]
+        for key in ("curvature_rate_estimation_error_ratio",
+                    "coupler_mid_curvature_rate_estimation_error_ratio",
+                    "rocker_mid_curvature_rate_estimation_error_ratio"):
+            assert row[key] == metrics[key] and math.isfinite(row[key])
+        assert row["below_threshold"] == (row["curvature_rate_estimation_error_ratio"] < 0.10)
+    assert report["issue_setup"]["gauges"] == ["coupler@1", "rocker@1"]
+    assert report["issue_setup"]["sample_rate_hz"] == pytest.approx(200.0)
+    assert report["closing_change"]["sample_rate_hz"] == pytest.approx(500.0)
+    write_study(study, data, study.plot(data), tmp_path)
+    written = json.loads((tmp_path / "fig7.6.json").read_text())
+    assert written["curvature_rate_estimate"]["closing_change"]["gauges"] == ["coupler@1", "rocker@1"]

@@ -4,7 +4,10 @@
   angular accelerations of coupler and rocker of the rigid linkage, ``theta_i_ddot = L_i W^2``
   (velocity/acceleration coefficients of :class:`~flexmech.mechanisms.fourbar.rigid.RigidFourBar`).
 * ``fig7.4``-``fig7.7``: the NOC-LQG run (Fig. 6.1) -- torque, crank speed, midspan curvatures of
-  coupler and rocker (true, measured by the gauge, Kalman estimate).
+  coupler and rocker (true, measured by the gauge, Kalman estimate). The JSON of the estimation
+  figures ``fig7.6``/``fig7.7`` also compares issue 5's curvature-rate estimate (error RMS over
+  signal RMS after 1 s, threshold 10 %) for the config's sensors and for the change that closes
+  it on the preset (:data:`CLOSING_CHANGE`, measured in ``flexmech/control/noc_lqg.py``).
 * ``fig7.14``: the ZN PID run (Sec. 7.5.2) -- true and measured (finite-difference, optionally
   filtered) crank speed.
 * ``fig7.15``: midspan curvatures under NOC-LQG and PID at the same set speed; the JSON reports
@@ -30,13 +33,27 @@ from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.fourbar_loop import FourBarLoopResult, curvature_row, run_from_config
+from flexmech.simulation.fourbar_loop import (
+    FourBarLoopResult,
+    curvature_row,
+    midspan_node,
+    run_from_config,
+)
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure, finish, time_series
 
 PRESET = "cho1995-fourbar"
 #: Multiples of ``drive.crank_speed`` for Fig. 7.16 (the thesis' speeds are not legible).
 FIG7_16_SPEED_FACTORS = (0.6, 1.0, 1.4)
+
+#: Issue 5's threshold on the curvature-rate estimate: error RMS / signal RMS after 1 s.
+RATE_ESTIMATE_THRESHOLD = 0.10
+#: The change that brings the curvature-rate estimate of the preset (5-node links) under the
+#: threshold (measured in flexmech/control/noc_lqg.py, tested in
+#: tests/simulation/test_fourbar_loop.py): a gauge at the quarter point of each flexible link
+#: beside the midspan one, sampling at 500 Hz (above twice the 143 Hz highest mode), and a Kalman
+#: filter whose torque-disturbance intensity matches the simulated plant, which has none.
+CLOSING_CHANGE = {"sample_time": 0.002, "torque_noise": 0.0, "gauges": ("quarter", "midspan")}
 
 _RUNS: dict[str, FourBarLoopResult] = {}
 
@@ -127,6 +144,68 @@ def noc_lqg_run(config: dict | None = None) -> StudyData:
     return StudyData({"run": table}, summary, units)
 
 
+def closing_config(config: dict) -> dict:
+    """``config`` with :data:`CLOSING_CHANGE` applied (gauges at the quarter point and the
+    midspan of every flexible link, 500 Hz, ``controller.torque_noise = 0``) and the compiled
+    plant backend (same result as the plain one to 1e-6 of each state, see
+    tests/simulation/test_fourbar_loop.py; 20 times faster here). A link with a single interior
+    node (3 nodes) has no quarter-point node distinct from the midspan and keeps one gauge."""
+    model = FourBarModel(from_config(config))
+    links, nodes = [], []
+    for name, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
+        if beam is None or name not in config["sensors"]["gauge_links"]:
+            continue
+        mid = midspan_node(model, name)
+        interior = np.arange(1, beam.x.size - 1)
+        quarter = int(interior[np.argmin(np.abs(beam.x[interior] - beam.properties.length / 4))])
+        for node in sorted({quarter, mid}):
+            links.append(name)
+            nodes.append(node)
+    cfg = copy.deepcopy(config)
+    cfg["sensors"]["gauge_links"], cfg["sensors"]["gauge_nodes"] = links, nodes
+    cfg["simulation"]["sample_time"] = CLOSING_CHANGE["sample_time"]
+    cfg["simulation"]["backend"] = "compiled"
+    cfg["controller"]["torque_noise"] = CLOSING_CHANGE["torque_noise"]
+    return cfg
+
+
+def _rate_estimate(config: dict, result: FourBarLoopResult) -> dict:
+    m = result.metrics
+    ratio = m.get("curvature_rate_estimation_error_ratio", math.nan)
+    return {"gauges": [f"{link}@{node}" for link, node in
+                       zip(config["sensors"]["gauge_links"], config["sensors"]["gauge_nodes"],
+                           strict=True)],
+            "encoder_counts": config["sensors"]["encoder_counts"],
+            "gauge_noise_1_m": config["sensors"]["gauge_noise"],
+            "sample_rate_hz": 1.0 / config["simulation"]["sample_time"],
+            "controller_torque_noise": config["controller"]["torque_noise"],
+            "plant_backend": config["simulation"]["backend"],
+            "duration_s": config["simulation"]["duration"],
+            "curvature_rate_estimation_error_ratio": ratio,
+            **{k: v for k, v in m.items() if k.endswith("_mid_curvature_rate_estimation_error_ratio")},
+            "below_threshold": bool(ratio < RATE_ESTIMATE_THRESHOLD)}
+
+
+def estimation_run(config: dict | None = None) -> StudyData:
+    """:func:`noc_lqg_run` plus, in the summary, issue 5's curvature-rate estimate for the
+    config's sensors (``issue_setup``) and with :data:`CLOSING_CHANGE` (``closing_change``).
+
+    Node indices count from 0 at the proximal joint, ends included (5 nodes: 1 = quarter point,
+    2 = midspan). The ratios are those of ``metrics`` (all curvature-rate coordinates; and the
+    rate of each link's midspan curvature), over ``t >= 1 s``.
+    """
+    config = _config(config)
+    data = noc_lqg_run(config)
+    closing = closing_config(config)
+    summary = dict(data.summary)
+    summary["curvature_rate_estimate"] = {
+        "threshold": RATE_ESTIMATE_THRESHOLD,
+        "issue_setup": _rate_estimate(config, closed_loop_run(config, "noc-lqg")),
+        "closing_change": _rate_estimate(closing, closed_loop_run(closing, "noc-lqg")),
+        "closing_change_is": "a quarter-point gauge beside the midspan one on each flexible "
+                             "link, 500 Hz sampling, Kalman torque-disturbance intensity 0 "
+                             "(the simulated plant has no torque disturbance)"}
+    return StudyData(data.tables, summary, data.units)
 
 
 # ---------------------------------------------------------------------------- fig 7.14
@@ -230,12 +309,12 @@ _study("fig7.5", "NOC-LQG: crank speed", noc_lqg_run,
                                   ("crank_speed_reference", "desired"),
                                   ("crank_speed_estimate", "Kalman estimate")],
                               "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]"))
-_study("fig7.6", "NOC-LQG: coupler midspan curvature", noc_lqg_run,
+_study("fig7.6", "NOC-LQG: coupler midspan curvature", estimation_run,
        lambda d: time_series(d, [("coupler_mid_curvature_measured", "strain gauge"),
                                   ("coupler_mid_curvature", "true"),
                                   ("coupler_mid_curvature_estimate", "Kalman estimate")],
                               "Fig. 7.6: coupler midspan curvature", "curvature [1/m]"))
-_study("fig7.7", "NOC-LQG: rocker midspan curvature", noc_lqg_run,
+_study("fig7.7", "NOC-LQG: rocker midspan curvature", estimation_run,
        lambda d: time_series(d, [("rocker_mid_curvature_measured", "strain gauge"),
                                   ("rocker_mid_curvature", "true"),
                                   ("rocker_mid_curvature_estimate", "Kalman estimate")],

@@ -3,6 +3,7 @@
 The curated public API; see the README for the command line.
 """
 
+import flexmech._blas  # noqa: F401  (first: sets the BLAS thread count before NumPy loads)
 from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam
 from flexmech.control.design import StateFeedbackDesign, lq_design
 from flexmech.control.lq import kalman, lqg, lqr

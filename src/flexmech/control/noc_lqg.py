@@ -73,22 +73,64 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   near theta2 = 6.2 rad about 0.9 rad/s) and keeps the midspan curvatures at the level the
   rigid motion itself forces (about 0.006 1/m RMS, the quasi-static bending of a prescribed
   rigid motion): essentially no free vibration is left.
-* The curvature-rate estimate does not reach the issue's 10 % (error RMS over signal RMS of
-  all curvature-rate coordinates after 1 s) with the preset's sensors. 3-node links: 0.13,
-  limited by the 2e-4 1/m gauge noise (ten times quieter gauges: 0.088; a 65536-count encoder
-  or structural damping c = 0.0095 N s: no change). 5-node links at 200 Hz: 0.72-0.77, and
-  none of quarter-point gauges (0.66), ten times quieter gauges (0.84; the midspan rates alone
-  0.23-0.27), 500 Hz sampling (0.94) or damping (1.01) closes it. Cause (mode-by-mode
-  analysis of the design model, 5 crank angles): the antisymmetric modes 3-4 (55-63 Hz) have
-  their curvature node at midspan, so midspan gauges see them 30-300 times more weakly (PBH
-  margin 2.8e-5 to 2.2e-4 against 6.5e-3 for modes 1-2), and modes 5-6 (129-143 Hz) lie above
-  the 100 Hz Nyquist rate and below the gauge noise. They carry 58 % and 16 % of the
-  curvature-rate signal power and 81 % of the error power; restricted to modes 1-2 the error
-  is 7 %. Six decades of elastic process noise change nothing (no lag, no bias): the limit is
-  what the sensors tell the filter. Closing it needs off-midspan gauges (quarter points raise
-  the modes 3-4 margin 10-70 times) and either sampling above 286 Hz with ~3 times quieter
-  gauges or a design model truncated below Nyquist. The curvatures themselves are estimated
-  to 2-7 %.
+* The curvature-rate estimate (issue 5: error RMS over signal RMS of all curvature-rate
+  coordinates after 1 s below 10 %, encoder + two midspan gauges) misses with the preset's
+  settings and is met with three changes together. Measured over one turn after 1 s (3.8 s
+  runs, seed 0 unless a range over seeds is given; the rate of the midspan curvature of coupler
+  / rocker in the last column; tests/simulation/test_fourbar_loop.py, study fig7.6)::
+
+      setup (5-node links unless stated)                        all rates     midspan rates
+      issue's: midspan gauges, 200 Hz, torque_noise = 1e-6      0.711         0.467 / 0.442
+        the same over the 5 s of the fig7.6 run                 0.768         0.516 / 0.483
+      midspan, 500 Hz                                           0.826         0.460 / 0.542
+      midspan, gauges 10 x quieter (2e-5 1/m)                   0.622         0.154 / 0.156
+      quarter + midspan gauges (4), 500 Hz                      0.508         0.488 / 0.517
+      all interior nodes (6 gauges), 1 kHz, 10 x quieter        0.121         0.085 / 0.101
+      filter matched (torque_noise = 0), midspan, 200 Hz        0.111-0.150   0.053 / 0.152
+      matched, midspan, 500 Hz (6 seeds)                        0.083-0.123   0.057 / 0.053
+      matched, quarter + midspan, 200 Hz (3 seeds)              0.099-0.117   0.043 / 0.119
+      matched, midspan + rocker quarter (3 gauges), 500 Hz (4)  0.076-0.093   0.051 / 0.086
+      matched, quarter + midspan, 500 Hz (10 seeds)             0.059-0.088   0.045 / 0.083
+      matched, quarter + midspan, 1 kHz (6 seeds)               0.057-0.085   0.042 / 0.040
+      3-node links, issue's setup                               0.132         0.127 / 0.138
+      3-node links, matched filter (3 seeds)                    0.041-0.044   0.040 / 0.044
+
+  So no sensor or sampling change tried closes it with the preset's filter, and the smallest
+  change found that does is: a gauge at the quarter point (node 1) beside each midspan gauge,
+  500 Hz sampling, and the filter's torque-disturbance intensity matched to the simulated plant
+  (0). Over ten seeds the midspan rate of the rocker still exceeds 10 % once (0.103). Why each
+  part is needed:
+
+  1. *Filter tuning.* The design's process noise includes a white torque disturbance
+     (``torque_noise = 1e-6``) that the simulated plant does not have. It dominates the design's
+     Riccati solution (rate-error RMS 0.31 1/(m s) at 1e-6, 0.079 at 1e-8; four decades of
+     ``elastic_noise``, 1e-6 to 1e-2, change it by 1 %), so the filter lets the rates jump at
+     every sample and follows the gauge noise: error 0.13 1/(m s) against a signal of 0.19, which
+     is itself mostly vibration of modes 3-4 that this noisy estimate excites through the
+     feedback (57 % of the rate power; 2-4 % with the matched filter). With
+     ``torque_noise = 0`` (1e-10 and 1e-12 give the same) the nonlinear predictor -- the
+     plant's own equations under the known torque -- carries the estimate and the gauges only
+     correct it; the speed tracking is unchanged (0.172 rad/s RMS at 200 Hz either way). A real
+     rig has torque disturbances (friction, motor ripple), so the default stays as a robustness
+     allowance: the 10 % holds only for a filter matched to the plant it runs on.
+  2. *Gauge positions.* Midspan gauges sit on the curvature node of the antisymmetric modes 3-4
+     (second bending of coupler and rocker, 54.6-62.9 Hz; ``sin(2 pi x / L) = 0`` at ``L/2``):
+     per unit peak curvature they read 0.010-0.130 of those modes against >= 1.0 of the others.
+     A quarter-point gauge beside each (``sin(2 pi / 4) = 1``) makes every mode read >= 1.0.
+  3. *Sampling.* At 200 Hz modes 5-6 (third bending, 129.0-143.4 Hz) fold to ``200 - f`` =
+     56.6-71.0 Hz, onto modes 3-4 (closest approach 0.48 Hz over the turn), where the sampled
+     filter cannot tell them apart; above 287 Hz nothing folds.
+
+  Checks: the simulated error of the closing change is 0.79 of what the design's Riccati
+  solution predicts (5.5e-3 vs 6.9e-3 1/(m s); seeds 0-2: 0.78-1.00), so the filter does what
+  it was designed to do; with the preset's filter the design predicts 0.31 against 0.13
+  simulated (it assumes the absent disturbance). What remains is in modes 5-6, whose
+  curvature (~1e-5 1/m) is far below the 2e-4 1/m gauge noise: < 1 % of the rate signal,
+  about three quarters of the remaining error. Part of the matched filter's error at 200 Hz is
+  the predictor's own: four times as many RK4 substeps (``h w_max = 0.125`` instead of 0.5; an
+  experiment outside the package) bring the matched midspan 200 Hz case from 0.150 to 0.100
+  (the phase error of the 142 Hz mode), at 500 Hz 0.083 to 0.080. The curvatures themselves are
+  estimated to 0.058 with the preset's settings and 0.006 with the closing change.
 
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise

@@ -382,8 +382,27 @@ def b5_wall(quick: bool) -> dict:
         by_duration.append({"duration_s": d, "wall_s": wall})
     exp_d = float(np.polyfit(np.log([r["duration_s"] for r in by_duration]),
                              np.log([r["wall_s"] for r in by_duration]), 1)[0])
+    # The closed loop itself (B1, linear predictor: the nonlinear one's RK4 substeps grow with
+    # the fastest mode, ~nodes^2, and make it impractical beyond 9 nodes), rtol 1e-3.
+    closed = []
+    for nodes in ([3, 5, 9] if quick else [3, 5, 9, 17]):
+        config = load_config(preset="cho1995-fourbar", overrides=[
+            f"coupler.nodes={nodes}", f"rocker.nodes={nodes}",
+            f"sensors.gauge_nodes=[{(nodes - 1) // 2}, {(nodes - 1) // 2}]",
+            f"simulation.duration={duration}", f"simulation.settling_time={duration / 2}",
+            'simulation.backend="compiled"', 'controller.estimator="linear"',
+            "simulation.rtol=1e-3", "simulation.atol=1e-6"])
+        _closed_loop(config)
+        runs = [_closed_loop(config) for _ in range(3)]
+        closed.append({"nodes": nodes, "duration_s": duration,
+                       "loop_wall_s": statistics.median(r[0] for r in runs),
+                       "design_and_loop_s": statistics.median(r[1] for r in runs),
+                       "rhs_evaluations": runs[0][3]})
+    exp_closed = float(np.polyfit(np.log([r["nodes"] for r in closed]),
+                                  np.log([r["loop_wall_s"] for r in closed]), 1)[0])
     return {"vs_nodes": rows, "wall_exponent_vs_nodes": exponent,
-            "vs_duration": by_duration, "wall_exponent_vs_duration": exp_d}
+            "vs_duration": by_duration, "wall_exponent_vs_duration": exp_d,
+            "closed_loop_vs_nodes": closed, "closed_loop_wall_exponent_vs_nodes": exp_closed}
 
 
 @njit(cache=True)
@@ -547,8 +566,11 @@ def table(result: dict) -> str:
             if key.startswith("exponent"):
                 lines.append(f"  {key}: " + ", ".join(f"{k} {v:.2f}" for k, v in value.items()))
         w = result["B5_wall"]
-        lines.append(f"  wall time exponent vs nodes {w['wall_exponent_vs_nodes']:.2f}, "
+        lines.append(f"  plant wall time exponent vs nodes {w['wall_exponent_vs_nodes']:.2f}, "
                      f"vs duration {w['wall_exponent_vs_duration']:.2f}")
+        lines.append("  closed loop (linear predictor, rtol 1e-3): " + ", ".join(
+            f"{r['nodes']} nodes {r['loop_wall_s']:.3f} s" for r in w["closed_loop_vs_nodes"])
+            + f"; exponent {w['closed_loop_wall_exponent_vs_nodes']:.2f}")
     if "B4" in result:
         lines += ["", "B4  NOC-LQG step [us]: plain from Python / compiled from Python / compiled in a "
                       "compiled loop"]

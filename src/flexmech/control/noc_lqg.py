@@ -207,7 +207,11 @@ class NocLqgOptions:
     torque_noise : float
         Intensity of the torque disturbance [N^2 m^2 s]: 1e-6, a white torque of 10 mN m rms
         over a 50 Hz band (1 % of the feedforward). Larger values make the filter follow the
-        gauge noise (rate estimates noisier than the suppressed vibration itself).
+        gauge noise (rate estimates noisier than the suppressed vibration itself). This
+        setting decides the curvature-rate estimate: it dominates the filter's Riccati solution,
+        and 0 (a filter matched to a simulated plant without disturbance) is part of the change
+        that meets issue 5's 10 % (module notes); 1e-6 stays the default as the allowance a real
+        rig (friction, motor ripple) needs.
     elastic_noise : float
         Intensity of the process noise on each curvature acceleration [1/(m^2 s^3)], the
         model error of the linear model: 1e-4 (the estimate barely depends on it once the

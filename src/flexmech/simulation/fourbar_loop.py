@@ -45,6 +45,9 @@ RATE_SOURCES = ("finite-difference", "tachometer")
 PID_INERTIAS = ("min", "mean")
 BACKENDS = ("plain", "compiled")
 
+#: Start [s] of the window of the ``*_estimation_error_ratio`` metrics (issue 5: "after 1 s").
+ESTIMATION_WINDOW_START_S = 1.0
+
 
 @dataclass(frozen=True)
 class Gauge:
@@ -472,7 +475,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                    sampling_too_slow=sampling.too_slow,
                    highest_resonance_hz=sampling.highest_resonance_hz)
     if estimates is not None:
-        after = time >= 1.0
+        # The estimation metrics use issue 5's fixed window ("after 1 s"), not settling_time, so
+        # that runs with different settling times report comparable estimate errors.
+        after = time >= ESTIMATION_WINDOW_START_S
         err = estimates[after, r + 1:] - states[after, r + 1:]
         metrics["curvature_rate_estimation_error_ratio"] = (
             _rms(err) / max(_rms(states[after, r + 1:]), 1e-300) if after.any() else math.nan)

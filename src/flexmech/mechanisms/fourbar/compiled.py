@@ -26,6 +26,18 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   for small ``r`` (where it is faster) and whenever a flexible link shortens (its ``M_qq``
   depends on ``q``).
 
+Compile time (issue 6, B6; measured with ``bench/startup.py --compile-profile``). Numba links
+every callee's code into its caller and LLVM re-optimizes and re-emits the whole linked tree at
+each level of calls, so the cold compile of a kernel costs about (levels above the big code) x
+(size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
+``torque_rhs`` (a thin wrapper) and the workspace views ``_w1/_w2/_w3`` are inlined at Numba
+IR level (``inline="always"``: no level of their own, and no specialization per literal
+workspace index, of which there were 30); kernels only other kernels call have no CPython
+wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so that type
+inference does not first compile a callee for ``Literal[int](1)`` and then again for
+``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower:
+their code is then copied into every call site.
+
 Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
 close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
 The Python wrappers turn a non-zero status into the same :class:`~flexmech.errors.ModelError`
@@ -136,19 +148,19 @@ def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(offset), meta
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _w1(ws, meta, j):
     o = meta[j, 0]
     return ws[o:o + meta[j, 1]]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _w2(ws, meta, j):
     o, a, b = meta[j, 0], meta[j, 1], meta[j, 2]
     return ws[o:o + a * b].reshape((a, b))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _w3(ws, meta, j):
     o, a, b, c = meta[j, 0], meta[j, 1], meta[j, 2], meta[j, 3]
     return ws[o:o + a * b * c].reshape((a, b, c))
@@ -251,7 +263,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
 _PAIR_LINK = np.array([0, 1, 1, 1, 2])
 _PAIR_ROW = np.array([2, 0, 1, 2, 2])
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _half_angle(A, B, C, K):
     """``2 atan2(-B + K sqrt(B^2 - AC), A)`` (eqs. 3.30-3.31); ``nan`` if it cannot close."""
     disc = B * B - A * C
@@ -261,7 +273,7 @@ def _half_angle(A, B, C, K):
     return 2.0 * math.atan2(-B + K * math.sqrt(max(disc, 0.0)), A)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _end_r(i, q, off, n, short, length, Ups, tip, out):
     """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
     s = 0.0
@@ -279,13 +291,13 @@ def _end_r(i, q, off, n, short, length, Ups, tip, out):
     out[1] = u
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _kinematics(phi, data, theta, rr, R, p3):
     """Loop closure (eqs. 3.13-3.34): frame angles ``theta (3,)``, link ends ``rr (3, 2)``,
     rotations ``R (3, 2, 2)`` and the coupler origin ``p3 (2,)``. Returns a status."""
     ints, floats, Ups, tip = data[0], data[1], data[10], data[11]
     branch = ints[1]
-    off = 1
+    off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
         n = ints[2 + i]
         tmp = rr[i]
@@ -320,7 +332,7 @@ def _kinematics(phi, data, theta, rr, R, p3):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
     theta]`` of ``N`` for crank, coupler, rocker. Also ``J^-1 (2, 2)``, ``E R_i r_i (3, 2)``
@@ -410,7 +422,7 @@ def noc_matrix(phi, data, N):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _link_terms(i, theta_i, omega, q, qd, off, pdot, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
@@ -509,7 +521,7 @@ def _link_terms(i, theta_i, omega, q, qd, off, pdot, data, Mi, hi):
         hi[3 + a] += acc
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
     and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
@@ -576,7 +588,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
 
@@ -604,7 +616,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
             for b in range(r):
                 mass_out[a, b] = 0.0
     Mi, hi, T1 = _w2(ws, meta, 12), _w1(ws, meta, 13), _w2(ws, meta, 14)
-    off = 1
+    off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
         n = ints[2 + i]
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
@@ -711,7 +723,7 @@ def cholesky_solve(A, b, n, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _lu_solve_small(A, b, n):
     """Gaussian elimination with partial pivoting on the small Woodbury capacitance; ``b``
     (n, m) is overwritten by the solution."""
@@ -742,7 +754,7 @@ def _lu_solve_small(A, b, n):
             b[k, j] = s / A[k, k]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _apply_Ginv(data, x, out):
     """``G^-1 x`` with the block-diagonal ``G^-1`` of the structured solve (O(sum nq^2))."""
     ints, Ginv = data[0], data[12]
@@ -758,7 +770,7 @@ def _apply_Ginv(data, x, out):
         off += n
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _structured_solve(data, Lcols, Mdd_all, b, out):
     """Solve ``M'' out = b`` with ``M'' = G + L C L^T`` by the Woodbury identity.
 

@@ -71,7 +71,7 @@ def _call(rhs, x, u, data, out):
     raise NotImplementedError("only callable from compiled code")
 
 
-@overload(_call)
+@overload(_call, inline="always")  # no library level of its own (compiled.py, "Compile time")
 def _call_overload(rhs, x, u, data, out):
     if isinstance(rhs, types.NoneType):
         return lambda rhs, x, u, data, out: torque_rhs(x, u, data, out)

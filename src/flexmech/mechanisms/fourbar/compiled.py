@@ -852,7 +852,7 @@ def accelerations(phi, v, torque, data, out):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
     r = data[0][0]

@@ -348,10 +348,12 @@ def test_nonlinear_predictor_beats_the_linear_one():
 
 @pytest.mark.parametrize("controller", ["pid", "noc-lqg"])
 def test_compiled_backend_agrees_with_plain(controller):
-    """The same run with the plant advanced by the compiled DOPRI5 instead of solve_ivp(DOP853).
+    """The same run with the plant advanced by the compiled DOPRI5 instead of solve_ivp(DOP853)
+    (and, for the NOC-LQG, the whole loop compiled, controller step included).
 
-    Reference: the plain backend (solve_ivp on FourBarModel.torque_dynamics). Controller, sensors
-    and noise seed are identical, so the runs differ only by the two integrators' errors. Both run
+    Reference: the plain backend (solve_ivp on FourBarModel.torque_dynamics, the NumPy controller
+    step). Sensors and noise seed are identical, so the runs differ by the two integrators' errors
+    (the controllers agree to round-off, tests/control/test_compiled_noc_lqg.py). Both run
     at rtol 1e-9 / atol 1e-12: the local error per sample is then ~1e-9 of the state, and the
     closed loop (which only feeds back through the sensors) keeps it of that order over 0.6 s; the
     margin 1e-6 of each state's peak covers its accumulation over 120 samples (measured: 4e-9). It is

@@ -1,4 +1,5 @@
-"""``flexmech simulate --controller ...`` as a subprocess (closed loop, Ch. 7)."""
+"""``flexmech simulate --controller ...`` as a subprocess (closed loop, Ch. 7), and the open-loop
+``--backend compiled``."""
 
 import json
 
@@ -77,4 +78,30 @@ def test_compiled_backend_gives_the_plain_summary(flexmech):
         assert np.isclose(fast[key], plain[key], rtol=1e-4, atol=0), key
     refused = flexmech("simulate", "--drive", "rigid-torque", "--backend", "compiled",
                        check=False)
-    assert refused.returncode == 2 and "closed loop only" in refused.stderr
+    assert refused.returncode == 2 and "not to --drive rigid-torque" in refused.stderr
+
+
+def test_open_loop_compiled_backend_gives_the_plain_summary(flexmech):
+    """``--drive prescribed --backend compiled`` against the plain backend (reference).
+
+    Same crank motion and tolerances (the preset's drive.rtol 1e-8 / atol 1e-10); DOP853 with
+    dense output vs compiled DOPRI5 stopping at every output time, so the summaries agree to
+    the integrators' global error: measured ~1e-9 relative in the library test
+    (tests/mechanisms/fourbar/test_compiled_open_loop.py at rtol 1e-10); checked at 1e-5 here.
+    """
+    runs = {}
+    for backend in ("plain", "compiled"):
+        result = flexmech("simulate", "--drive", "prescribed", "--crank-speed", "8",
+                          "--spin-up-time", "0.1", "--duration", "0.2", "--backend", backend,
+                          "--json")
+        runs[backend] = json.loads(result.stdout)
+    plain, fast = runs["plain"], runs["compiled"]
+    assert set(fast) == set(plain)
+    assert plain["backend"] == "plain" and fast["backend"] == "compiled"
+    assert fast["samples"] == plain["samples"]
+    for key in ("final_theta2_rad", "final_crank_rate_rad_s", "max_abs_crank_torque_Nm"):
+        assert np.isclose(fast[key], plain[key], rtol=1e-5, atol=0), key
+    for link, value in plain["max_abs_midspan_curvature_per_m"].items():
+        assert np.isclose(fast["max_abs_midspan_curvature_per_m"][link], value, rtol=1e-5,
+                          atol=0), link
+    assert fast["max_loop_residual_m"] < 1e-12

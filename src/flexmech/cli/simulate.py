@@ -9,9 +9,14 @@ motion (inverse dynamics, Sec. 7.5.1) is applied open loop to the flexible mecha
 the Ziegler-Nichols PID of Sec. 7.5.2, sampled at ``simulation.sample_time`` with encoder and
 midspan strain gauges, tracking the crank speed ``--crank-speed``. The summary reports the RMS
 speed error and midspan curvatures after ``simulation.settling_time``; the sampling rate is
-checked against the model's resonances before the run. ``--backend compiled`` (closed loop
-only) advances the plant by the compiled DOPRI5 instead of ``solve_ivp``; the default stays
-``plain`` because the first compiled run compiles the kernels.
+checked against the model's resonances before the run.
+
+``--backend compiled`` runs the plant on the compiled (Numba) right-hand side and DOPRI5 instead
+of ``solve_ivp`` on the NumPy model: in the closed loop at ``simulation.rtol/atol``, for
+``--drive prescribed`` at ``drive.rtol/atol`` with the spin-up evaluated in compiled code
+(``drive.method`` unused; same summary keys, agreeing to the tolerance). Not for
+``--drive rigid-torque``. The default stays ``plain`` because the first compiled run in a
+fresh numba cache compiles the kernels (cached afterwards).
 """
 
 from __future__ import annotations
@@ -62,11 +67,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
     loop.add_argument("--backend", choices=BACKENDS,
-                      help="plant integrator between samples (default simulation.backend = "
-                           "plain): plain = solve_ivp(simulation.method) on the NumPy model; "
-                           "compiled = compiled DOPRI5 at simulation.rtol/atol, same controller "
-                           "and noise, faster per run but the first run in a fresh numba cache "
-                           "compiles for about a minute. Closed loop only")
+                      help="plant integrator (closed loop: default simulation.backend = plain; "
+                           "open loop: plain): plain = solve_ivp(simulation.method or "
+                           "drive.method) on the NumPy model; compiled = compiled RHS and DOPRI5 "
+                           "at simulation.rtol/atol (closed loop, same controller and noise) or "
+                           "drive.rtol/atol (--drive prescribed), faster per run, but the first "
+                           "run in a fresh numba cache compiles the kernels. Not for --drive "
+                           "rigid-torque")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -104,12 +111,12 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
 def run(args: argparse.Namespace):
     if args.controller:
         return run_closed_loop(args)
-    if args.backend == "compiled":
-        # The open-loop drives integrate a continuously varying crank torque or motion once
-        # over the whole run; the compiled DOPRI5 advances a held torque per sample.
-        raise ConfigError(field_error("--backend", "applies to the closed loop only",
-                                      args.backend, "add --controller noc-lqg|pid, or drop "
-                                      "--backend for the open-loop drives"))
+    backend = args.backend or "plain"
+    if backend == "compiled" and args.drive == "rigid-torque":
+        # The rigid inverse-dynamics torque is a Python function of time (RigidFourBar).
+        raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
+                                      "the closed loop, not to --drive rigid-torque",
+                                      args.backend, "drop --backend, or use --drive prescribed"))
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
     fourbar = from_config(config)
     drive = config["drive"]
@@ -131,16 +138,17 @@ def run(args: argparse.Namespace):
     initial[0] = drive["initial_angle"]
     if args.drive == "prescribed":
         response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
-                            **options)
+                            backend=backend, **options)
     else:
         rigid = RigidFourBar.from_fourbar(fourbar)
         response = simulate(model, drive="torque", initial_phi=initial,
                             torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)
     columns, units = response_columns(model, response)
     summary = _summary(model, response, columns, config, args.drive)
+    summary["backend"] = backend
     if args.out:
         summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
-    rows = [("drive", args.drive), ("duration [s]", f"{duration:g}"),
+    rows = [("drive", f"{args.drive} (backend {backend})"), ("duration [s]", f"{duration:g}"),
             ("max |crank torque| [N m]", f"{summary['max_abs_crank_torque_Nm']:.4g}")]
     for link, value in summary["max_abs_midspan_curvature_per_m"].items():
         rows.append((f"max |{link} midspan curvature| [1/m]", f"{value:.4g}"))

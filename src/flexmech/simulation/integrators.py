@@ -8,6 +8,8 @@ FSAL, the error norm of Hairer-Wanner eq. (II.4.11) (RMS of ``err / (atol + rtol
 and the step-size controller ``h *= min(10, max(0.2, 0.9 err^-1/5))`` (SciPy's rule), all inside
 compiled code: one call per sample, no Python per step. The last accepted step size is handed
 to the next sample so that the controller does not restart from a guess every 5 ms.
+The open-loop prescribed-crank run (:mod:`flexmech.simulation.compiled_open_loop`) uses the
+same scheme with a time-dependent RHS (:class:`SpinUpDrive`), one call per output interval.
 
 Why an explicit method (measured in ``bench/run.py``, B1/B5, numbers in ``bench/README.md``):
 for the Table 7.1 discretization (5 nodes per link) the fastest elastic mode is ~900 rad/s, so
@@ -32,12 +34,13 @@ allocates nothing per call, returns a status, and is cached on disk with the ker
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from flexmech.mechanisms.fourbar.compiled import torque_rhs
+from flexmech.mechanisms.fourbar.compiled import prescribed_rhs, torque_rhs
 
 # Dormand-Prince 5(4) tableau (Hairer-Norsett-Wanner Table II.5.2).
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -65,17 +68,55 @@ STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
 fourbar_torque_rhs = None
 
 
-def _call(rhs, x, u, data, out):
-    """``rhs(x, u, data, out)``, or the four-bar torque RHS when ``rhs`` is None (typed at
-    compile time by the overload below)."""
+class SpinUpDrive(NamedTuple):
+    """``rhs`` value selecting the four-bar's elastic state ``x = [q, q_dot]`` under the crank
+    motion ``theta2(t) = initial_angle + spin-up(t)`` (:func:`spin_up_motion`, the profile of
+    :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`), i.e.
+    :func:`flexmech.mechanisms.fourbar.compiled.prescribed_rhs` evaluated at each stage time.
+    A named tuple of floats is an ordinary (cacheable) Numba type, unlike a function."""
+
+    final_speed: float
+    spin_up_time: float
+    initial_angle: float
+
+
+@njit(cache=True)
+def spin_up_motion(t, final_speed, spin_up_time):
+    """``(angle, rate, acceleration)`` of the spin-up profile at ``t`` [s]: the formula of
+    :meth:`flexmech.mechanisms.spinning_beam.SpinUpProfile.__call__` (Kane, Ryan and Banerjee
+    1987, eq. 61), same operations in the same order."""
+    W, Ts = final_speed, spin_up_time
+    if t >= Ts:
+        return W * (t - Ts / 2), W, 0.0
+    if t <= 0:
+        return 0.0, 0.0, 0.0
+    a = 2 * math.pi / Ts
+    c = W / Ts
+    return (c * (t * t / 2 + (math.cos(a * t) - 1) / a**2),
+            c * (t - math.sin(a * t) / a),
+            c * (1 - math.cos(a * t)))
+
+
+def _call(rhs, t, x, u, data, out):
+    """``rhs(x, u, data, out)``, the four-bar torque RHS when ``rhs`` is None, or the
+    prescribed-crank RHS at time ``t`` for a :class:`SpinUpDrive` (typed at compile time by
+    the overload below)."""
     raise NotImplementedError("only callable from compiled code")
 
 
+def _spin_up_rhs(rhs, t, x, u, data, out):
+    angle, rate, acc = spin_up_motion(t, rhs.final_speed, rhs.spin_up_time)
+    status, _ = prescribed_rhs(x, rhs.initial_angle + angle, rate, acc, data, out)
+    return status
+
+
 @overload(_call, inline="always")  # no library level of its own (compiled.py, "Compile time")
-def _call_overload(rhs, x, u, data, out):
+def _call_overload(rhs, t, x, u, data, out):
     if isinstance(rhs, types.NoneType):
-        return lambda rhs, x, u, data, out: torque_rhs(x, u, data, out)
-    return lambda rhs, x, u, data, out: rhs(x, u, data, out)
+        return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)
+    if isinstance(rhs, types.BaseNamedTuple) and rhs.instance_class is SpinUpDrive:
+        return _spin_up_rhs
+    return lambda rhs, t, x, u, data, out: rhs(x, u, data, out)
 
 
 @njit(cache=True)
@@ -84,9 +125,11 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
 
     Parameters
     ----------
-    rhs : compiled function or None
+    rhs : compiled function, None or SpinUpDrive
         ``rhs(x, u, data, out) -> status`` (0 ok); ``None`` (:data:`fourbar_torque_rhs`): the
-        four-bar under crank torque ``u``, ``data`` from :func:`compile_model`.
+        four-bar under crank torque ``u``, ``data`` from :func:`compile_model`; a
+        :class:`SpinUpDrive`: the four-bar's elastic state under that prescribed crank motion
+        (the RHS depends on the time, ``u`` is unused).
     x : (n,) array
         State at ``t0``; overwritten by the state at ``t1``.
     u : float
@@ -115,7 +158,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     if h <= 0.0:
         h = 0.01 * span
     t = t0
-    status = _call(rhs, x, u, data, K[0])
+    status = _call(rhs, t, x, u, data, K[0])
     stats[0] += 1
     if status != 0:
         return status, h
@@ -136,7 +179,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
                 for j in range(s):
                     acc += h * _A[s, j] * K[j, i]
                 y[i] = acc
-            status = _call(rhs, y, u, data, K[s])
+            status = _call(rhs, t + _C[s] * h, y, u, data, K[s])
             if status != 0:
                 return status, h
         for i in range(n):
@@ -144,7 +187,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
             for j in range(6):
                 acc += h * _B[j] * K[j, i]
             y[i] = acc
-        status = _call(rhs, y, u, data, K[6])
+        status = _call(rhs, t + h, y, u, data, K[6])
         stats[0] += 6
         if status != 0:
             return status, h

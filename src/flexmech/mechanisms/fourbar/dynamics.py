@@ -409,6 +409,7 @@ class FourBarResponse:
 
 
 DRIVES = ("torque", "prescribed")
+BACKENDS = ("plain", "compiled")
 
 
 def simulate(model: FourBarModel, *, drive: str, duration: float,
@@ -417,7 +418,7 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
              crank: Callable[[float], CrankMotion] | None = None,
              output_times: np.ndarray | None = None, method: str = "DOP853",
              rtol: float = 1e-8, atol: float = 1e-10,
-             max_step: float = math.inf) -> FourBarResponse:
+             max_step: float = math.inf, backend: str = "plain") -> FourBarResponse:
     """Integrate the coupled equations (eq. 4.67) open loop.
 
     Parameters
@@ -435,6 +436,11 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
         ``"Radau"`` or ``"BDF"`` (Gear's method, as in the thesis, Sec. 7.2) for many nodes.
         The implicit methods get :meth:`FourBarModel.linearized_jacobian` instead of a
         finite-difference Jacobian.
+    backend : {"plain", "compiled"}
+        ``"compiled"`` (``drive="prescribed"`` with a spin-up crank motion and ``output_times``
+        only): the compiled RHS and DOPRI5 of
+        :func:`flexmech.simulation.compiled_open_loop.simulate_prescribed`; ``method`` and
+        ``max_step`` are then unused. Same response, agreeing to the integration tolerance.
 
     Raises
     ------
@@ -443,6 +449,18 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
     """
     if drive not in DRIVES:
         raise ConfigError(field_error("drive", f"must be one of {DRIVES}", drive))
+    if backend not in BACKENDS:
+        raise ConfigError(field_error("backend", f"must be one of {BACKENDS}", backend))
+    if backend == "compiled":
+        if drive != "prescribed":
+            raise ConfigError(field_error("backend", "'compiled' needs drive='prescribed' (a "
+                                          "torque given as a Python function cannot run in "
+                                          "compiled code)", backend, "use backend='plain'"))
+        from flexmech.simulation.compiled_open_loop import simulate_prescribed
+
+        return simulate_prescribed(model, crank=crank, duration=duration,
+                                   output_times=output_times, initial_phi=initial_phi,
+                                   initial_v=initial_v, rtol=rtol, atol=atol)
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ConfigError(field_error("duration", "must be a positive finite number", duration))
     r = model.num_dof

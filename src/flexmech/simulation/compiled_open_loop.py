@@ -1,0 +1,177 @@
+"""Compiled open-loop run of the four-bar under a prescribed crank motion (issue 6, B3).
+
+The same problem as :func:`flexmech.mechanisms.fourbar.dynamics.simulate` with
+``drive="prescribed"``: the crank angle follows ``initial_angle + spin-up(t)``
+(:class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`), the state is the elastic
+``x = [q, q_dot]`` and the crank torque that produces the motion is an output (eqs. 4.61-4.67
+with the crank row solved for the torque, :meth:`FourBarModel.prescribed_accelerations`). Here
+the right-hand side is :func:`flexmech.mechanisms.fourbar.compiled.prescribed_rhs` and the
+integrator the compiled DOPRI5 of :mod:`flexmech.simulation.integrators`, with the spin-up
+profile evaluated in compiled code (:class:`~flexmech.simulation.integrators.SpinUpDrive`), so
+the whole run, output included (torque, ERLS angles, loop residual at every output time), is one
+compiled call.
+
+How it differs from the plain path, by construction: DOPRI5 (5th order, SciPy's ``RK45``
+controller) instead of the solver chosen by ``method``, and every output time is a step end
+(the plain path interpolates ``solve_ivp``'s dense output), so the two agree to the integration
+tolerance, not to rounding (``tests/mechanisms/fourbar/test_compiled_open_loop.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from flexmech.errors import ConfigError, SimulationError, field_error
+from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
+from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.integrators import SpinUpDrive, dopri5, spin_up_motion
+
+#: Messages of the status codes of :func:`dopri5` (and of the RHS), for the error raised.
+_STATUS = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
+           2: "singular configuration (det J = 0, eq. 7.2) or elastic mass matrix not positive "
+              "definite",
+           3: "the step size fell below 1e-14 of the time",
+           4: "more than 100000 steps in one output interval",
+           5: "the elastic state is not finite"}
+
+
+@njit(cache=True)
+def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats):
+    """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the
+    frame angles ``[theta2, theta3, theta4]`` and the loop-closure residual there. Returns
+    ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
+    output interval that failed."""
+    n = x.size
+    r = data[0][0]
+    work = np.zeros((8, n))
+    out = np.empty(n)
+    phi = np.zeros(r)
+    theta = np.zeros(3)
+    rr = np.zeros((3, 2))
+    R = np.zeros((3, 2, 2))
+    p3 = np.zeros(2)
+    a1 = data[1][0]
+    h = 0.0
+    t = 0.0
+    for k in range(times.size):
+        if times[k] > t:
+            if n > 0:      # all links rigid: no elastic state, only the outputs
+                status, h = dopri5(drive, x, t, times[k], 0.0, data, rtol, atol, h, work,
+                                   stats)
+                if status != 0:
+                    return status, k
+            t = times[k]
+        for a in range(n):
+            states[k, a] = x[a]
+        angle, rate, acc = spin_up_motion(t, drive.final_speed, drive.spin_up_time)
+        theta2 = drive.initial_angle + angle
+        status, torque = prescribed_rhs(x, theta2, rate, acc, data, out)
+        if status != 0:
+            return status, k
+        torques[k] = torque
+        phi[0] = theta2
+        for a in range(r - 1):
+            phi[1 + a] = x[a]
+        status = _kinematics(phi, data, theta, rr, R, p3)
+        if status != 0:
+            return status, k
+        for i in range(3):
+            angles[k, i] = theta[i]
+        # Loop closure p3 + R3 r3 - O4 - R4 r4 (the last rows of constraint_residual; the
+        # others vanish identically: p2 = 0, p3 = R2 r2, p4 = O4 by construction).
+        res = 0.0
+        for j in range(2):
+            e = p3[j] + R[1, j, 0] * rr[1, 0] + R[1, j, 1] * rr[1, 1] \
+                - R[2, j, 0] * rr[2, 0] - R[2, j, 1] * rr[2, 1]
+            if j == 0:
+                e -= a1
+            res = max(res, abs(e))
+        residuals[k] = res
+    return 0, times.size
+
+
+def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration: float,
+                        output_times: np.ndarray, initial_phi: np.ndarray | None = None,
+                        initial_v: np.ndarray | None = None, rtol: float = 1e-8,
+                        atol: float = 1e-10) -> FourBarResponse:
+    """The prescribed-crank run of :func:`~flexmech.mechanisms.fourbar.dynamics.simulate`,
+    compiled (module notes).
+
+    Parameters
+    ----------
+    crank : CrankTrajectory
+        With a :class:`SpinUpProfile` profile (the motion compiled code can evaluate).
+    duration : float
+        [s], > 0.
+    output_times : (K,) array
+        Increasing times in ``[0, duration]`` [s] at which the response is stored.
+    initial_phi, initial_v : (r,) arrays
+        As for the plain path; their crank entries are replaced by the crank motion.
+    rtol, atol : float
+        Tolerances of the DOPRI5 error norm.
+
+    Raises
+    ------
+    ConfigError
+        For a crank motion other than a spin-up profile, or bad output times.
+    SimulationError
+        When the integration fails; the message names the output interval and the cause.
+    """
+    problems = []
+    if not (isinstance(crank, CrankTrajectory) and isinstance(crank.profile, SpinUpProfile)):
+        problems.append(field_error("crank", "must be a CrankTrajectory of a SpinUpProfile for "
+                                    "backend='compiled' (the motion is evaluated in compiled "
+                                    "code)", type(crank).__name__, "use backend='plain' for "
+                                    "other crank motions"))
+    duration_ok = isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0
+    if not duration_ok:
+        problems.append(field_error("duration", "must be a positive finite number", duration))
+    times = None if output_times is None else np.asarray(output_times, dtype=float)
+    if times is None or times.ndim != 1 or times.size == 0:
+        problems.append(field_error("output_times", "backend='compiled' needs a non-empty 1-D "
+                                    "array of output times", output_times))
+    elif not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0) and times[0] >= 0
+              and (not duration_ok or times[-1] <= duration * (1 + 1e-12))):
+        problems.append(field_error("output_times", "must increase strictly within [0, "
+                                    "duration]", f"[{times[0]:.6g} ... {times[-1]:.6g}]"))
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(value, (int, float)) and value > 0):
+            problems.append(field_error(name, "must be positive", value))
+    if problems:
+        raise ConfigError(problems)
+    r = model.num_dof
+    ne = model.num_elastic
+    phi0 = np.zeros(r) if initial_phi is None else np.asarray(initial_phi, dtype=float)
+    v0 = np.zeros(r) if initial_v is None else np.asarray(initial_v, dtype=float)
+    x = np.concatenate([phi0[1:], v0[1:]]).astype(float)
+    fast = compile_model(model)
+    K = times.size
+    states = np.zeros((K, 2 * ne))
+    torques = np.zeros(K)
+    angles = np.zeros((K, 3))
+    residuals = np.zeros(K)
+    stats = np.zeros(3, dtype=np.int64)
+    profile = crank.profile
+    drive = SpinUpDrive(float(profile.final_speed), float(profile.spin_up_time),
+                        float(crank.initial_angle))
+    status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
+                     angles, residuals, stats)
+    if status != 0:
+        start = 0.0 if k == 0 else times[k - 1]
+        raise SimulationError(f"between t = {start:.6g} s and t = {times[k]:.6g} s: "
+                              f"{_STATUS.get(int(status), f'status {status}')}")
+    phi = np.zeros((K, r))
+    v = np.zeros((K, r))
+    for j, t in enumerate(times):
+        a, w, _ = crank(float(t))
+        phi[j, 0], v[j, 0] = a, w
+    phi[:, 1:] = states[:, :ne]
+    v[:, 1:] = states[:, ne:]
+    return FourBarResponse(time=times.copy(), phi=phi, v=v, theta=angles, torque=torques,
+                           loop_residual=residuals, drive="prescribed", nfev=int(stats[0]),
+                           status=0, message="compiled DOPRI5: the integration reached the end "
+                                             f"({int(stats[1])} steps, {int(stats[2])} rejected)")

@@ -1,0 +1,89 @@
+"""The compiled prescribed-crank open loop agrees with the plain one (issue 6, B3).
+
+Reference: :func:`flexmech.mechanisms.fourbar.dynamics.simulate` with the plain backend
+(``solve_ivp`` DOP853 on the NumPy model, checked against independent formulations in
+test_fourbar_dynamics.py), and :class:`SpinUpProfile` for the compiled spin-up formula.
+Tolerances: both backends integrate the same ODE at rtol 1e-10 / atol 1e-12 with different
+schemes (DOP853 with dense output vs DOPRI5 stopping at every output time), so they differ by
+their global errors: measured 1e-11 (angles, curvatures), 1e-9 (rates) and 2e-10 (torque) of
+the largest value for the preset; checked at 1e-6 relative, which the different error
+controls cannot reach but a wrong term in the RHS, a wrong stage time or a wrong crank motion
+exceeds by orders of magnitude (a 1e-3 s shift of the crank motion changes the torque by ~1e-2).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fourbar_cases import VARIANTS, table_7_1
+
+from flexmech.errors import ConfigError
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.integrators import spin_up_motion
+
+RUN = dict(duration=0.15, rtol=1e-10, atol=1e-12, output_times=np.linspace(0.0, 0.15, 31))
+
+
+def test_spin_up_motion_is_the_profile():
+    """Same formula as SpinUpProfile (reference), compiled: equal to a few ulp (the compiled
+    cos/sin may differ from CPython's libm in the last bit)."""
+    profile = SpinUpProfile(8.0, 0.5)
+    for t in (-0.1, 0.0, 1e-6, 0.05, 0.25, 0.4999, 0.5, 0.9):
+        compiled = spin_up_motion(t, 8.0, 0.5)
+        for got, want in zip(compiled, profile(t), strict=True):
+            assert math.isclose(got, want, rel_tol=1e-13, abs_tol=1e-15), (t, got, want)
+
+
+@pytest.mark.parametrize("name,damping", [("preset-like", 0.0), ("chord", 0.02),
+                                          ("branch+1", 0.0), ("thesis", 0.0)])
+def test_compiled_prescribed_run_matches_plain(name, damping):
+    fourbar = table_7_1(damping=damping, **VARIANTS[name])
+    model = FourBarModel(fourbar)
+    crank = CrankTrajectory(SpinUpProfile(8.0, 0.1), 0.3)
+    phi0 = np.zeros(model.num_dof)
+    phi0[0] = 0.3
+    plain = simulate(model, drive="prescribed", crank=crank, initial_phi=phi0, **RUN)
+    fast = simulate(model, drive="prescribed", crank=crank, initial_phi=phi0, backend="compiled",
+                    **RUN)
+    assert fast.success and fast.drive == "prescribed" and fast.nfev > 0
+    np.testing.assert_array_equal(fast.time, plain.time)
+    for field in ("phi", "v", "theta", "torque"):
+        a, b = getattr(fast, field), getattr(plain, field)
+        assert a.shape == b.shape, field
+        scale = np.max(np.abs(b))
+        assert np.max(np.abs(a - b)) <= 1e-6 * scale, (field, np.max(np.abs(a - b)), scale)
+    # Loop closed to rounding in both (the plain path's own test bound, 1e-12 m).
+    assert np.max(fast.loop_residual) < 1e-12 and np.max(plain.loop_residual) < 1e-12
+    curv_fast, curv_plain = model.nodal_curvatures(fast.phi), model.nodal_curvatures(plain.phi)
+    for a, b in zip(curv_fast, curv_plain, strict=True):
+        assert np.max(np.abs(a - b)) <= 1e-6 * np.max(np.abs(b))
+
+
+def test_all_rigid_links_give_the_rigid_torque():
+    """No elastic state: the compiled run only evaluates the outputs; torque as the plain path."""
+    model = FourBarModel(table_7_1(flexible=False))
+    crank = CrankTrajectory(SpinUpProfile(3.0, 0.1), 0.0)
+    plain = simulate(model, drive="prescribed", crank=crank, **RUN)
+    fast = simulate(model, drive="prescribed", crank=crank, backend="compiled", **RUN)
+    assert np.max(np.abs(fast.torque - plain.torque)) <= 1e-9 * np.max(np.abs(plain.torque))
+
+
+def test_compiled_backend_errors_name_the_field():
+    model = FourBarModel(table_7_1())
+    crank = CrankTrajectory(SpinUpProfile(3.0, 0.1), 0.0)
+    with pytest.raises(ConfigError, match="`backend`.*needs drive='prescribed'"):
+        simulate(model, drive="torque", torque=lambda t, x: 0.0, duration=0.1,
+                 backend="compiled")
+    with pytest.raises(ConfigError, match="`backend` must be one of"):
+        simulate(model, drive="prescribed", crank=crank, duration=0.1, backend="fast")
+    with pytest.raises(ConfigError, match="`crank` must be a CrankTrajectory of a SpinUpProfile"):
+        simulate(model, drive="prescribed", crank=lambda t: (0.0, 1.0, 0.0), duration=0.1,
+                 output_times=[0.0, 0.1], backend="compiled")
+    with pytest.raises(ConfigError, match="`output_times`.*needs a non-empty"):
+        simulate(model, drive="prescribed", crank=crank, duration=0.1, backend="compiled")
+    with pytest.raises(ConfigError, match="`output_times` must increase strictly"):
+        simulate(model, drive="prescribed", crank=crank, duration=0.1,
+                 output_times=[0.0, 0.2], backend="compiled")

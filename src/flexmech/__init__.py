@@ -1,20 +1,47 @@
 """flexmech: planar mechanisms with structurally flexible links (after K.-S. Cho, McGill 1995).
 
-The curated public API; see the README for the command line.
+The curated public API; see the README for the command line. The names are imported on first
+use (PEP 562), so that ``import flexmech`` -- and every ``flexmech`` command, which imports this
+package first -- does not pay for SciPy submodules a command does not need (issue 6, B6).
 """
 
-import flexmech._blas  # noqa: F401  (first: sets the BLAS thread count before NumPy loads)
-from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam
-from flexmech.control.design import StateFeedbackDesign, lq_design
-from flexmech.control.lq import kalman, lqg, lqr
-from flexmech.control.lti import StateSpaceModel
-from flexmech.errors import ConfigError, DesignError, FlexmechError, ModelError, SimulationError
-from flexmech.io.config import load_config
-from flexmech.mechanisms.rotating_beam import RotatingBeam
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = ["BeamProperties", "ConfigError", "CubicSplineBeam", "DesignError", "FlexmechError",
-           "ModelError", "NormalModeBeam", "RotatingBeam", "SimulationError",
-           "StateFeedbackDesign", "StateSpaceModel", "kalman", "load_config", "lq_design", "lqg",
-           "lqr"]
+#: Public name -> module that defines it.
+_EXPORTS = {
+    "BeamProperties": "flexmech.beams",
+    "CubicSplineBeam": "flexmech.beams",
+    "NormalModeBeam": "flexmech.beams",
+    "StateFeedbackDesign": "flexmech.control.design",
+    "lq_design": "flexmech.control.design",
+    "kalman": "flexmech.control.lq",
+    "lqg": "flexmech.control.lq",
+    "lqr": "flexmech.control.lq",
+    "StateSpaceModel": "flexmech.control.lti",
+    "ConfigError": "flexmech.errors",
+    "DesignError": "flexmech.errors",
+    "FlexmechError": "flexmech.errors",
+    "ModelError": "flexmech.errors",
+    "SimulationError": "flexmech.errors",
+    "load_config": "flexmech.io.config",
+    "RotatingBeam": "flexmech.mechanisms.rotating_beam",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'flexmech' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq
 
 from flexmech.beams.properties import BeamProperties, check_boundary
 from flexmech.errors import ConfigError, field_error
@@ -29,6 +28,8 @@ from flexmech.errors import ConfigError, field_error
 
 def eigenvalues(boundary: str, count: int) -> np.ndarray:
     """Dimensionless eigenvalues ``beta_r L`` for r = 1..count (eqs. 2.26, 2.32)."""
+    from scipy.optimize import brentq  # lazy: SciPy's optimize costs ~0.4 s to import
+
     check_boundary(boundary)
     r = np.arange(1, count + 1)
     if boundary == "pinned-pinned":

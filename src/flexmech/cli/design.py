@@ -7,9 +7,6 @@ import argparse
 import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, fmt, table
-from flexmech.control.design import lq_design
-from flexmech.control.lq import kalman
-from flexmech.mechanisms.rotating_beam import from_config
 
 HELP = "LQ gain, Theorem 5.1 bound zeta and frequencies of a rotating-beam design (Ch. 5)"
 DEFAULT_PRESET = "cho1995-rotating-beam"
@@ -44,6 +41,9 @@ def overrides_from(args: argparse.Namespace) -> list[str]:
 
 
 def run(args: argparse.Namespace):
+    from flexmech.control.design import lq_design
+    from flexmech.mechanisms.rotating_beam import from_config
+
     config = config_from_args(args, "rotating-beam", DEFAULT_PRESET, overrides_from(args))
     model = from_config(config)
     weights = config["design"]
@@ -125,6 +125,7 @@ def _digital(args, plant, weights, estimator, continuous, data, rows):
 def estimator_design(plant, estimator: dict):
     """Kalman filter of the LQG compensator (Fig. 5.1): torque process noise through B,
     independent measurement noises of equal intensity, measurements named in the config."""
+    from flexmech.control.lq import kalman
     from flexmech.errors import ConfigError, field_error
 
     names = list(estimator["measurements"])

@@ -7,7 +7,6 @@ import math
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.mechanisms.fourbar.rigid import singularities_summary
 
 HELP = "four-bar mechanism: description and singular configurations (Ch. 3, Sec. 7.5.1)"
 DEFAULT_PRESET = "cho1995-fourbar"
@@ -31,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_singularities(args: argparse.Namespace):
+    from flexmech.mechanisms.fourbar.rigid import singularities_summary
+
     config = config_from_args(args, "fourbar", DEFAULT_PRESET)
     fourbar = from_config(config)
     data = singularities_summary(fourbar)

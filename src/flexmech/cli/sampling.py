@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, fmt, table
-from flexmech.control.design import weights
-from flexmech.control.digital import sampling_guidance
 from flexmech.errors import ConfigError, field_error
-from flexmech.mechanisms.rotating_beam import from_config
 
 HELP = ("admissible range and recommended sampling interval T of the digital LQ design, with "
         "the bounds of Theorems 5.1, 6.1 and 6.2 (Sec. 6.4)")
@@ -30,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace):
+    from flexmech.control.design import weights
+    from flexmech.control.digital import sampling_guidance
+    from flexmech.mechanisms.rotating_beam import from_config
+
     pairs = [("design.q_position", args.q_position), ("design.q_velocity", args.q_velocity),
              ("design.r", args.r)]
     extra = [f"{path}={value}" for path, value in pairs if value is not None]

@@ -28,15 +28,9 @@ import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.errors import ConfigError, field_error
-from flexmech.mechanisms.fourbar.dynamics import (
-    CrankTrajectory,
-    FourBarModel,
-    response_columns,
-    simulate,
-)
-from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.mechanisms.spinning_beam import SpinUpProfile
+
+# The model modules are imported by the handlers (open loop: run, closed loop:
+# run_closed_loop), so that each path loads only what it needs (start-up, issue 6 B6).
 
 HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid-body torque)"
 DEFAULT_PRESET = "cho1995-fourbar"
@@ -117,6 +111,15 @@ def run(args: argparse.Namespace):
         raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
                                       "the closed loop, not to --drive rigid-torque",
                                       args.backend, "drop --backend, or use --drive prescribed"))
+    from flexmech.mechanisms.fourbar.dynamics import (
+        CrankTrajectory,
+        FourBarModel,
+        response_columns,
+        simulate,
+    )
+    from flexmech.mechanisms.fourbar.geometry import from_config
+    from flexmech.mechanisms.spinning_beam import SpinUpProfile
+
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
     fourbar = from_config(config)
     drive = config["drive"]
@@ -140,6 +143,8 @@ def run(args: argparse.Namespace):
         response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
                             backend=backend, **options)
     else:
+        from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+
         rigid = RigidFourBar.from_fourbar(fourbar)
         response = simulate(model, drive="torque", initial_phi=initial,
                             torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)

@@ -40,7 +40,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from flexmech.beams import BeamProperties, CubicSplineBeam
 from flexmech.errors import ConfigError, field_error, prefixed
@@ -321,6 +320,8 @@ def simulate_spinup(model: SpinningBeam, profile: SpinUpProfile, duration: float
     limit = 1000.0 * model.properties.length if divergence_limit is None else divergence_limit
     nq = model.num_elastic
     tip = model.beam.shape(model.properties.length)
+
+    from scipy.integrate import solve_ivp  # lazy: the CLI imports this module to register
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         return model.dynamics(t, x, profile(t))

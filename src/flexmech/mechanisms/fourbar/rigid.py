@@ -36,7 +36,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.geometry import FourBar
@@ -193,6 +192,8 @@ class RigidFourBar:
                 values.append(math.sin(t3 - t4))
             except ModelError:
                 values.append(math.nan)
+        import scipy.optimize  # lazy: ~0.4 s to import, only this search needs it
+
         values = np.array(values)
         roots: list[float] = []
 

@@ -36,6 +36,9 @@ and rocker at several element counts and time steps (its own convergence), then 
 simulation (:func:`flexmech.mechanisms.fourbar.dynamics.simulate`, ``drive="prescribed"``) with the
 thesis' chords (``a_i' = a_i``) and with chord shortening, at 9 and 17 nodes per flexible link, the
 relative differences against the finest Exudyn run, and the wall times of both (issue 6, B3).
+flexmech runs with ``backend="compiled"`` by default (compiled RHS and DOPRI5; the one-off Numba
+compilation is done before the timings and reported as ``flexmech_compile_s``);
+``--flexmech-backends plain compiled`` times the plain ``solve_ivp`` path too.
 
 Run: ``python bench/exudyn_fourbar.py`` (about 15 min; ``--quick`` for a two-minute smoke run).
 Needs ``pip install exudyn`` (the ``bench`` extra).
@@ -303,19 +306,32 @@ def simulate_exudyn(fourbar: FourBar, crank: CrankTrajectory, *, duration: float
 
 def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: float,
                       sample_step: float, method: str = "DOP853", rtol: float = 1e-6,
-                      atol: float = 1e-8) -> Run:
-    """flexmech's prescribed-crank simulation; the wall time includes its output loop."""
+                      atol: float = 1e-8, backend: str = "plain") -> Run:
+    """flexmech's prescribed-crank simulation; the wall time includes its output loop (torque,
+    ERLS angles, loop residual at every output time) and, for ``backend="compiled"``, building
+    the kernel arrays (``compile_model``), but not the one-off Numba compilation, which
+    :func:`warm_up_compiled` does first (cached on disk after the first run of an install; B6
+    measures it)."""
     model = FourBarModel(fourbar)
     times = np.arange(0.0, duration + 0.5 * sample_step, sample_step)
     times = times[times <= duration]
     start = time.perf_counter()
     res = simulate(model, drive="prescribed", duration=duration, crank=crank, output_times=times,
-                   method=method, rtol=rtol, atol=atol)
+                   method=method, rtol=rtol, atol=atol, backend=backend)
     wall = time.perf_counter() - start
     coupler, rocker = model.nodal_curvatures(res.phi)
     # Equally spaced nodes, an odd count: midspan is node (n - 1) / 2 (ends included).
     return Run(time=res.time, coupler=coupler[:, coupler.shape[1] // 2],
                rocker=rocker[:, rocker.shape[1] // 2], wall_time=wall)
+
+
+def warm_up_compiled(fourbar: FourBar, crank: CrankTrajectory) -> float:
+    """Compile (or load from the Numba cache) the compiled prescribed-crank kernels: one short
+    run, whose wall time is returned. The kernels' types do not depend on the node count."""
+    start = time.perf_counter()
+    simulate(FourBarModel(fourbar), drive="prescribed", duration=1e-3, crank=crank,
+             output_times=np.array([0.0, 1e-3]), backend="compiled")
+    return time.perf_counter() - start
 
 
 def frozen_modes(fourbar: FourBar, speed: float, *, angles: int = 24) -> dict:
@@ -361,7 +377,7 @@ def _relative(value: float, reference: float) -> float:
 
 def run_speed(speed: float, *, spin_up_time: float, revolutions: float, elements: list[int],
               steps: list[float], nodes: list[int], sample_step: float, flexmech_method: str,
-              flexmech_rtol: float, log) -> dict:
+              flexmech_rtol: float, backends: tuple[str, ...] = ("compiled",), log) -> dict:
     """All runs at one crank speed; the Exudyn reference is the finest elements and step."""
     fourbar, config = fourbar_from_preset()
     crank = CrankTrajectory(SpinUpProfile(speed, spin_up_time), config["drive"]["initial_angle"])
@@ -405,33 +421,43 @@ def run_speed(speed: float, *, spin_up_time: float, revolutions: float, elements
         f"{n} {case['reference'][f'{n}_axial_force_N']['max_abs_over_euler']:.2f}"
         for n in ("coupler", "rocker")))
     ref_grid = ref.time
-    for variant, chord in (("thesis", False), ("chord-shortening", True)):
-        for count in nodes:
-            f, _ = fourbar_from_preset(nodes=count, chord_shortening=chord)
-            # DOP853 is the faster integrator up to 9 nodes, Radau (with flexmech's linearized
-            # Jacobian) beyond: 6 s against 39 s for 0.3 s of a 17-node run (measured).
-            method = flexmech_method if flexmech_method != "auto" else \
-                ("DOP853" if count <= 9 else "Radau")
-            run = simulate_flexmech(f, crank, duration=duration, sample_step=sample_step,
-                                    method=method, rtol=flexmech_rtol,
-                                    atol=flexmech_rtol * 1e-2)
-            c, r = run.amplitudes(spin_up_time)
-            keep = ref_grid >= spin_up_time - 1e-12
-            # Shape agreement on the common grid: max |difference| over the reference amplitude.
-            diffs = []
-            for mine, theirs, amp in ((run.coupler, ref.coupler, ref_c), (run.rocker, ref.rocker, ref_r)):
-                interp = np.interp(ref_grid[keep], run.time, mine)
-                diffs.append(float(np.max(np.abs(interp - theirs[keep])) / amp))
-            log(f"  flexmech {variant:16s} {count:2d} nodes: coupler {c:.5f} ({_relative(c, ref_c):+.2%})  "
-                f"rocker {r:.5f} ({_relative(r, ref_r):+.2%})  ({run.wall_time:.1f} s)")
-            case["flexmech"].append({
-                "variant": variant, "chord_shortening": chord, "nodes_per_link": count,
-                "coupler_amplitude": c, "rocker_amplitude": r,
-                "coupler_deviation_from_exudyn": _relative(c, ref_c),
-                "rocker_deviation_from_exudyn": _relative(r, ref_r),
-                "coupler_max_history_difference": diffs[0],
-                "rocker_max_history_difference": diffs[1],
-                "wall_time_s": run.wall_time, "method": method, "rtol": flexmech_rtol})
+    if "compiled" in backends:
+        case["flexmech_compile_s"] = warm_up_compiled(fourbar, crank)
+        log(f"  flexmech compiled kernels ready in {case['flexmech_compile_s']:.1f} s "
+            "(compiled or loaded from the numba cache; not in the timings below)")
+    for variant, chord, count, backend in [(v, c, n, b) for v, c in (("thesis", False),
+                                                                    ("chord-shortening", True))
+                                           for n in nodes for b in backends]:
+        f, _ = fourbar_from_preset(nodes=count, chord_shortening=chord)
+        # DOP853 is the faster integrator up to 9 nodes, Radau (with flexmech's linearized
+        # Jacobian) beyond: 6 s against 39 s for 0.3 s of a 17-node run (measured). The
+        # compiled backend always uses its DOPRI5.
+        method = flexmech_method if flexmech_method != "auto" else \
+            ("DOP853" if count <= 9 else "Radau")
+        if backend == "compiled":
+            method = "DOPRI5 (compiled)"
+        run = simulate_flexmech(f, crank, duration=duration, sample_step=sample_step,
+                                method=method, rtol=flexmech_rtol,
+                                atol=flexmech_rtol * 1e-2, backend=backend)
+        c, r = run.amplitudes(spin_up_time)
+        keep = ref_grid >= spin_up_time - 1e-12
+        # Shape agreement on the common grid: max |difference| over the reference amplitude.
+        diffs = []
+        for mine, theirs, amp in ((run.coupler, ref.coupler, ref_c), (run.rocker, ref.rocker, ref_r)):
+            interp = np.interp(ref_grid[keep], run.time, mine)
+            diffs.append(float(np.max(np.abs(interp - theirs[keep])) / amp))
+        log(f"  flexmech {variant:16s} {count:2d} nodes {backend:8s}: coupler {c:.5f} "
+            f"({_relative(c, ref_c):+.2%})  "
+            f"rocker {r:.5f} ({_relative(r, ref_r):+.2%})  ({run.wall_time:.1f} s)")
+        case["flexmech"].append({
+            "variant": variant, "chord_shortening": chord, "nodes_per_link": count,
+            "backend": backend,
+            "coupler_amplitude": c, "rocker_amplitude": r,
+            "coupler_deviation_from_exudyn": _relative(c, ref_c),
+            "rocker_deviation_from_exudyn": _relative(r, ref_r),
+            "coupler_max_history_difference": diffs[0],
+            "rocker_max_history_difference": diffs[1],
+            "wall_time_s": run.wall_time, "method": method, "rtol": flexmech_rtol})
     case["frozen_modes"] = {}
     for variant, chord in (("thesis", False), ("chord-shortening", True)):
         f, _ = fourbar_from_preset(nodes=min(nodes), chord_shortening=chord)
@@ -457,6 +483,7 @@ def _matched(case: dict) -> list[dict]:
             continue
         best = min(good, key=lambda e: e["wall_time_s"])
         out.append({"variant": fm["variant"], "nodes_per_link": fm["nodes_per_link"],
+                    "backend": fm["backend"],
                     "flexmech_error": error, "flexmech_wall_time_s": fm["wall_time_s"],
                     "exudyn_elements_per_link": best["elements_per_link"],
                     "exudyn_step_s": best["step_s"],
@@ -482,7 +509,8 @@ def _table(report: dict) -> str:
                          f"{e['rocker_amplitude']:9.5f} {e['rocker_error_vs_reference']:+8.2%} "
                          f"{e['wall_time_s']:8.2f}")
         for f in case["flexmech"]:
-            lines.append(f"{'flexmech ' + f['variant']:28s} {str(f['nodes_per_link']) + ' nodes':>14s} "
+            lines.append(f"{'flexmech ' + f['variant'] + ' ' + f['backend']:28s} "
+                         f"{str(f['nodes_per_link']) + ' nodes':>14s} "
                          f"{f['coupler_amplitude']:9.5f} {f['coupler_deviation_from_exudyn']:+8.2%} "
                          f"{f['rocker_amplitude']:9.5f} {f['rocker_deviation_from_exudyn']:+8.2%} "
                          f"{f['wall_time_s']:8.2f}")
@@ -493,7 +521,8 @@ def _table(report: dict) -> str:
                          f" rad/s (crank harmonic ~{modes['nearest_crank_harmonic']}), max growth rate "
                          f"{modes['max_growth_rate_1_s']:.3g} 1/s")
         for m in case["matched_accuracy"]:
-            lines.append(f"B3 {m['variant']} {m['nodes_per_link']} nodes (error {m['flexmech_error']:.2%}, "
+            lines.append(f"B3 {m['variant']} {m['nodes_per_link']} nodes {m['backend']} "
+                         f"(error {m['flexmech_error']:.2%}, "
                          f"{m['flexmech_wall_time_s']:.2f} s) vs Exudyn {m['exudyn_elements_per_link']} el "
                          f"{m['exudyn_step_s']:.3g} s (error {m['exudyn_error']:.2%}, "
                          f"{m['exudyn_wall_time_s']:.2f} s): Exudyn/flexmech time = "
@@ -523,6 +552,11 @@ def main(argv: list[str] | None = None) -> int:
                              "with flexmech's linearized Jacobian was measured faster: 9 nodes, "
                              "6.2 s at 2.4166 rad/s, DOP853 119 s against Radau at 17 nodes 66 s")
     parser.add_argument("--flexmech-rtol", type=float, default=1e-6)
+    parser.add_argument("--flexmech-backends", nargs="+", choices=("compiled", "plain"),
+                        default=["compiled"],
+                        help="flexmech backends timed (default compiled: the compiled RHS and "
+                             "DOPRI5, compile time excluded and reported separately; plain: "
+                             "solve_ivp with --flexmech-method on the NumPy model)")
     parser.add_argument("--quick", action="store_true",
                         help="one speed (8 rad/s), 0.5 s spin-up, 1 revolution, 8/16 elements, 9 nodes")
     parser.add_argument("--json", action="store_true", help="print only the JSON document")
@@ -554,7 +588,7 @@ def main(argv: list[str] | None = None) -> int:
             revolutions=args.revolutions[min(k, len(args.revolutions) - 1)],
             elements=args.elements, steps=args.steps, nodes=args.nodes,
             sample_step=args.sample_step, flexmech_method=args.flexmech_method,
-            flexmech_rtol=args.flexmech_rtol, log=log))
+            flexmech_rtol=args.flexmech_rtol, backends=tuple(args.flexmech_backends), log=log))
     if not args.json:
         print(_table(report))
         print()

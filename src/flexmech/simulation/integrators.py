@@ -110,7 +110,7 @@ def _spin_up_rhs(rhs, t, x, u, data, out):
     return status
 
 
-@overload(_call, inline="always")  # no library level of its own (compiled.py, "Compile time")
+@overload(_call)
 def _call_overload(rhs, t, x, u, data, out):
     if isinstance(rhs, types.NoneType):
         return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)

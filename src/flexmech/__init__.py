@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import importlib
 
+import flexmech._blas  # noqa: F401  (first: sets the BLAS thread count before NumPy loads)
+
 __version__ = "0.1.0"
 
 #: Public name -> module that defines it.

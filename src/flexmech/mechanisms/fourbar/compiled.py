@@ -30,7 +30,7 @@ Compile time (issue 6, B6; measured with ``bench/startup.py --compile-profile``)
 every callee's code into its caller and LLVM re-optimizes and re-emits the whole linked tree at
 each level of calls, so the cold compile of a kernel costs about (levels above the big code) x
 (size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
-``torque_rhs`` (a thin wrapper) and the workspace views ``_w1/_w2/_w3`` are inlined at Numba
+``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) and the workspace views ``_w1/_w2/_w3`` are inlined at Numba
 IR level (``inline="always"``: no level of their own, and no specialization per literal
 workspace index, of which there were 30); kernels only other kernels call have no CPython
 wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so that type
@@ -866,7 +866,7 @@ def torque_rhs(x, torque, data, out):
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""

@@ -951,7 +951,7 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense):
     _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias)
     Mi, hi = _w2(ws, meta, 12), _w1(ws, meta, 13)
     torque = 0.0
-    off = 1
+    off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
         for a in range(3):

@@ -60,14 +60,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="drop the 4th-order Butterworth on the PID's measured rate "
                            "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
-    loop.add_argument("--backend", choices=BACKENDS,
-                      help="plant integrator (closed loop: default simulation.backend = plain; "
-                           "open loop: plain): plain = solve_ivp(simulation.method or "
-                           "drive.method) on the NumPy model; compiled = compiled RHS and DOPRI5 "
-                           "at simulation.rtol/atol (closed loop, same controller and noise) or "
-                           "drive.rtol/atol (--drive prescribed), faster per run, but the first "
-                           "run in a fresh numba cache compiles the kernels. Not for --drive "
-                           "rigid-torque")
+    p.add_argument("--backend", choices=BACKENDS,
+                   help="plant integrator (closed loop: default simulation.backend = plain; "
+                        "open loop: plain): plain = solve_ivp(simulation.method or "
+                        "drive.method) on the NumPy model; compiled = compiled RHS and DOPRI5 "
+                        "at simulation.rtol/atol (closed loop, same controller and noise) or "
+                        "drive.rtol/atol (--drive prescribed), faster per run, but the first "
+                        "run in a fresh numba cache compiles the kernels. Not for --drive "
+                        "rigid-torque")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)

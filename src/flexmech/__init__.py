@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import importlib
 
-import flexmech._blas  # noqa: F401  (first: sets the BLAS thread count before NumPy loads)
+import flexmech._environment  # noqa: F401  (first: BLAS threads, Numba opt level; see there)
 
 __version__ = "0.1.0"
 

@@ -119,7 +119,7 @@ def compile_controller(controller: NocLqgController,
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _matvec_add(A, x, scale, out):
     """``out += scale * A @ x``."""
     for a in range(A.shape[0]):
@@ -129,7 +129,7 @@ def _matvec_add(A, x, scale, out):
         out[a] += scale * acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
     receives the predicted estimate.
@@ -227,7 +227,7 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     return 0, u
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _reference_phi(work, angle, rate, r):
     """``(phi_r, v_r)``: the undeformed reference configuration and speeds, in scratch rows."""
     phi, v = work[6, :r], work[7, :r]
@@ -239,7 +239,7 @@ def _reference_phi(work, angle, rate, r):
     return phi, v
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, inline="always")
 def _rk4(x0, torque, T, steps, plant, work, out):
     """``x(T)`` of the coupled equations under a held torque by classical RK4 (the plain
     ``NocLqgController._propagate``) into ``out``; the RHS status (non-zero: cannot close)."""

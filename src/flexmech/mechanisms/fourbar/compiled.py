@@ -686,7 +686,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
     empty = _w2(data[13], data[14], 26)
@@ -901,7 +901,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
     return 0, torque
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
@@ -920,7 +920,7 @@ def noc_crank_column(phi, data, col):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rigid_motion_forces(theta2, rate, acc, data, w_dense):
     """Decoupled forces ``w = M(Z) Z_ddot + h(Z, Z_dot)`` (eq. 4.46, ``f = 0``) of the rigid-body
     motion ``(theta2, rate, acc)`` with undeformed links, on the dense rows: ``w_dense (3, 3)`` =

@@ -19,7 +19,8 @@ Cases (see bench/README.md for what each one is and what it is not):
 * B4: one NOC-LQG step: plain NumPy from Python; compiled kernel from Python; compiled kernel
   called in a compiled loop; both predictors.
 * B5: RHS cost (plain and compiled) and B1-plant wall time against nodes per link, exponents.
-* B6: first use in a fresh process with an empty Numba cache (compilation included) and warm.
+* B6: the real ``flexmech simulate`` command in fresh processes with an empty Numba cache
+  (compilation included) and warm (bench/startup.py).
 * B3 (Exudyn) lives in bench/exudyn_fourbar.py; run it separately.
 """
 
@@ -34,9 +35,7 @@ import math
 import os
 import platform
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -461,36 +460,6 @@ def b4(repeats: int) -> dict:
     return out
 
 
-COLD_SCRIPT = """
-import time, numpy as np
-t0 = time.perf_counter()
-from flexmech.io.config import load_config
-from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.mechanisms.fourbar.dynamics import FourBarModel
-from flexmech.mechanisms.fourbar.compiled import compile_model
-from flexmech.simulation.integrators import integrate_held, fourbar_torque_rhs
-m = FourBarModel(from_config(load_config(preset="cho1995-fourbar")))
-fast = compile_model(m)
-x = np.zeros(2 * m.num_dof)
-integrate_held(fourbar_torque_rhs, x, 0.0, 0.005, 0.1, fast.data)
-print(time.perf_counter() - t0)
-"""
-
-
-def b6() -> dict:
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        times = []
-        for _ in range(2):
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-c", COLD_SCRIPT], env=env, check=True,
-                           capture_output=True)
-            times.append(time.perf_counter() - start)
-    return {"cold_s": times[0], "warm_s": times[1],
-            "what": "fresh process: import, build the Table 7.1 model, compile (cold: empty "
-                    "NUMBA_CACHE_DIR) and integrate one sample"}
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="1 s runs, fewer sizes")
@@ -513,6 +482,7 @@ def main(argv=None) -> int:
     if "B4" not in args.skip:
         result["B4"] = b4(repeats)
     if "B6" not in args.skip:
+        from startup import b6  # bench/startup.py: the real command, cold and warm
         result["B6"] = b6()
     result["machine"]["loadavg_at_end"] = os.getloadavg()
     if not args.json_only:
@@ -581,8 +551,8 @@ def table(result: dict) -> str:
                          f"{b['compiled_step_in_compiled_loop_us']:9.2f}   "
                          f"({b['speedup_plain_over_compiled_loop']:.0f}x)")
     if "B6" in result:
-        lines += ["", f"B6  cold start {result['B6']['cold_s']:.1f} s, warm "
-                      f"{result['B6']['warm_s']:.1f} s"]
+        from startup import table as startup_table
+        lines += ["", startup_table(result["B6"])]
     m = result["machine"]
     lines += ["", f"machine: {m.get('cpu', m['processor'])}, {m['cpus']} cpus, load "
                   f"{m.get('loadavg_at_start')} -> {m.get('loadavg_at_end')}", ""]

@@ -35,8 +35,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
-import scipy.signal
 
 from flexmech.errors import ConfigError, DesignError, field_error
 
@@ -67,6 +65,8 @@ def butterworth(cutoff_hz: float, sample_time: float, order: int = 4
         raise ConfigError(field_error("controller.pid_filter_cutoff_hz",
                                       f"must lie in (0, {nyquist:g}) Hz, below the Nyquist "
                                       f"frequency of T = {sample_time:g} s", cutoff_hz))
+    import scipy.signal  # here, not at import: 0.4 s a NOC-LQG command does not need (B6)
+
     b, a = scipy.signal.butter(order, cutoff_hz, btype="low", fs=1.0 / sample_time)
     return np.asarray(b, dtype=float), np.asarray(a, dtype=float)
 
@@ -126,12 +126,14 @@ def ultimate_cycle(inertia: float, sample_time: float, rate_source: str,
     if abs(values[k]) <= 1e-12 or k == 0:
         theta_u = float(grid[k])
     else:
+        from scipy.optimize import brentq  # imported where used (start-up, B6)
+
         def crossing(theta: float) -> float:
             raw = float(np.angle(response(np.array([theta]))[0]))
             guess = float(np.interp(theta, grid, phases))
             return raw + 2 * math.pi * round((guess - raw) / (2 * math.pi)) + math.pi
 
-        theta_u = float(scipy.optimize.brentq(crossing, grid[k - 1], grid[k], xtol=1e-14))
+        theta_u = float(brentq(crossing, grid[k - 1], grid[k], xtol=1e-14))
     G = rate_loop_response(np.exp(1j * np.array([theta_u])), inertia, sample_time, rate_source,
                            filter_ba)[0]
     return UltimateCycle(gain=float(1.0 / abs(G)), period=float(2 * math.pi * sample_time

@@ -394,18 +394,26 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     return 0
 
 
+@njit(cache=True, no_cpython_wrapper=True, inline="always")
+def _configuration(phi, data):
+    """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
+    ``phi``, in the workspace: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``; the arrays are
+    meaningful only when ``status`` is 0. The common start of every kernel that needs ``N``."""
+    ws, meta = data[13], data[14]
+    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
+    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    status = _kinematics(phi, data, theta, rr, R, p3)
+    if status == 0:
+        status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    return status, theta, R, Dn, Jinv, ERr, rq_top
+
+
 @njit(cache=True)
 def noc_matrix(phi, data, N):
     """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
     ints = data[0]
     r = ints[0]
-    ws, meta = data[13], data[14]
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    status = _kinematics(phi, data, theta, rr, R, p3)
-    if status != 0:
-        return status
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
-    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
     row = 0
@@ -600,12 +608,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     r = ints[0]
     structured = Lcols.shape[1] > 0
     ws, meta = data[13], data[14]
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    status = _kinematics(phi, data, theta, rr, R, p3)
-    if status != 0:
-        return status
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
-    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
     zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)
@@ -905,13 +908,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
-    ws, meta = data[13], data[14]
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    status = _kinematics(phi, data, theta, rr, R, p3)
-    if status != 0:
-        return status
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
-    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
     for i in range(3):
@@ -939,12 +936,7 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense):
         v[a] = 0.0
     phi[0] = theta2
     v[0] = rate
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    status = _kinematics(phi, data, theta, rr, R, p3)
-    if status != 0:
-        return status, math.nan
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
-    status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
+    status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status, math.nan
     zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)

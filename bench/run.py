@@ -171,18 +171,25 @@ def b1_plant(quick: bool, repeats: int) -> dict:
                      "realtime_factor": duration / wall, "rhs_evaluations": nfev,
                      "midspan_error": err})
     case["runs"] = rows
-    # Ratio at matched accuracy: the cheapest B1 run at least as accurate as each B2 run.
+    case["b1_vs_b2_at_matched_accuracy"] = matched_ratios(rows)
+    return case
+
+
+def matched_ratios(rows: list[dict], key: str | None = None) -> list[dict]:
+    """Speed-up at matched accuracy: for each B2 run, the fastest B1 run (with the same
+    ``row[key]`` if given) at least as accurate, compared per simulated second (the runs may
+    span different durations)."""
     ratios = []
     for b2 in (r for r in rows if r["method"].startswith("B2")):
-        ok = [r for r in rows if r["method"].startswith("B1") and
-              r["midspan_error"] <= b2["midspan_error"]]
+        ok = [r for r in rows if r["method"].startswith("B1")
+              and (key is None or r[key] == b2[key]) and r["midspan_error"] <= b2["midspan_error"]]
         if ok:
-            b1 = min(ok, key=lambda r: r["wall_s"])
+            b1 = max(ok, key=lambda r: r["realtime_factor"])
             ratios.append({"b2_rtol": b2["rtol"], "b1_rtol": b1["rtol"],
-                           "speedup": b2["wall_s"] / b1["wall_s"],
+                           **({key: b2[key]} if key else {}),
+                           "speedup": b1["realtime_factor"] / b2["realtime_factor"],
                            "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
-    case["b1_vs_b2_at_matched_accuracy"] = ratios
-    return case
+    return ratios
 
 
 def _loop_config(duration: float, backend: str, estimator: str, rtol: float, method: str = "DOP853"):
@@ -239,18 +246,7 @@ def b1_b2(quick: bool, repeats: int, skip_b2: bool) -> dict:
                          "rhs_evaluations": nfev,
                          "midspan_error": float(np.max(np.abs(mid - ref_mid[:mid.shape[0]])))})
     case["runs"] = rows
-    # Ratio at matched accuracy: per estimator, the cheapest B1 run at least as accurate as B2,
-    # compared per simulated second (B2 may run a shorter span).
-    ratios = []
-    for b2 in (r for r in rows if r["method"].startswith("B2")):
-        ok = [r for r in rows if r["method"].startswith("B1") and r["estimator"] == b2["estimator"]
-              and r["midspan_error"] <= b2["midspan_error"]]
-        if ok:
-            b1 = min(ok, key=lambda r: r["wall_s"])
-            ratios.append({"estimator": b2["estimator"], "b1_rtol": b1["rtol"],
-                           "speedup": b1["realtime_factor"] / b2["realtime_factor"],
-                           "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
-    case["b1_vs_b2_at_matched_accuracy"] = ratios
+    case["b1_vs_b2_at_matched_accuracy"] = matched_ratios(rows, key="estimator")
     return case
 
 

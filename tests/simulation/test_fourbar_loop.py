@@ -363,7 +363,7 @@ def test_compiled_backend_agrees_with_plain(controller):
     overrides = ("simulation.duration=0.6", "simulation.settling_time=0.2",
                  "simulation.rtol=1e-9", "simulation.atol=1e-12",
                  "controller.schedule_points=12")
-    plain = run_from_config(_config(*overrides), controller=controller)
+    plain = run_from_config(_config(*overrides, 'simulation.backend="plain"'), controller=controller)
     fast = run_from_config(_config(*overrides, 'simulation.backend="compiled"'),
                            controller=controller)
     assert plain.metrics["backend"] == "plain" and fast.metrics["backend"] == "compiled"

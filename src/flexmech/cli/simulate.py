@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
     p.add_argument("--backend", choices=BACKENDS,
-                   help="plant integrator (closed loop: default simulation.backend = plain; "
+                   help="plant integrator (closed loop: default simulation.backend = compiled; "
                         "open loop: plain): plain = solve_ivp(simulation.method or "
                         "drive.method) on the NumPy model; compiled = compiled RHS and DOPRI5 "
                         "at simulation.rtol/atol (closed loop, same controller and noise) or "

@@ -262,7 +262,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      noc_options: NocLqgOptions | None = None, pid_inertia: str = "min",
                      pid_filter_cutoff_hz: float | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
-                     max_curvature: float = 10.0, backend: str = "plain"
+                     max_curvature: float = 10.0, backend: str = "compiled"
                      ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
@@ -293,8 +293,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     max_curvature : float
         [1/m] A curvature beyond this is a divergence (10 1/m is a strain of 1.5 % in the
         3 mm Table 7.1 links, far beyond yield).
-    backend : {"plain", "compiled"}
-        How the plant is advanced over a sample. ``"plain"``: ``solve_ivp(method)`` on
+    backend : {"compiled", "plain"}
+        How the plant is advanced over a sample (default ``"compiled"``, the preset's too).
+        ``"plain"``, the NumPy reference: ``solve_ivp(method)`` on
         :meth:`FourBarModel.torque_dynamics`, the divergence checks made at every right-hand-side
         evaluation. ``"compiled"``: the compiled DOPRI5 of
         :func:`flexmech.simulation.compiled_loop.dopri5_advance` on

@@ -76,3 +76,7 @@ def test_demo(flexmech, tmp_path):
     out = json.loads(flexmech("demo", "--out", str(tmp_path / "o"), "--json").stdout)
     assert out["gain_check"]["max_relative_error"] < 2e-3
     assert (tmp_path / "o" / "fig5.4.png").is_file()
+    # The four-bar headline: the issue 5 threshold (PID / NOC-LQG >= 3) on both links.
+    fig715 = json.loads((tmp_path / "o" / "fig7.15.json").read_text())
+    assert min(fig715["rms_ratio_pid_over_noc_lqg_coupler"],
+               fig715["rms_ratio_pid_over_noc_lqg_rocker"]) >= 3.0

@@ -12,8 +12,10 @@ from flexmech.studies import get_study, write_study
 
 HELP = "run the thesis studies into ./flexmech-out and print a table of headline numbers"
 
-#: Studies the demo runs, in order (each takes seconds at most).
-DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig6.4", "fig7.9")
+#: Studies the demo runs, in order (each takes seconds at most; fig7.15's closed loops compile
+#: their Numba kernels on the very first run, ~40 s once, then load them from the cache).
+DEMO_STUDIES = ("fig5.3", "fig5.4", "fig5.5", "fig5.6", "fig5.7", "fig5.8", "fig6.4", "fig7.9",
+                "fig7.15")
 
 
 #: Headline of each study's summary in the demo table: study -> (label, text from summary).
@@ -30,6 +32,10 @@ HEADLINES = {
     "fig7.9": ("rotating beam, hub angle + root gauge (Fig. 7.9)",
                lambda s: f"tracking rms {s['hub_tracking_rms_error_rad']:.2e} rad, tip decay "
                          f"{s['tip_decay_time_to_5_percent_s']:.2f} s"),
+    "fig7.15": ("four-bar midspan rms, PID / NOC-LQG (Fig. 7.15)",
+                lambda s: f"coupler {s['rms_ratio_pid_over_noc_lqg_coupler']:.1f}x, rocker "
+                          f"{s['rms_ratio_pid_over_noc_lqg_rocker']:.1f}x (thesis ~10); NOC-LQG "
+                          f"speed error {s['noc_lqg']['rms_speed_error_rad_s']:.3f} rad/s rms"),
 }
 
 

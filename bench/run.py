@@ -487,29 +487,32 @@ def main(argv=None) -> int:
     return 0
 
 
+def _runs_table(runs: list[dict], width: int, *, total: bool) -> list[str]:
+    """Rows of a B1/B2 table: method, rtol, wall, real-time factor, (total), RHS evals, error."""
+    extra = f" {'total [s]':>9s}" if total else ""
+    lines = [f"  {'method':{width}s} {'rtol':>7s} {'wall [s]':>10s} {'x real time':>11s}{extra} "
+             f"{'RHS evals':>10s} {'midspan err':>12s}"]
+    for r in runs:
+        extra = f" {r['total_s']:9.2f}" if total else ""
+        lines.append(f"  {r['method']:{width}s} {r['rtol']:7.0e} {r['wall_s']:10.4f} "
+                     f"{r['realtime_factor']:11.1f}{extra} {r['rhs_evaluations']:10d} "
+                     f"{r['midspan_error']:12.2e}")
+    return lines
+
+
 def table(result: dict) -> str:
     lines = ["flexmech benchmarks (medians; see JSON below for everything)", ""]
     if "B1_B2" in result:
         c = result["B1_B2"]
         lines.append(f"B1/B2  NOC-LQG closed loop, 5 nodes, {c['duration_s']:g} s simulated at 200 Hz")
-        lines.append(f"  {'method':44s} {'rtol':>7s} {'loop [s]':>9s} {'x real time':>11s} "
-                     f"{'total [s]':>9s} {'RHS evals':>10s} {'midspan err':>12s}")
-        for r in c["runs"]:
-            lines.append(f"  {r['method']:44s} {r['rtol']:7.0e} {r['wall_s']:9.4f} "
-                         f"{r['realtime_factor']:11.1f} {r['total_s']:9.2f} "
-                         f"{r['rhs_evaluations']:10d} {r['midspan_error']:12.2e}")
+        lines += _runs_table(c["runs"], 44, total=True)
         for q in c["b1_vs_b2_at_matched_accuracy"]:
             lines.append(f"  {q['estimator']}: B1 (rtol {q['b1_rtol']:.0e}) vs B2: {q['speedup']:.0f}x "
                          f"faster, errors {q['b1_error']:.1e} vs {q['b2_error']:.1e} 1/m")
     if "B1_plant" in result:
         c = result["B1_plant"]
         lines.append(f"B1-plant  plant alone, held torque, {c['duration_s']:g} s simulated")
-        lines.append(f"  {'method':32s} {'rtol':>7s} {'wall [s]':>10s} {'x real time':>11s} "
-                     f"{'RHS evals':>10s} {'midspan err':>12s}")
-        for r in c["runs"]:
-            lines.append(f"  {r['method']:32s} {r['rtol']:7.0e} {r['wall_s']:10.4f} "
-                         f"{r['realtime_factor']:11.1f} {r['rhs_evaluations']:10d} "
-                         f"{r['midspan_error']:12.2e}")
+        lines += _runs_table(c["runs"], 32, total=False)
         for q in c["b1_vs_b2_at_matched_accuracy"]:
             lines.append(f"  B1 (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
                          f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "

@@ -22,10 +22,12 @@ as a Numba kernel over the controller's precomputed arrays and the four-bar kern
 calls the kernel directly inside the compiled loop. ``tests/control/test_compiled_noc_lqg.py``
 compares every output with the plain step.
 
-What a step costs is dominated by the predictor: the nonlinear one is ``4 x substeps``
-right-hand-side evaluations of the plant model itself (substeps = 9 for the Table 7.1 model
-with 5-node links at 200 Hz: 36 evaluations), the linear one a handful of ``(n, n)``
-matrix-vector products (``bench/run.py``, B4).
+What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, load ~1): the nonlinear predictor
+is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10 substeps here:
+40 evaluations, 121 us in the compiled loop against 17.8 ms for the NumPy step); the linear
+one is the reference's elastic load (one mass-matrix assembly and Cholesky) and a handful of
+``(n, n)`` matrix-vector products (6.6 us against 1.25 ms). The rigid-motion forces (~2 us) and
+the NOC column at the estimate (~0.7 us) are common to both.
 """
 
 from __future__ import annotations

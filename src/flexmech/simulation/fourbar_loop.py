@@ -25,20 +25,25 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from flexmech.control.digital import SamplingWarning, resonances
-from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg, linear_model
+from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
 from flexmech.control.pid import CrankPID, tune_crank_pid
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.sampled_data import run_sampled_loop, scipy_advance
+from flexmech.simulation.sampled_data import SampledDataResult, run_sampled_loop, scipy_advance
 from flexmech.simulation.sensors import encoder_resolution, linear_sensor
 from flexmech.simulation.trajectories import CrankSpeedReference
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 
 CONTROLLERS = ("noc-lqg", "pid")
 RATE_SOURCES = ("finite-difference", "tachometer")
@@ -501,9 +506,11 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                              controller=controller, details=details)
 
 
-def _run_compiled_noc_lqg(plant: Any, control: Any, x0: np.ndarray, channels: list, check: Any,
+def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0: np.ndarray,
+                          channels: list, check: Callable[[float, np.ndarray, np.ndarray], None],
                           *, sample_time: float, duration: float, torque_limit: float,
-                          seed: int, rtol: float, atol: float, max_curvature: float) -> Any:
+                          seed: int, rtol: float, atol: float, max_curvature: float
+                          ) -> SampledDataResult:
     """The NOC-LQG loop in one compiled call (:func:`simulate_noc_lqg_compiled`), the same
     divergence messages as the plain loop (``check`` on the state where it stopped)."""
     from flexmech.control.compiled_noc_lqg import compile_controller

@@ -86,16 +86,22 @@ class SpinUpProfile:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """``(theta, theta_dot, theta_ddot)`` at time ``t`` [s] (rad, rad/s, rad/s^2)."""
-        W, Ts = self.final_speed, self.spin_up_time
-        if t >= Ts:
-            return W * (t - Ts / 2), W, 0.0
-        if t <= 0:
-            return 0.0, 0.0, 0.0
-        a = 2 * math.pi / Ts
-        c = W / Ts
-        return (c * (t * t / 2 + (math.cos(a * t) - 1) / a**2),
-                c * (t - math.sin(a * t) / a),
-                c * (1 - math.cos(a * t)))
+        return spin_up(t, self.final_speed, self.spin_up_time)
+
+
+def spin_up(t: float, final_speed: float, spin_up_time: float) -> tuple[float, float, float]:
+    """The formula of :class:`SpinUpProfile` as a plain function of scalars, so that the compiled
+    integrators can compile this very code (``flexmech.simulation.integrators.spin_up_motion``)."""
+    W, Ts = final_speed, spin_up_time
+    if t >= Ts:
+        return W * (t - Ts / 2), W, 0.0
+    if t <= 0:
+        return 0.0, 0.0, 0.0
+    a = 2 * math.pi / Ts
+    c = W / Ts
+    return (c * (t * t / 2 + (math.cos(a * t) - 1) / a**2),
+            c * (t - math.sin(a * t) / a),
+            c * (1 - math.cos(a * t)))
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from numba import njit, types
 from numba.extending import overload
 
 from flexmech.mechanisms.fourbar.compiled import prescribed_rhs, torque_rhs
+from flexmech.mechanisms.spinning_beam import spin_up
 
 # Dormand-Prince 5(4) tableau (Hairer-Norsett-Wanner Table II.5.2).
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -80,21 +81,10 @@ class SpinUpDrive(NamedTuple):
     initial_angle: float
 
 
-@njit(cache=True)
-def spin_up_motion(t, final_speed, spin_up_time):
-    """``(angle, rate, acceleration)`` of the spin-up profile at ``t`` [s]: the formula of
-    :meth:`flexmech.mechanisms.spinning_beam.SpinUpProfile.__call__` (Kane, Ryan and Banerjee
-    1987, eq. 61), same operations in the same order."""
-    W, Ts = final_speed, spin_up_time
-    if t >= Ts:
-        return W * (t - Ts / 2), W, 0.0
-    if t <= 0:
-        return 0.0, 0.0, 0.0
-    a = 2 * math.pi / Ts
-    c = W / Ts
-    return (c * (t * t / 2 + (math.cos(a * t) - 1) / a**2),
-            c * (t - math.sin(a * t) / a),
-            c * (1 - math.cos(a * t)))
+#: ``(angle, rate, acceleration)`` of the spin-up profile at ``t`` [s] in compiled code: the very
+#: function behind :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile` (Kane, Ryan and
+#: Banerjee 1987, eq. 61), compiled.
+spin_up_motion = njit(cache=True)(spin_up)
 
 
 def _call(rhs, t, x, u, data, out):

@@ -401,11 +401,14 @@ def b5_wall(quick: bool) -> dict:
 
 
 @njit(cache=True)
-def _steps_in_compiled_loop(ref, y, xhat, ctrl, plant, out, reps):
+def _steps_in_compiled_loop(refs, y, xhat, ctrl, plant, out, reps):
+    """``reps`` steps, each at its own reference row (so the torque, the reference forces and
+    the prediction change from step to step and no work can be hoisted out of the loop as
+    invariant), from the same estimate and measurements."""
     total = 0.0
-    for _ in range(reps):
-        status, u = noc_lqg_step(ref, y, xhat, ctrl, plant, out)
-        total += u
+    for k in range(reps):
+        status, u = noc_lqg_step(refs[k % refs.shape[0]], y, xhat, ctrl, plant, out)
+        total += u + out[0]
     return total
 
 
@@ -438,14 +441,15 @@ def b4(repeats: int) -> dict:
         ref = fast.references(np.array([0.1]))[0]
         nxt = np.empty(n)
         noc_lqg_step(ref, y, xhat, fast.data, fast.plant.data, nxt)
-        _steps_in_compiled_loop(ref, y, xhat, fast.data, fast.plant.data, nxt, 2)
+        refs = fast.references(0.1 + SAMPLE * np.arange(200))
+        _steps_in_compiled_loop(refs, y, xhat, fast.data, fast.plant.data, nxt, 2)
         plain = timed(lambda: [ctrl.step(0.1, y, xhat) for _ in range(10)], repeats)[0] / 10
         reps = 2000
         kernel = timed(lambda: [noc_lqg_step(ref, y, xhat, fast.data, fast.plant.data, nxt)
                                 for _ in range(reps)], repeats)[0] / reps
         wrapper = timed(lambda: [fast.step(0.1, y, xhat) for _ in range(reps // 10)],
                         repeats)[0] / (reps // 10)
-        inner = timed(lambda: _steps_in_compiled_loop(ref, y, xhat, fast.data, fast.plant.data,
+        inner = timed(lambda: _steps_in_compiled_loop(refs, y, xhat, fast.data, fast.plant.data,
                                                       nxt, reps), repeats)[0] / reps
         out[estimator] = {"plain_step_from_python_us": 1e6 * plain,
                           "compiled_kernel_from_python_us": 1e6 * kernel,

@@ -24,9 +24,9 @@ compares every output with the plain step.
 
 What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, load ~1): the nonlinear predictor
 is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10 substeps here:
-40 evaluations, 121 us in the compiled loop against 17.8 ms for the NumPy step); the linear
+40 evaluations, ~150 us in the compiled loop against 16-30 ms for the NumPy step); the linear
 one is the reference's elastic load (one mass-matrix assembly and Cholesky) and a handful of
-``(n, n)`` matrix-vector products (6.6 us against 1.25 ms). The rigid-motion forces (~2 us) and
+``(n, n)`` matrix-vector products (6.5-7 us against ~0.65 ms). The rigid-motion forces (~2 us) and
 the NOC column at the estimate (~0.7 us) are common to both.
 """
 

@@ -16,6 +16,7 @@ import pytest
 from flexmech.control.compiled_noc_lqg import compile_controller
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
+from flexmech.errors import ConfigError
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, noc_crank_column, rigid_motion_forces
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -104,3 +105,5 @@ def test_compiled_step_matches_the_plain_step(model, estimator):
                                    atol=1e-10 * np.max(np.abs(next_plain)))
         np.testing.assert_array_equal(est_fast, est_plain)
     assert xhat.shape == (2 * r,)
+    with pytest.raises(ConfigError, match="must be shaped"):      # the kernel checks no bounds
+        fast.step(0.1, np.zeros(5), xhat)

@@ -132,6 +132,11 @@ def test_compiled_noc_lqg_loop_refuses_and_reports():
     with pytest.raises(ConfigError, match="must be linear"):
         simulate_noc_lqg_compiled(plant, x0, fast, [Sensor("odd", lambda x: x[0] ** 2)],
                                   sample_time=0.005, duration=0.1)
+    # Compiled code does not check bounds: mismatched shapes must be refused up front.
+    with pytest.raises(ConfigError, match="channels the controller's Kalman filter reads"):
+        simulate_noc_lqg_compiled(plant, x0, fast, sensors[:2], sample_time=0.005, duration=0.1)
+    with pytest.raises(ConfigError, match="x0"):
+        simulate_noc_lqg_compiled(plant, x0[:-1], fast, sensors, sample_time=0.005, duration=0.1)
     with pytest.raises(ConfigError, match="controller's sample time"):
         simulate_noc_lqg_compiled(plant, x0, fast, sensors, sample_time=0.002, duration=0.1)
     with pytest.raises(SimulationError, match=r"diverged at t = 0\.\d+ s") as caught:

@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
+from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
     cholesky_solve,
@@ -87,9 +88,14 @@ class CompiledNocLqg:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ref = self.references(np.array([t]))[0]
         xhat = np.asarray(xhat, dtype=float)
+        y = np.asarray(y, dtype=float)
+        # The kernel does not check bounds: refuse shapes it would read past.
+        p, n = self.controller.C.shape
+        if y.shape != (p,) or xhat.shape != (n,):
+            raise ConfigError(field_error("step(y, xhat)", f"must be shaped ({p},) and ({n},)",
+                                          (y.shape, xhat.shape)))
         xhat_next = np.empty_like(xhat)
-        status, u = noc_lqg_step(ref, np.asarray(y, dtype=float), xhat, self.data,
-                                 self.plant.data, xhat_next)
+        status, u = noc_lqg_step(ref, y, xhat, self.data, self.plant.data, xhat_next)
         if status != 0:
             raise ValueError(f"the reference motion cannot close at t = {t:.4f} s "
                              f"(theta2_r = {ref[0]:.6g} rad)")

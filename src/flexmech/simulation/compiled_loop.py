@@ -140,7 +140,20 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     if not problems and abs(controller.sample_time - sample_time) > 1e-12 * sample_time:
         problems.append(field_error("sample_time", "must be the controller's sample time",
                                     sample_time, f"design the controller at {sample_time:g} s"))
+    n = 2 * plant.num_dof
+    if controller.controller.num_states != n:
+        problems.append(field_error("controller", f"must be designed for this plant's {n} states",
+                                    controller.controller.num_states))
+    if len(sensors) != controller.controller.C.shape[0]:
+        problems.append(field_error("sensors", "must be the channels the controller's Kalman "
+                                    f"filter reads ({controller.controller.C.shape[0]})",
+                                    len(sensors)))
+    if np.shape(x0) != (n,):
+        problems.append(field_error("x0", f"must be the ({n},) state [phi, v]", np.shape(x0)))
     for sensor in sensors:
+        if sensor.row is not None and np.shape(sensor.row) != (n,):
+            problems.append(field_error(f"sensors.{sensor.name}.row", f"must have {n} entries",
+                                        np.shape(sensor.row)))
         if sensor.row is None:
             problems.append(field_error(f"sensors.{sensor.name}",
                                         "must be linear (made by linear_sensor) in the compiled loop",
@@ -148,7 +161,6 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     if problems:
         raise ConfigError(problems)
     steps = int(round(duration / sample_time))
-    n = 2 * plant.num_dof
     p = len(sensors)
     rows = np.array([np.asarray(s.row, dtype=float) for s in sensors]).reshape(p, n)
     std = np.array([s.noise_std for s in sensors])

@@ -545,21 +545,9 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
             for b in range(r):
                 acc += Dn[i, a, b] * v[b]
             zd[i, a] = acc
-    # N_dot v on the dense rows (module notes): d/dt(R r) and d/dt(R r_q) q_dot.
-    off = 1
-    for i in range(3):
-        n = ints[2 + i]
-        w = zd[i, 2]
-        # R r_q q_dot
-        tq = 0.0
-        bq = 0.0
-        for a in range(n):
-            tq += rq_top[i, a] * v[off + a]
-            bq += tip[i, a] * v[off + a]
-        Rr_dot[i, 0] = w * ERr[i, 0] + R[i, 0, 0] * tq + R[i, 0, 1] * bq
-        Rr_dot[i, 1] = w * ERr[i, 1] + R[i, 1, 0] * tq + R[i, 1, 1] * bq
-        off += n
-    # (d/dt (R r_q)) q_dot = w E R r_q q_dot + R r_q_rate q_dot, r_q_rate = [-(Ups q_dot), 0]
+    # N_dot v on the dense rows (module notes), per link, from x = R r_q q_dot:
+    #   d/dt(R r)            = w E R r + R r_q q_dot
+    #   (d/dt(R r_q)) q_dot  = w E R r_q q_dot + R r_q_rate q_dot,  r_q_rate = [-(Ups q_dot), 0]
     off = 1
     for i in range(3):
         n = ints[2 + i]
@@ -577,6 +565,8 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
                 tqq -= acc * v[off + a]
         x = R[i, 0, 0] * tq + R[i, 0, 1] * bq
         y = R[i, 1, 0] * tq + R[i, 1, 1] * bq
+        Rr_dot[i, 0] = w * ERr[i, 0] + x
+        Rr_dot[i, 1] = w * ERr[i, 1] + y
         Rrq_qd[i, 0] = -w * y + R[i, 0, 0] * tqq
         Rrq_qd[i, 1] = w * x + R[i, 1, 0] * tqq
         off += n

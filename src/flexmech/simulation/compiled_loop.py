@@ -31,19 +31,12 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import (
     NOT_FINITE,
-    STEP_TOO_SMALL,
-    TOO_MANY_STEPS,
     dopri5,
     fourbar_torque_rhs,
+    status_message,
 )
 from flexmech.simulation.sampled_data import Advance, Controller, SampledDataResult, run_sampled_loop
 from flexmech.simulation.sensors import Sensor
-
-_MESSAGES = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
-             2: "singular configuration (det J = 0, eq. 7.2)",
-             STEP_TOO_SMALL: "the step size fell below the rounding level",
-             TOO_MANY_STEPS: "more than 100000 steps in one sample",
-             NOT_FINITE: "the state is not finite"}
 
 #: Status codes of :func:`_noc_lqg_loop` beyond the integrator's.
 REFERENCE_FAILED, INPUT_NOT_FINITE, STATE_LIMIT = 10, 11, 12
@@ -94,7 +87,7 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
                                      rtol, atol, memory["h"], memory["work"], memory["stats"])
         if status != 0:
             raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
-                                  f"{_MESSAGES.get(int(status), f'status {status}')}")
+                                  f"{status_message(status)}")
         return x, int(memory["stats"][0]) - before
 
     return advance
@@ -195,7 +188,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
             message = f"the state diverged at t = {t + sample_time:.4f} s (limit {state_limit:g})"
         else:
             message = (f"the integrator failed in [{t:.4f}, {t + sample_time:.4f}] s: "
-                       f"{_MESSAGES.get(int(status), f'status {status}')}")
+                       f"{status_message(status)}")
         error = SimulationError(message)
         error.time, error.state, error.input = t + sample_time, x.copy(), float(inputs[k])
         error.status = int(status)

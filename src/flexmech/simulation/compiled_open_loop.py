@@ -28,15 +28,7 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.integrators import SpinUpDrive, dopri5, spin_up_motion
-
-#: Messages of the status codes of :func:`dopri5` (and of the RHS), for the error raised.
-_STATUS = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
-           2: "singular configuration (det J = 0, eq. 7.2) or elastic mass matrix not positive "
-              "definite",
-           3: "the step size fell below 1e-14 of the time",
-           4: "more than 100000 steps in one output interval",
-           5: "the elastic state is not finite"}
+from flexmech.simulation.integrators import SpinUpDrive, dopri5, spin_up_motion, status_message
 
 
 @njit(cache=True)
@@ -163,7 +155,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     if status != 0:
         start = 0.0 if k == 0 else times[k - 1]
         raise SimulationError(f"between t = {start:.6g} s and t = {times[k]:.6g} s: "
-                              f"{_STATUS.get(int(status), f'status {status}')}")
+                              f"{status_message(status)}")
     phi = np.zeros((K, r))
     v = np.zeros((K, r))
     for j, t in enumerate(times):

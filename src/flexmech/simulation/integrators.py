@@ -61,6 +61,19 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 #: 4 too many steps, 5 non-finite state.
 STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
 
+#: What each non-zero status means, for the errors the Python wrappers raise.
+STATUS_MESSAGES = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
+                   2: "singular configuration (det J = 0, eq. 7.2) or a mass matrix that is not "
+                      "positive definite",
+                   STEP_TOO_SMALL: "the step size fell below the rounding level",
+                   TOO_MANY_STEPS: "more than 100000 steps in one call",
+                   NOT_FINITE: "the state is not finite"}
+
+
+def status_message(status: int) -> str:
+    """The meaning of a status returned by :func:`dopri5` or a right-hand side."""
+    return STATUS_MESSAGES.get(int(status), f"status {int(status)}")
+
 
 #: ``rhs`` value selecting the four-bar under a held crank torque
 #: (:func:`flexmech.mechanisms.fourbar.compiled.torque_rhs`). Passing ``None`` rather than the

@@ -35,7 +35,14 @@ from flexmech.simulation.integrators import (
     fourbar_torque_rhs,
     status_message,
 )
-from flexmech.simulation.sampled_data import Advance, Controller, SampledDataResult, run_sampled_loop
+from flexmech.simulation.sampled_data import (
+    Advance,
+    Controller,
+    SampledDataResult,
+    check_saturation,
+    run_sampled_loop,
+    timing_problems,
+)
 from flexmech.simulation.sensors import Sensor
 
 #: Status codes of :func:`_noc_lqg_loop` beyond the integrator's.
@@ -124,12 +131,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         As :func:`simulate_fourbar_sampled`; the message names the time and the quantity.
         ``error.state`` holds the state at that time (for the caller's own message).
     """
-    problems = []
-    if not np.isfinite(sample_time) or sample_time <= 0:
-        problems.append(field_error("sample_time", "must be a positive number of seconds",
-                                    sample_time))
-    if not np.isfinite(duration) or duration <= 0:
-        problems.append(field_error("duration", "must be a positive number of seconds", duration))
+    problems = timing_problems(sample_time, duration)
     if not problems and abs(controller.sample_time - sample_time) > 1e-12 * sample_time:
         problems.append(field_error("sample_time", "must be the controller's sample time",
                                     sample_time, f"design the controller at {sample_time:g} s"))
@@ -194,10 +196,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         error.status = int(status)
         raise error
     saturated = int(stats[3])
-    if steps and saturated == steps:
-        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
-                              f"t = {duration:g} s: the controller cannot act within the limit "
-                              f"{input_limit}")
+    check_saturation(saturated, steps, duration, input_limit)
     return SampledDataResult(np.arange(steps + 1) * sample_time, states, measurements,
                              inputs[:, None], estimates, tuple(s.name for s in sensors),
                              sample_time, int(stats[0]), wall, saturated / max(steps, 1))

@@ -100,11 +100,8 @@ def simulate_sampled(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.nd
                             input_limit=input_limit, seed=seed, state_limit=state_limit)
 
 
-def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
-                     sensors: Sequence[Sensor], *, sample_time: float, duration: float,
-                     input_limit: float | np.ndarray = np.inf, seed: int = 0,
-                     state_limit: float = 1e6) -> SampledDataResult:
-    """The loop itself, for any way of advancing the plant over a sample (``advance``)."""
+def timing_problems(sample_time: float, duration: float) -> list[str]:
+    """The problems with a loop's sample time and duration (empty if none)."""
     problems = []
     if not np.isfinite(sample_time) or sample_time <= 0:
         problems.append(field_error("sample_time", "must be a positive number of seconds",
@@ -112,6 +109,23 @@ def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
     if not np.isfinite(duration) or duration <= 0:
         problems.append(field_error("duration", "must be a positive number of seconds",
                                     duration))
+    return problems
+
+
+def check_saturation(saturated: int, steps: int, duration: float, input_limit) -> None:
+    """A run whose input saturated at every sample diverged: raise SimulationError."""
+    if steps and saturated == steps:
+        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
+                              f"t = {duration:g} s: the controller cannot act within the limit "
+                              f"{input_limit}")
+
+
+def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
+                     sensors: Sequence[Sensor], *, sample_time: float, duration: float,
+                     input_limit: float | np.ndarray = np.inf, seed: int = 0,
+                     state_limit: float = 1e6) -> SampledDataResult:
+    """The loop itself, for any way of advancing the plant over a sample (``advance``)."""
+    problems = timing_problems(sample_time, duration)
     if problems:
         raise ConfigError(problems)
     steps = int(round(duration / sample_time))
@@ -142,10 +156,7 @@ def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
         inputs.append(held)
         estimates.append(np.asarray(estimate, dtype=float))
     wall = _time.perf_counter() - start
-    if steps and saturated == steps:
-        raise SimulationError(f"the input saturated at every one of the {steps} samples up to "
-                              f"t = {duration:g} s: the controller cannot act within the limit "
-                              f"{input_limit}")
+    check_saturation(saturated, steps, duration, input_limit)
     return SampledDataResult(np.arange(steps + 1) * sample_time, np.array(states),
                              np.array(measurements), np.array(inputs), np.array(estimates),
                              tuple(s.name for s in sensors), sample_time, evaluations, wall,

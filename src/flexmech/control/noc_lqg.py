@@ -164,7 +164,6 @@ from flexmech.control.digital import (
     check_sampling,
     digital_kalman,
     digital_lqr,
-    nyquist_sample_time,
     resonances,
 )
 from flexmech.control.sampling import zoh
@@ -363,7 +362,8 @@ class NocLqgController:
     def _propagate(self, t: float, x: np.ndarray, torque: float) -> np.ndarray:
         """``x(t + T)`` of the coupled equations under the held torque: classical RK4 with
         ``predictor_substeps`` steps (each step ``h`` has ``h w_max <= 0.5`` for the highest
-        resonance of the design model, an amplitude error below 1e-5 per step)."""
+        resonance of the design model: RK4's ``|R(i y)| ~ 1 - y^6 / 144``, an amplitude error
+        of ~1e-4 and a phase error of ~2.4e-4 rad per step at ``y = 0.5``)."""
         steps = self.predictor_substeps
         h = self.sample_time / steps
         f = self.model.torque_dynamics
@@ -440,18 +440,6 @@ def bryson_weights(model: FourBarModel, options: NocLqgOptions) -> tuple[np.ndar
                                [options.max_speed_error],
                                np.full(ne, options.max_curvature_rate)])
     return np.diag(1.0 / diagonal**2), 1.0 / options.max_torque**2
-
-
-def _solve(design: Callable[[str], np.ndarray]) -> np.ndarray:
-    """The Euler-form gain, from SciPy's shift-form DARE (fast, ~1 ms) with the Euler Riccati
-    iteration of :mod:`flexmech.control.digital` as the fallback. Both give the same gain
-    (``S_e = S_q``, ``k_e = k_q``, ``H_e = H_q / T``, eqs. 6.16 and 6.44; checked in
-    tests/control/test_noc_lqg.py); the Euler iteration is the robust one at very small T, the
-    DARE ~100 times faster at the 2-5 ms of this loop."""
-    try:
-        return design("shift")
-    except DesignError:
-        return design("euler")
 
 
 def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray,
@@ -531,18 +519,20 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
         slow += [w for w in caught if issubclass(w.category, SamplingWarning)]
         found = np.union1d(found, np.round(resonances(A), 6))
         try:
-            K = _solve(lambda op, A=A, B=B: digital_lqr(A, B[:, None], Q, R, sample_time,
-                                                        operator=op, check=False).K[0])
-            H = _solve(lambda op, A=A, G=G: digital_kalman(A, C, W, V, sample_time, G=G,
-                                                           operator=op, check=False).H
-                       / (1.0 if op == "euler" else sample_time))   # H_e = H_q / T (6.16)
+            # The Euler-form gains from SciPy's shift-form DARE (~100 times faster here than the
+            # Euler Riccati iteration, which digital_lqr / digital_kalman fall back to themselves
+            # when the DARE fails): k_e = k_q and H_e = H_q / T (eqs. 6.16, 6.44; checked in
+            # tests/control/test_noc_lqg.py).
+            K = digital_lqr(A, B[:, None], Q, R, sample_time, operator="shift", check=False).K[0]
+            H = digital_kalman(A, C, W, V, sample_time, G=G, operator="shift",
+                               check=False).H / sample_time
         except DesignError as exc:
             raise DesignError(f"{where}: {exc}") from None
         plant = zoh(A, np.eye(n), sample_time)
         A_e[s], E_e[s] = plant.A_e, plant.B_e
         Bs[s], Ks[s], Hs[s] = B, K, H
     if slow:
-        limit = min(nyquist_sample_time(linear_model(model, float(a))[0]) for a in angles)
+        limit = math.pi / found.max()            # nyquist_sample_time over all the angles
         warnings.warn(f"NOC-LQG design: sampling interval T = {sample_time:g} s is slower than "
                       f"twice the highest resonance of the design model "
                       f"({found.max() / (2 * math.pi):.4g} Hz); use T < {limit:.4g} s "

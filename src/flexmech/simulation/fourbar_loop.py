@@ -385,8 +385,13 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     initial_angle = float(reference(0.0)[0])
     details: dict[str, Any] = {}
     if controller == "noc-lqg":
-        control = design_noc_lqg(model, reference, C, np.array(stds), sample_time=sample_time,
-                                 options=noc_options, input_limit=torque_limit)
+        with warnings.catch_warnings():
+            # The loop has just warned about slow sampling itself (check_loop_sampling); the
+            # design's own SamplingWarning would say the same once more.
+            warnings.simplefilter("ignore", SamplingWarning)
+            control = design_noc_lqg(model, reference, C, np.array(stds),
+                                     sample_time=sample_time, options=noc_options,
+                                     input_limit=torque_limit)
         details["schedule_points"] = control.angles.size
     else:
         rigid = RigidFourBar.from_fourbar(model.fourbar)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from flexmech.errors import ConfigError, field_error
+from flexmech.mechanisms.spinning_beam import spin_up
 
 
 def cycloidal_rest_to_rest(t: float, angle: float, duration: float) -> tuple[float, float, float]:
@@ -56,15 +57,8 @@ def smooth_spin_up(t: float, speed: float, spin_up_time: float, initial_angle: f
     if not spin_up_time > 0:
         raise ConfigError(field_error("reference.spin_up_time", "must be positive",
                                       spin_up_time))
-    if t <= 0:
-        return initial_angle, 0.0, 0.0
-    Ts = spin_up_time
-    if t >= Ts:
-        return initial_angle + speed * (t - Ts / 2), speed, 0.0
-    w = 2 * math.pi / Ts
-    angle = speed / Ts * (t * t / 2 + (math.cos(w * t) - 1) / w**2)
-    rate = speed * (t / Ts - math.sin(w * t) / (2 * math.pi))
-    return initial_angle + angle, rate, speed / Ts * (1 - math.cos(w * t))
+    angle, rate, acc = spin_up(t, speed, spin_up_time)      # the one spin-up formula
+    return initial_angle + angle, rate, acc
 
 
 class CrankSpeedReference:

@@ -36,3 +36,19 @@ def test_perturbations_below_zeta_keep_the_loop_stable(seed, fraction):
     Vdot = -D + lq.S @ Delta + Delta.T @ lq.S
     assert np.linalg.eigvalsh(0.5 * (Vdot + Vdot.T)).max() < 0
     assert np.linalg.eigvals(Ac + Delta).real.max() < 0
+
+
+def test_zeta_is_exact_for_a_scalar_plant():
+    """Independent reference for the reading of eq. (5.26): for ``x' = a x + b u`` the worst
+    perturbation is ``g = gamma x``, which destabilizes the loop exactly when
+    ``gamma >= -(a - b k)``, so the bound must equal ``-(a - b k) = sqrt(a^2 + b^2 q / r)``
+    (the Riccati root, in closed form). The printed middle form ``1 / (2 ||D|| ||S||)`` gives
+    0.101 here instead of 4.95, so this test tells the two readings apart."""
+    from flexmech.control.lq import lqr
+    from flexmech.control.robustness import continuous_zeta
+
+    a, b, q, r = 0.7, 2.0, 3.0, 0.5
+    design = lqr(np.array([[a]]), np.array([[b]]), np.array([[q]]), np.array([[r]]))
+    exact = np.sqrt(a * a + b * b * q / r)
+    assert continuous_zeta(design, np.array([[b]])) == pytest.approx(exact, rel=1e-12)
+    assert -(a - b * float(design.K[0, 0])) == pytest.approx(exact, rel=1e-12)

@@ -7,8 +7,9 @@ closed loop ``x' = A_c x + g(x)``, ``V' = -x^T D x + 2 g^T S x`` where ``A_c^T S
 
 Note on eq. (5.26): the printed middle expression ``1 / (2 ||D||_s ||S||_s)`` is a typo; the
 Lyapunov argument (A.9)-(A.14) gives ``sigma_min(D) / (2 sigma_max(S))``, the right-hand form of
-the same equation, and that is what is implemented (checked against a direct numerical
-minimization in tests/control/test_robustness.py).
+the same equation, and that is what is implemented. tests/control/test_robustness.py checks it
+against the exact destabilizing gain of a scalar plant (where the bound is tight) and against
+random perturbations below it; the printed middle form fails the scalar check by 50 times.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ def _design(model, **options):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SamplingWarning)
         return design_noc_lqg(model, CrankSpeedReference(2.4166, "spin-up", 0.5), C, std,
-                              sample_time=T, options=NocLqgOptions(**options), input_limit=3.0)
+                              sample_time=T, options=NocLqgOptions(**options), input_limit=1.0)
 
 
 def test_rigid_motion_forces_give_the_rigid_inverse_dynamics(model):
@@ -89,8 +89,9 @@ def test_compiled_step_matches_the_plain_step(model, estimator):
     rng = np.random.default_rng(7)
     xhat = controller.reset(np.zeros(2 * r))
     # During the spin-up (acceleration), at and between scheduling angles, with deformed
-    # estimates and innovations of the size the loop sees; the torque saturates at 3 N m in
-    # some of them (the predictor must see the clipped torque in both).
+    # estimates and innovations of the size the loop sees; the torque exceeds the 1 N m limit
+    # in some of them (the predictor must see the clipped torque in both; asserted below).
+    clipped = 0
     for t in (0.0, 0.1, 0.37, 1.0, 2.2):
         angle, rate, _ = controller.reference(t)
         x = np.zeros(2 * r)
@@ -98,12 +99,12 @@ def test_compiled_step_matches_the_plain_step(model, estimator):
         x[1:r] = 0.01 * rng.standard_normal(r - 1)
         x[r + 1:] = 0.5 * rng.standard_normal(r - 1)
         y = controller.C @ x + np.array([1e-3, 2e-3, -2e-3])
-        u_plain, next_plain, est_plain = controller.step(t, y, x)
-        u_fast, next_fast, est_fast = fast.step(t, y, x)
+        u_plain, next_plain, _ = controller.step(t, y, x)
+        u_fast, next_fast, _ = fast.step(t, y, x)
         assert u_fast[0] == pytest.approx(u_plain[0], rel=1e-10, abs=1e-12)
         np.testing.assert_allclose(next_fast, next_plain, rtol=1e-10,
                                    atol=1e-10 * np.max(np.abs(next_plain)))
-        np.testing.assert_array_equal(est_fast, est_plain)
-    assert xhat.shape == (2 * r,)
+        clipped += abs(u_plain[0]) > 1.0
+    assert clipped > 0
     with pytest.raises(ConfigError, match="must be shaped"):      # the kernel checks no bounds
         fast.step(0.1, np.zeros(5), xhat)

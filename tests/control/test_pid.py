@@ -23,7 +23,7 @@ from flexmech.control.pid import (
     ultimate_cycle,
     ziegler_nichols,
 )
-from flexmech.errors import ConfigError
+from flexmech.errors import ConfigError, SimulationError
 
 INERTIA, T = 0.0072456, 0.005   # Table 7.1 crank's minimum rigid inertia [kg m^2], 200 Hz
 
@@ -140,7 +140,7 @@ def test_zn_on_the_smallest_inertia_holds_the_rigid_crank_and_the_mean_does_not(
                                    state_limit=1e4)
             after = run.time[:-1] >= 0.8
             errors[name] = float(np.sqrt(np.mean((run.states[:-1, 1][after] - 2.4166) ** 2)))
-        except Exception:  # noqa: BLE001 - divergence is the expected outcome for "mean"
+        except SimulationError:      # divergence is the expected outcome for "mean"
             errors[name] = math.inf
     # The finite difference of a 4096-count encoder at 200 Hz has a rate quantum of
     # 2 pi / 4096 / T = 0.31 rad/s, which the high-gain ZN loop feeds back: 20 % RMS of the set

@@ -30,7 +30,6 @@ from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import (
-    NOT_FINITE,
     dopri5,
     fourbar_torque_rhs,
     status_message,
@@ -171,7 +170,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     refs = controller.references(np.arange(steps) * sample_time)
     states = np.empty((steps + 1, n))
     measurements = np.empty((steps, p))
-    inputs = np.empty(steps)
+    inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n))
     stats = np.zeros(4, dtype=np.int64)
     status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
@@ -192,7 +191,10 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
             message = (f"the integrator failed in [{t:.4f}, {t + sample_time:.4f}] s: "
                        f"{status_message(status)}")
         error = SimulationError(message)
-        error.time, error.state, error.input = t + sample_time, x.copy(), float(inputs[k])
+        # Controller-side failures happen at t_k, plant-side ones during [t_k, t_k + T].
+        controller_side = status in (REFERENCE_FAILED, INPUT_NOT_FINITE)
+        error.time = t if controller_side else t + sample_time
+        error.state, error.input = x.copy(), float(inputs[k])
         error.status = int(status)
         raise error
     saturated = int(stats[3])
@@ -243,8 +245,6 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
         if status != 0:
             return status, k
         for a in range(n):
-            if not math.isfinite(x[a]):
-                return NOT_FINITE, k
             if abs(x[a]) > state_limit or (0 < a < r and abs(x[a]) > elastic_limit):
                 return STATE_LIMIT, k
             states[k + 1, a] = x[a]

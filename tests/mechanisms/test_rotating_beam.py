@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
 from flexmech.beams import BeamProperties
@@ -97,7 +98,10 @@ def test_tip_output_matches_static_deflection():
     model = RotatingBeam(TABLE_5_1, HUB)
     beam = model.discretized
     q = np.array([0.1, 0.05, 0.02, 0.0])
-    u_tip = beam.shape(1.0) @ q
+    # Reference: SciPy's spline through the nodal displacements with the clamped-free end
+    # conditions (not the shape functions the output row is built from).
+    u = beam.nodal_displacement @ q
+    u_tip = float(CubicSpline(beam.x, u, bc_type=((1, 0.0), (2, 0.0)))(1.0))
     x = np.concatenate([[0.0], q, np.zeros(5)])
     assert model.state_space().output("tip_angle") @ x == pytest.approx(u_tip / 1.0)
 
@@ -105,4 +109,7 @@ def test_tip_output_matches_static_deflection():
 def test_experiment_preset_builds():
     model = from_config(load_config(preset="cho1995-rotating-beam-experiment"))
     assert model.beam.damping == 0.0095 and model.strain_gauges == (0.0,)
-    assert model.frequencies()[0] == pytest.approx(72.0, rel=0.02)
+    # Reference: the exact hub + beam root derived above (72.53 rad/s); 5 spline nodes sit
+    # 0.13 % above it (a Ritz upper bound, order-4 convergence): 0.5 % as the bound.
+    exact = exact_hub_beam_frequencies(model.beam, model.hub_inertia, 1)[0]
+    assert exact <= model.frequencies()[0] <= 1.005 * exact

@@ -27,14 +27,23 @@ from flexmech.simulation.integrators import spin_up_motion
 RUN = dict(duration=0.15, rtol=1e-10, atol=1e-12, output_times=np.linspace(0.0, 0.15, 31))
 
 
-def test_spin_up_motion_is_the_profile():
-    """Same formula as SpinUpProfile (reference), compiled: equal to a few ulp (the compiled
-    cos/sin may differ from CPython's libm in the last bit)."""
-    profile = SpinUpProfile(8.0, 0.5)
+def test_spin_up_motion_is_kanes_profile():
+    """Reference: Kane, Ryan and Banerjee (1987) eq. 61 as printed, theta = (W / T_s)
+    (t^2 / 2 + (T_s / 2 pi)^2 (cos(2 pi t / T_s) - 1)) for t < T_s, W (t - T_s / 2) after, and
+    its derivatives by hand. Equal to round-off (1e-12: the forms differ in operation order)."""
+    W, Ts = 8.0, 0.5
     for t in (-0.1, 0.0, 1e-6, 0.05, 0.25, 0.4999, 0.5, 0.9):
-        compiled = spin_up_motion(t, 8.0, 0.5)
-        for got, want in zip(compiled, profile(t), strict=True):
-            assert math.isclose(got, want, rel_tol=1e-13, abs_tol=1e-15), (t, got, want)
+        if t <= 0:
+            want = (0.0, 0.0, 0.0)
+        elif t < Ts:
+            c = 2 * math.pi / Ts
+            want = (W / Ts * (t**2 / 2 + (Ts / (2 * math.pi)) ** 2 * (math.cos(c * t) - 1)),
+                    W / Ts * (t - Ts / (2 * math.pi) * math.sin(c * t)),
+                    W / Ts * (1 - math.cos(c * t)))
+        else:
+            want = (W * (t - Ts / 2), W, 0.0)
+        for got, ref in zip(spin_up_motion(t, W, Ts), want, strict=True):
+            assert math.isclose(got, ref, rel_tol=1e-12, abs_tol=1e-15), (t, got, ref)
 
 
 @pytest.mark.parametrize("name,damping", [("preset-like", 0.0), ("chord", 0.02),

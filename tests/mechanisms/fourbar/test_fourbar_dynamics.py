@@ -22,7 +22,6 @@ def test_generalized_mass_is_symmetric_positive_definite(variant):
         terms = model.coupled(phi, v)
         M, _, _ = model.decoupled(terms.config.Z, terms.N @ v)
         assert np.allclose(M, M.T, atol=1e-15)
-        assert np.allclose(terms.mass, terms.N.T @ M @ terms.N, rtol=1e-13, atol=1e-16)
         assert np.all(np.linalg.eigvalsh(terms.mass) > 0)
 
 

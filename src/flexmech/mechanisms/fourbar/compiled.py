@@ -56,7 +56,8 @@ from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import link_ends
 
-#: Status codes of the kernels.
+#: Status codes of the kernels (SINGULAR also when a Cholesky finds a mass matrix not positive
+#: definite).
 OK, CANNOT_CLOSE, SINGULAR = 0, 1, 2
 
 #: From this many independent coordinates on the Woodbury solve replaces the dense Cholesky
@@ -172,7 +173,8 @@ def _check(status: int, theta2: float) -> None:
                          "rad: B^2 - AC < 0 (eqs. 3.25-3.31)")
     if status == SINGULAR:
         raise ModelError(f"singular configuration at theta2 = {float(theta2):.6g} rad: coupler "
-                         "and rocker are collinear (det J = 0, eq. 7.2)")
+                         "and rocker are collinear (det J = 0, eq. 7.2), or the generalized mass "
+                         "matrix is not positive definite")
 
 
 def compile_model(model: FourBarModel, *, structured: bool | None = None) -> CompiledFourBar:
@@ -321,7 +323,7 @@ def _kinematics(phi, data, theta, rr, R, p3):
     theta4 = _half_angle(k1 - k2 + (1 - k3) * c, -s, k1 + k2 - (1 + k3) * c, branch)
     theta3 = _half_angle(k1p + k2 - (k3p + 1) * c, s, k1p - k2 - (k3p - 1) * c, -branch)
     if math.isnan(theta3) or math.isnan(theta4):
-        return 1
+        return CANNOT_CLOSE
     theta[0], theta[1], theta[2] = theta2, theta3, theta4
     for i in range(3):
         c, s = math.cos(theta[i]), math.sin(theta[i])
@@ -360,7 +362,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     det = J00 * J11 - J01 * J10
     scale = math.hypot(rr[1, 0], rr[1, 1]) * math.hypot(rr[2, 0], rr[2, 1])
     if abs(det) < 1e-12 * scale:
-        return 2
+        return SINGULAR
     Jinv[0, 0] = J11 / det
     Jinv[0, 1] = -J01 / det
     Jinv[1, 0] = -J10 / det
@@ -431,7 +433,7 @@ def noc_matrix(phi, data, N):
 
 
 @njit(cache=True, no_cpython_wrapper=True)
-def _link_terms(i, theta_i, omega, q, qd, off, pdot, data, Mi, hi):
+def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
     ints = data[0]
@@ -612,7 +614,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
         n = ints[2 + i]
-        _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
+        _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
         # a_i = M_i (N_dot v)_i + h_i + f_i; the curvature rows of N_dot are zero.
         for a in range(3 + n):
             acc = hi[a]
@@ -841,7 +843,7 @@ def accelerations(phi, v, torque, data, out):
         return status
     rhs[0] += torque
     if not cholesky_solve(mass, rhs, r, out):
-        return 2
+        return SINGULAR
     return 0
 
 
@@ -885,7 +887,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
         for b in range(ne):
             Mee[a, b] = mass[1 + a, 1 + b]
     if ne and not cholesky_solve(Mee, be, ne, qdd):
-        return 2, math.nan
+        return SINGULAR, math.nan
     torque = m00 * acc - rhs[0]
     for a in range(ne):
         torque += m0e[a] * qdd[a]
@@ -935,7 +937,7 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense):
     torque = 0.0
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
-        _link_terms(i, theta[i], zd[i, 2], phi, v, off, zd[i], data, Mi, hi)
+        _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
         for a in range(3):
             force = hi[a]
             for b in range(3):

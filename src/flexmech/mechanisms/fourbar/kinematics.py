@@ -18,7 +18,7 @@ Holonomic constraints (eq. 3.16 written on the links' frames), eight rows:
 
 Their Jacobian is the ``A`` of eq. (3.77).
 
-Corrections to the printed thesis (checked in tests/mechanisms/fourbar/test_kinematics.py):
+Corrections to the printed thesis (checked in tests/mechanisms/fourbar/test_fourbar_kinematics.py):
 
 * eqs. (3.15) and (3.43) print ``phi = atan(u / a')``; the angle between the undeformed axis and
   the ERLS line is ``atan2(u, a - s)`` (``sin(phi) = u / a'``). Eq. (3.45), the thesis' own rate
@@ -242,7 +242,7 @@ def joint_angles(lengths: np.ndarray, psi2: float, branch: int,
                                branch, "output (rocker)", where)           # eqs. (3.27)-(3.30)
     # Eq. (3.31) as printed uses the same K as eq. (3.30); that pairs theta4 of one assembly
     # with theta3 of its mirror image (loop residual ~1.3 m for Table 7.1, checked in
-    # test_kinematics.py::test_printed_branch_pairing). The same assembly needs -K here.
+    # test_fourbar_kinematics.py::test_printed_branch_pairing_mixes_the_assemblies). The same assembly needs -K here.
     theta3 = _solve_half_angle(k1p + k2p - (k3p + 1) * c, s, k1p - k2p - (k3p - 1) * c,
                                -branch, "coupler", where)                  # eqs. (3.31)-(3.34)
     return theta3, theta4

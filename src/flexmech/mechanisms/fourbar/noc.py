@@ -2,7 +2,7 @@
 
 ``Z_dot = N(phi) v`` (eq. 3.75) with ``v = [theta2_dot, q2_dot, q3_dot, q4_dot]`` (eq. 3.76).
 ``N`` is built row block by row block from the velocity constraints, not from a null space of
-``A``, so that ``A N = 0`` (eq. 3.80) is a genuine check (tests/mechanisms/fourbar/test_noc.py):
+``A``, so that ``A N = 0`` (eq. 3.80) is a genuine check (tests/mechanisms/fourbar/test_fourbar_noc.py):
 
 * ``p2_dot = 0``, ``p4_dot = 0`` (ground pivots), identity rows for ``theta2`` and every ``q_i``;
 * ``p3_dot = theta2_dot E R2 r2 + R2 r2_q q2_dot`` (the crank tip velocity, eq. 3.70 at

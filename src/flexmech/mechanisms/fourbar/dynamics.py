@@ -307,14 +307,20 @@ class FourBarModel:
         constraint Jacobian ``A`` of eq. (3.77); ``w^C = A^T lambda``. An alternative to the NOC
         (eqs. 4.58-4.61) used to check it, and the source of the joint reactions.
         """
+        Zddot, A, lam = self._multipliers(Z, Zdot, torque)
+        return Zddot, A.T @ lam
+
+    def _multipliers(self, Z: np.ndarray, Zdot: np.ndarray, torque: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Z_ddot, A, lambda)`` of the Lagrange-multiplier form (see
+        :meth:`lagrange_accelerations`)."""
         M, h, f = self.decoupled(Z, Zdot)
         A = constraint_jacobian(self.fourbar, Z)
         bias = constraint_bias(self.fourbar, Z, Zdot)
         n, m = M.shape[0], A.shape[0]
         K = np.block([[M, A.T], [A, np.zeros((m, m))]])
-        rhs = np.concatenate([self.applied_force(torque) - h - f, -bias])
-        sol = np.linalg.solve(K, rhs)
-        return sol[:n], -A.T @ sol[n:]
+        sol = np.linalg.solve(K, np.concatenate([self.applied_force(torque) - h - f, -bias]))
+        return sol[:n], A, -sol[n:]
 
     def joint_reactions(self, phi: np.ndarray, v: np.ndarray, torque: float) -> np.ndarray:
         """Forces [N] on the links at the joints, (4, 2): rows ``O2, A, B, O4``.
@@ -325,14 +331,7 @@ class FourBarModel:
         """
         config = configuration(self.fourbar, phi)
         N = noc(self.fourbar, config)
-        Z, Zdot = config.Z, N @ np.asarray(v, dtype=float)
-        M, h, f = self.decoupled(Z, Zdot)
-        A = constraint_jacobian(self.fourbar, Z)
-        bias = constraint_bias(self.fourbar, Z, Zdot)
-        m = A.shape[0]
-        K = np.block([[M, A.T], [A, np.zeros((m, m))]])
-        sol = np.linalg.solve(K, np.concatenate([self.applied_force(torque) - h - f, -bias]))
-        lam = -sol[M.shape[0]:]
+        _, _, lam = self._multipliers(config.Z, N @ np.asarray(v, dtype=float), torque)
         # Rows of A: 0-1 O2 on crank, 2-3 A (on coupler p3 +, crank -), 4-5 O4 on rocker,
         # 6-7 B (on coupler +, rocker -). lambda_k is the force on the link with the + sign.
         return np.array([lam[0:2], lam[2:4], lam[6:8], lam[4:6]])

@@ -100,15 +100,6 @@ class RigidFourBar:
             a4 * d)
         return t3, t4, K3, K4, L3, L4
 
-    def jacobians(self, theta2: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(h, J)`` of eq. (7.1): ``h theta2_dot + J [theta3_dot, theta4_dot] = 0``."""
-        a1, a2, a3, a4 = self.lengths
-        t3, t4 = self.angles(theta2)
-        h = a2 * E @ unit(theta2)
-        J = np.column_stack([a3 * E @ unit(t3), -a4 * E @ unit(t4)])
-        return h, J
-
-    # ------------------------------------------------------------------ dynamics
     def inertia_terms(self, theta2: float) -> tuple[float, float]:
         """``(I, I'/2)``: generalized inertia [kg m^2] and half its derivative."""
         a1, a2, a3, a4 = self.lengths

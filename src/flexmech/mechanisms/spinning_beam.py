@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexmech.beams import BeamProperties, CubicSplineBeam
+from flexmech.beams import BeamProperties, CubicSplineBeam, node_positions
 from flexmech.errors import ConfigError, field_error, prefixed
 from flexmech.mechanisms.links import LinkModel
 
@@ -419,9 +419,10 @@ def from_config(config: dict) -> SpinUpCase:
                                     hub_inertia))
     disc = config["discretization"]
     nodes = disc["nodes"]
-    if isinstance(nodes, int) and nodes < 3:
-        problems.append(field_error("discretization.nodes", "must be an integer >= 3", nodes,
-                                    "a cubic spline needs at least three supporting points"))
+    try:                         # the rule lives with the splines; applied here to report it
+        node_positions(props.length if props else 1.0, nodes)     # with the other problems
+    except ConfigError as exc:
+        problems += prefixed(exc.problems, "discretization")
     man = config["manoeuvre"]
     try:
         profile = SpinUpProfile(man["omega_s"], man["spin_up_time"])

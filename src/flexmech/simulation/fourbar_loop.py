@@ -31,7 +31,7 @@ import numpy as np
 
 from flexmech.control.digital import SamplingWarning, resonances
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
-from flexmech.control.pid import CrankPID, tune_crank_pid
+from flexmech.control.pid import RATE_SOURCES, CrankPID, tune_crank_pid
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
@@ -46,7 +46,6 @@ if TYPE_CHECKING:
     from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 
 CONTROLLERS = ("noc-lqg", "pid")
-RATE_SOURCES = ("finite-difference", "tachometer")
 PID_INERTIAS = ("min", "mean")
 BACKENDS = ("plain", "compiled")
 

@@ -51,8 +51,6 @@ class SampledDataResult:
     rhs_evaluations: int
     wall_time_s: float
     saturated_fraction: float
-    status: str = "ok"
-    message: str = ""
 
     @property
     def realtime_factor(self) -> float:

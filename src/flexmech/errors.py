@@ -7,6 +7,10 @@ the CLI turns every :class:`FlexmechError` into a one-line message and exit code
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 
 class FlexmechError(Exception):
     """Base class of every error flexmech raises on purpose."""
@@ -33,6 +37,13 @@ class DesignError(FlexmechError, ValueError):
 
 class SimulationError(FlexmechError, RuntimeError):
     """A simulation diverged or could not continue; the message names the time and quantity."""
+
+
+def is_finite_number(value: object) -> bool:
+    """A real finite scalar (Python or NumPy int/float), not a bool: the test behind every
+    "must be a finite number" rule of a config field."""
+    return (isinstance(value, (int, float, np.floating, np.integer))
+            and not isinstance(value, bool) and math.isfinite(value))
 
 
 def field_error(field: str, rule: str, value: object, fix: str | None = None) -> str:

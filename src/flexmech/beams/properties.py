@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmech.errors import ConfigError, field_error
+from flexmech.errors import ConfigError, field_error, is_finite_number
 
 BOUNDARY_CONDITIONS = ("clamped-free", "pinned-pinned")
 
@@ -43,9 +43,9 @@ class BeamProperties:
         problems = []
         for name in ("length", "mass_per_length", "flexural_rigidity"):
             value = getattr(self, name)
-            if not _is_finite_number(value) or value <= 0:
+            if not is_finite_number(value) or value <= 0:
                 problems.append(field_error(name, "must be a positive finite number", value))
-        if not _is_finite_number(self.damping) or self.damping < 0:
+        if not is_finite_number(self.damping) or self.damping < 0:
             problems.append(field_error("damping", "must be a non-negative finite number",
                                         self.damping))
         if problems:
@@ -80,8 +80,6 @@ class BeamProperties:
         return math.sqrt(self.flexural_rigidity / (self.mass_per_length * self.length**4))
 
 
-def _is_finite_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def check_boundary(boundary: str) -> str:

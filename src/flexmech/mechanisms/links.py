@@ -86,7 +86,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexmech.beams.splines import CubicSplineBeam
-from flexmech.errors import ConfigError, field_error
+from flexmech.errors import ConfigError, field_error, is_finite_number
 
 _E = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -206,14 +206,14 @@ class LinkModel:
 
     def _validate(self) -> None:
         problems = []
-        if not _finite(self.length) or self.length <= 0:
+        if not is_finite_number(self.length) or self.length <= 0:
             problems.append(field_error("length", "must be a positive finite number", self.length))
-        if not _finite(self.mass_per_length) or self.mass_per_length <= 0:
+        if not is_finite_number(self.mass_per_length) or self.mass_per_length <= 0:
             problems.append(field_error("mass_per_length", "must be a positive finite number",
                                         self.mass_per_length))
         for name in ("proximal_mass", "distal_mass"):
             value = getattr(self, name)
-            if not _finite(value) or value < 0:
+            if not is_finite_number(value) or value < 0:
                 problems.append(field_error(name, "must be a non-negative finite number", value))
         if self.beam is not None:
             if not isinstance(self.beam, CubicSplineBeam):
@@ -221,12 +221,12 @@ class LinkModel:
                                             type(self.beam).__name__))
             else:
                 props = self.beam.properties
-                if _finite(self.length) and not math.isclose(props.length, self.length,
+                if is_finite_number(self.length) and not math.isclose(props.length, self.length,
                                                              rel_tol=1e-12):
                     problems.append(field_error(
                         "length", f"must equal the beam's length {props.length}", self.length,
                         "build the CubicSplineBeam from the same BeamProperties"))
-                if _finite(self.mass_per_length) and not math.isclose(
+                if is_finite_number(self.mass_per_length) and not math.isclose(
                         props.mass_per_length, self.mass_per_length, rel_tol=1e-12):
                     problems.append(field_error(
                         "mass_per_length",
@@ -493,6 +493,3 @@ def _sym(matrix: np.ndarray) -> np.ndarray:
     return 0.5 * (matrix + matrix.T)
 
 
-def _finite(value: object) -> bool:
-    return (isinstance(value, (int, float, np.floating, np.integer))
-            and not isinstance(value, bool) and math.isfinite(value))

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam, node_positions
-from flexmech.errors import ConfigError, field_error, prefixed
+from flexmech.errors import ConfigError, field_error, is_finite_number, prefixed
 from flexmech.mechanisms.links import LinkModel
 
 #: Kane, Ryan and Banerjee (1987): L = 10 m, E = 7e10 Pa, rho = 3000 kg/m^3, A = 4e-4 m^2,
@@ -76,9 +76,9 @@ class SpinUpProfile:
 
     def __post_init__(self) -> None:
         problems = []
-        if not _finite(self.final_speed):
+        if not is_finite_number(self.final_speed):
             problems.append(field_error("omega_s", "must be a finite number", self.final_speed))
-        if not _finite(self.spin_up_time) or self.spin_up_time <= 0:
+        if not is_finite_number(self.spin_up_time) or self.spin_up_time <= 0:
             problems.append(field_error("spin_up_time", "must be a positive finite number",
                                         self.spin_up_time))
         if problems:
@@ -135,7 +135,7 @@ class SpinningBeam:
 
     def __post_init__(self) -> None:
         problems = []
-        if not _finite(self.hub_inertia) or self.hub_inertia < 0:
+        if not is_finite_number(self.hub_inertia) or self.hub_inertia < 0:
             problems.append(field_error("hub_inertia", "must be a non-negative finite number",
                                         self.hub_inertia))
         if problems:
@@ -312,14 +312,14 @@ def simulate_spinup(model: SpinningBeam, profile: SpinUpProfile, duration: float
     SpinUpResult
     """
     problems = []
-    if not _finite(duration) or duration <= 0:
+    if not is_finite_number(duration) or duration <= 0:
         problems.append(field_error("duration", "must be a positive finite number", duration))
     if method not in METHODS:
         problems.append(field_error("method", f"must be one of {METHODS}", method))
     if num_output is not None and (not isinstance(num_output, int) or num_output < 2):
         problems.append(field_error("num_output", "must be an integer >= 2", num_output))
     for name, tol in (("rtol", rtol), ("atol", atol)):
-        if not _finite(tol) or tol <= 0:
+        if not is_finite_number(tol) or tol <= 0:
             problems.append(field_error(name, "must be a positive finite number", tol))
     if problems:
         raise ConfigError(problems)
@@ -410,11 +410,11 @@ def from_config(config: dict) -> SpinUpCase:
     except ConfigError as exc:
         problems += prefixed(exc.problems, "beam")
         props = None
-    if not _finite(b["tip_mass"]) or b["tip_mass"] < 0:
+    if not is_finite_number(b["tip_mass"]) or b["tip_mass"] < 0:
         problems.append(field_error("beam.tip_mass", "must be a non-negative finite number",
                                     b["tip_mass"]))
     hub_inertia = config["hub"]["inertia"]
-    if not _finite(hub_inertia) or hub_inertia < 0:
+    if not is_finite_number(hub_inertia) or hub_inertia < 0:
         problems.append(field_error("hub.inertia", "must be a non-negative finite number",
                                     hub_inertia))
     disc = config["discretization"]
@@ -429,7 +429,7 @@ def from_config(config: dict) -> SpinUpCase:
     except ConfigError as exc:
         problems += prefixed(exc.problems, "manoeuvre")
         profile = None
-    if not _finite(man["duration"]) or man["duration"] <= 0:
+    if not is_finite_number(man["duration"]) or man["duration"] <= 0:
         problems.append(field_error("manoeuvre.duration", "must be a positive finite number",
                                     man["duration"]))
     integ = config["integrator"]
@@ -437,7 +437,7 @@ def from_config(config: dict) -> SpinUpCase:
         problems.append(field_error("integrator.method", f"must be one of {METHODS}",
                                     integ["method"]))
     for name in ("rtol", "atol"):
-        if not _finite(integ[name]) or integ[name] <= 0:
+        if not is_finite_number(integ[name]) or integ[name] <= 0:
             problems.append(field_error(f"integrator.{name}", "must be a positive finite number",
                                         integ[name]))
     if integ["samples_per_second"] < 1:
@@ -457,6 +457,3 @@ def from_config(config: dict) -> SpinUpCase:
                       int(integ["samples_per_second"]))
 
 
-def _finite(value: object) -> bool:
-    return (isinstance(value, (int, float, np.floating, np.integer))
-            and not isinstance(value, bool) and math.isfinite(value))

@@ -26,7 +26,6 @@ Symbol table
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -36,15 +35,12 @@ import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam
 from flexmech.beams.splines import node_positions
-from flexmech.errors import ConfigError, field_error, prefixed
+from flexmech.errors import ConfigError, field_error, is_finite_number, prefixed
 
 LINK_NAMES = ("crank", "coupler", "rocker")
 BOUNDARY = {"crank": "clamped-free", "coupler": "pinned-pinned", "rocker": "pinned-pinned"}
 
 
-def _finite(value: object) -> bool:
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value))
 
 
 @dataclass(frozen=True)
@@ -90,23 +86,23 @@ class LinkSpec:
         found = []
         for name in ("length", "mass_per_length"):
             value = getattr(self, name)
-            if not _finite(value) or value <= 0:
+            if not is_finite_number(value) or value <= 0:
                 found.append(field_error(name, "must be a positive finite number", value))
         for name in ("proximal_mass", "distal_mass", "damping"):
             value = getattr(self, name)
-            if not _finite(value) or value < 0:
+            if not is_finite_number(value) or value < 0:
                 found.append(field_error(name, "must be a non-negative finite number", value))
         if not isinstance(self.flexible, bool):
             found.append(field_error("flexible", "must be true or false", self.flexible))
         if self.flexible:
-            if not _finite(self.flexural_rigidity) or self.flexural_rigidity <= 0:
+            if not is_finite_number(self.flexural_rigidity) or self.flexural_rigidity <= 0:
                 found.append(field_error("flexural_rigidity", "must be a positive finite number",
                                          self.flexural_rigidity))
             if not (isinstance(self.nodes, int) and not isinstance(self.nodes, bool)) and \
                     not isinstance(self.nodes, tuple):
                 found.append(field_error("nodes", "must be an integer >= 3 or a list of "
                                          "abscissae", self.nodes))
-            elif _finite(self.length) and self.length > 0:
+            elif is_finite_number(self.length) and self.length > 0:
                 try:
                     node_positions(self.length, self.nodes)
                 except ConfigError as exc:
@@ -181,7 +177,7 @@ class FourBar:
         ground the shortest link (crank-rocker or double crank), so that the crank turns fully.
         """
         problems: list[str] = []
-        if not _finite(self.ground_length) or self.ground_length <= 0:
+        if not is_finite_number(self.ground_length) or self.ground_length <= 0:
             problems.append(field_error("mechanism.ground_length",
                                         "must be a positive finite number", self.ground_length))
         for name in LINK_NAMES:
@@ -206,7 +202,7 @@ class FourBar:
     def _lengths_if_valid(self) -> tuple[float, float, float, float] | None:
         values = [self.ground_length] + [getattr(getattr(self, n), "length", None)
                                          for n in LINK_NAMES]
-        if all(_finite(v) and v > 0 for v in values):
+        if all(is_finite_number(v) and v > 0 for v in values):
             return tuple(float(v) for v in values)  # type: ignore[return-value]
         return None
 

@@ -88,7 +88,8 @@ import numpy as np
 from flexmech.beams.splines import CubicSplineBeam
 from flexmech.errors import ConfigError, field_error, is_finite_number
 
-_E = np.array([[0.0, -1.0], [1.0, 0.0]])
+#: 90-degree rotation ``E`` (eq. 3.71).
+E = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 #: ``s(x)`` exact, or held at its left-node value between supporting points (eq. 4.11).
 SHORTENING_PROFILES = ("exact", "nodal")
@@ -317,7 +318,7 @@ class LinkModel:
         R = rotation(theta)
         r = np.array([self.length - 0.5 * q @ self._tip_S @ q, self._tip_Phi @ q])
         B = np.vstack([-(self._tip_S @ q), self._tip_Phi])
-        return np.hstack([np.eye(2), (R @ _E @ r)[:, None], R @ B])
+        return np.hstack([np.eye(2), (R @ E @ r)[:, None], R @ B])
 
     def distal_bias_acceleration(self, z: np.ndarray, zdot: np.ndarray) -> np.ndarray:
         """``J_dot(L) z_dot``, (2,) [m/s^2]: distal joint acceleration at ``z_ddot = 0``."""
@@ -327,7 +328,7 @@ class LinkModel:
         Sq = self._tip_S @ q
         r = np.array([self.length - 0.5 * q @ Sq, self._tip_Phi @ q])
         rdot = np.array([-(Sq @ qdot), self._tip_Phi @ qdot])
-        g = -omega**2 * r + 2 * omega * (_E @ rdot) + np.array([-(qdot @ self._tip_S @ qdot), 0.0])
+        g = -omega**2 * r + 2 * omega * (E @ rdot) + np.array([-(qdot @ self._tip_S @ qdot), 0.0])
         return rotation(theta) @ g
 
     # ------------------------------------------------------------------ dynamics
@@ -448,7 +449,7 @@ class LinkModel:
         r = np.stack([Q.x - s, u], axis=1)                   # (K, 2)
         rdot = np.stack([-(Sq @ qdot), Q.Phi @ qdot], axis=1)
         rho = p + r @ R.T
-        rhodot = pdot + (omega * (r @ _E.T) + rdot) @ R.T
+        rhodot = pdot + (omega * (r @ E.T) + rdot) @ R.T
         return float(Q.w @ (rho[:, 0] * rhodot[:, 1] - rho[:, 1] * rhodot[:, 0]))
 
     def accelerations(self, z: np.ndarray, zdot: np.ndarray,

@@ -38,15 +38,7 @@ import numpy as np
 
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.geometry import FourBar
-
-#: 90-degree rotation (eq. 3.71).
-E = np.array([[0.0, -1.0], [1.0, 0.0]])
-
-
-def rotation(theta: float) -> np.ndarray:
-    """``R(theta)`` (2, 2)."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
+from flexmech.mechanisms.links import E, rotation
 
 
 def unit(theta: float) -> np.ndarray:

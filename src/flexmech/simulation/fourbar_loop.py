@@ -169,7 +169,8 @@ class FourBarLoopResult:
     measurements : (K, p), channel_names : tuple of str
         Raw sensor readings (units of each channel).
     measured_rate : (K,)
-        The crank rate the controller used [rad/s] (tachometer or finite difference).
+        The measured crank rate [rad/s]: the tachometer channel, or the backward difference of
+        the encoder readings (before the PID's optional Butterworth filter).
     estimates : (K, 2 r) or None
         The NOC-LQG's a-priori state estimates (None for the PID).
     torque : (K,)

@@ -52,6 +52,7 @@ from flexmech.control.sampling import (
     SampledPlant,
     _plant,
     _symmetric,
+    as_matrix,
     check_sample_time,
     discrete_cost,
     euler_noise,
@@ -272,9 +273,8 @@ def dlqr(A_q: np.ndarray, B_q: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
     """
     A_q, B_q = _plant(A_q, B_q)
     n, m = B_q.shape
-    Q = _symmetric(np.asarray(Q, dtype=float).reshape(n, n))
-    R = np.atleast_2d(np.asarray(R, dtype=float))
-    R = _symmetric(R[0, 0] * np.eye(m) if R.shape == (1, 1) else R.reshape(m, m))
+    Q = _symmetric(as_matrix(Q, "Q", (n, n)))
+    R = _symmetric(as_matrix(R, "R", (m, m)))
     N = np.zeros((n, m)) if N is None else np.asarray(N, dtype=float).reshape(n, m)
     sigma, Psi = fictitious_input(Q, N, R)
     _check_weights(Psi, R, ("Psi = Q - N R^-1 N^T", "R"))
@@ -481,9 +481,7 @@ def digital_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | flo
     A, B = _plant(A, B)
     T = check_sample_time(T)
     n, m = B.shape
-    R = np.atleast_2d(np.asarray(R, dtype=float))
-    if R.shape == (1, 1) and m > 1:
-        R = R[0, 0] * np.eye(m)
+    R = as_matrix(R, "R", (m, m))
     if check:
         check_sampling(A, B, T)
     plant = zoh(A, B, T)
@@ -574,9 +572,7 @@ def digital_kalman(A: np.ndarray, C: np.ndarray, W: np.ndarray, V: np.ndarray | 
         raise DesignError(field_error("C", f"must have {n} columns like A", C.shape))
     p = C.shape[0]
     T = check_sample_time(T)
-    V = np.atleast_2d(np.asarray(V, dtype=float))
-    if V.shape == (1, 1) and p > 1:
-        V = V[0, 0] * np.eye(p)
+    V = as_matrix(V, "V", (p, p))
     if check:
         check_sampling(A.T, C.T, T, purpose="estimation")
     plant = zoh(A, np.zeros((n, 1)), T)

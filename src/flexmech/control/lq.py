@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from flexmech.control.sampling import as_matrix
 from flexmech.errors import DesignError
 
 
@@ -39,17 +40,6 @@ class KalmanResult:
     L: np.ndarray
     P: np.ndarray
     poles: np.ndarray
-
-
-def _as_matrix(value: np.ndarray | float, name: str, shape: tuple[int, int]) -> np.ndarray:
-    array = np.atleast_2d(np.asarray(value, dtype=float))
-    if array.shape == (1, 1) and shape != (1, 1):
-        array = array[0, 0] * np.eye(shape[0])
-    if array.shape != shape:
-        raise DesignError(f"`{name}` must have shape {shape} (got {array.shape})")
-    if not np.all(np.isfinite(array)):
-        raise DesignError(f"`{name}` must be finite (got non-finite entries)")
-    return array
 
 
 def uncontrollable_modes(A: np.ndarray, B: np.ndarray, *, stable_ok: bool = True,
@@ -100,8 +90,8 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float, *,
     n = A.shape[0]
     B = np.asarray(B, dtype=float).reshape(n, -1)
     m = B.shape[1]
-    Q = _as_matrix(Q, "Q", (n, n))
-    R = _as_matrix(R, "R", (m, m))
+    Q = as_matrix(Q, "Q", (n, n))
+    R = as_matrix(R, "R", (m, m))
     Q = 0.5 * (Q + Q.T)
     R = 0.5 * (R + R.T)
     if np.min(np.linalg.eigvalsh(Q)) < -1e-10 * max(1.0, np.abs(Q).max()):
@@ -145,8 +135,8 @@ def kalman(A: np.ndarray, C: np.ndarray, W: np.ndarray, V: np.ndarray | float, *
     C = np.atleast_2d(np.asarray(C, dtype=float))
     p = C.shape[0]
     G = np.eye(n) if G is None else np.asarray(G, dtype=float).reshape(n, -1)
-    W = _as_matrix(W, "W", (G.shape[1], G.shape[1]))
-    V = _as_matrix(V, "V", (p, p))
+    W = as_matrix(W, "W", (G.shape[1], G.shape[1]))
+    V = as_matrix(V, "V", (p, p))
     bad = uncontrollable_modes(A.T, C.T)
     if bad.size:
         raise DesignError(f"the plant is not detectable from the measurements: modes "

@@ -92,6 +92,18 @@ class SampledPlant:
     B_e: np.ndarray
 
 
+def as_matrix(value: np.ndarray | float, name: str, shape: tuple[int, int]) -> np.ndarray:
+    """``value`` as a finite ``shape`` matrix; a scalar stands for that multiple of the identity."""
+    array = np.atleast_2d(np.asarray(value, dtype=float))
+    if array.shape == (1, 1) and shape != (1, 1):
+        array = array[0, 0] * np.eye(shape[0])
+    if array.shape != shape:
+        raise DesignError(f"`{name}` must have shape {shape} (got {array.shape})")
+    if not np.all(np.isfinite(array)):
+        raise DesignError(f"`{name}` must be finite (got non-finite entries)")
+    return array
+
+
 def zoh(A: np.ndarray, B: np.ndarray, T: float) -> SampledPlant:
     """Zero-order-hold discretization in shift and Euler form (eqs. 6.5, 6.11-6.12).
 
@@ -158,12 +170,8 @@ def discrete_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | f
     A, B = _plant(A, B)
     T = check_sample_time(T)
     n, m = B.shape
-    Q = np.asarray(Q, dtype=float)
-    R = np.atleast_2d(np.asarray(R, dtype=float))
-    if R.shape == (1, 1) and m > 1:
-        R = R[0, 0] * np.eye(m)
-    if Q.shape != (n, n) or R.shape != (m, m):
-        raise DesignError(f"`Q` must be ({n}, {n}) and `R` ({m}, {m}) (got {Q.shape}, {R.shape})")
+    Q = as_matrix(Q, "Q", (n, n))
+    R = as_matrix(R, "R", (m, m))
     size = n + m
     F = np.zeros((size, size))
     F[:n, :n], F[:n, n:] = A, B
@@ -188,12 +196,7 @@ def process_noise_covariance(A: np.ndarray, G: np.ndarray | None, W: np.ndarray,
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
     G = np.eye(n) if G is None else np.asarray(G, dtype=float).reshape(n, -1)
-    W = np.atleast_2d(np.asarray(W, dtype=float))
-    if W.shape == (1, 1) and G.shape[1] > 1:
-        W = W[0, 0] * np.eye(G.shape[1])
-    if W.shape != (G.shape[1], G.shape[1]):
-        raise DesignError(field_error("W", f"must be ({G.shape[1]}, {G.shape[1]}) to match G",
-                                      W.shape))
+    W = as_matrix(W, "W", (G.shape[1], G.shape[1]))
     T = check_sample_time(T)
     block = np.zeros((2 * n, 2 * n))
     block[:n, :n] = -A

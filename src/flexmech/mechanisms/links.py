@@ -179,7 +179,7 @@ class LinkModel:
             ws = ((b - a) / 2 * gw).ravel() * beam.properties.mass_at(xs)
             Phi_line = beam.shape(xs)
             if self.axial_shortening:
-                S_line = _cumulative_shortening(beam, xs, order,
+                S_line = _cumulative_shortening(beam, xs,
                                                 nodal=self.shortening_profile == "nodal")
                 tip_S = beam.Upsilon
             else:
@@ -284,11 +284,9 @@ class LinkModel:
         q = np.asarray(q, dtype=float)
         if x >= self.length:
             S = self._tip_S
-        elif self.shortening_profile == "nodal":
-            left = self.beam.x[int(self.beam.interval_of(float(x)))]
-            S = self.beam.shortening_matrix(left) if left > 0 else np.zeros_like(self._tip_S)
         else:
-            S = self.beam.shortening_matrix(float(x))
+            S = _cumulative_shortening(self.beam, np.array([float(x)]),
+                                       nodal=self.shortening_profile == "nodal")[0]
         return 0.5 * float(q @ S @ q)
 
     def deflection(self, x: float, q: np.ndarray) -> float:
@@ -461,33 +459,13 @@ class LinkModel:
         return np.linalg.solve(self.mass_matrix(z), rhs)
 
 
-def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray, order: int,
+def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray,
                            nodal: bool = False) -> np.ndarray:
-    """``S(x_k) = int_0^{x_k} Phi'^T Phi' dx`` at every point, (K, nq, nq).
-
-    Whole intervals are summed once; the partial interval ``[x_r, x_k]`` uses its own
-    ``order``-point Gauss rule (the integrand is of degree 4, so any order >= 3 is exact).
-    ``nodal``: the thesis' eq. (4.11), ``S(x_k) = S(x_r)`` (the partial interval dropped).
-    """
-    nodes = beam.x
-    h = np.diff(nodes)
-    g, gw = np.polynomial.legendre.leggauss(order)
-    full = np.zeros((nodes.size, beam.num_coordinates, beam.num_coordinates))
-    for r in range(nodes.size - 1):
-        pts = nodes[r] + h[r] / 2 * (g + 1)
-        d = beam.shape(pts, 1)
-        full[r + 1] = full[r] + (d * (h[r] / 2 * gw)[:, None]).T @ d
-    out = np.empty((xs.size,) + full.shape[1:])
-    for k, xk in enumerate(xs):
-        r = int(beam.interval_of(xk))
-        if nodal:
-            out[k] = full[r]
-            continue
-        span = xk - nodes[r]
-        pts = nodes[r] + span / 2 * (g + 1)
-        d = beam.shape(pts, 1)
-        out[k] = _sym(full[r] + (d * (span / 2 * gw)[:, None]).T @ d)
-    return out
+    """``S(x_k) = int_0^{x_k} Phi'^T Phi' dx`` at every point, (K, nq, nq)
+    (:meth:`CubicSplineBeam.shortening_matrix`). ``nodal``: the thesis' eq. (4.11),
+    ``S(x_k) = S(x_r)`` at the node ``x_r`` on the left of ``x_k``."""
+    left = beam.x[np.array([int(beam.interval_of(float(x))) for x in xs])]
+    return np.stack([beam.shortening_matrix(float(x)) for x in (left if nodal else xs)])
 
 
 def _sym(matrix: np.ndarray) -> np.ndarray:

@@ -54,7 +54,7 @@ from numba import njit
 
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
-from flexmech.mechanisms.fourbar.kinematics import link_ends
+from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
 
 #: Status codes of the kernels (SINGULAR also when a Cholesky finds a mass matrix not positive
 #: definite).
@@ -266,16 +266,6 @@ _PAIR_LINK = np.array([0, 1, 1, 1, 2])
 _PAIR_ROW = np.array([2, 0, 1, 2, 2])
 
 @njit(cache=True, no_cpython_wrapper=True)
-def _half_angle(A, B, C, K):
-    """``2 atan2(-B + K sqrt(B^2 - AC), A)`` (eqs. 3.30-3.31); ``nan`` if it cannot close."""
-    disc = B * B - A * C
-    scale = max(abs(A), abs(B), abs(C), 1.0)
-    if disc < -1e-12 * scale * scale:
-        return math.nan
-    return 2.0 * math.atan2(-B + K * math.sqrt(max(disc, 0.0)), A)
-
-
-@njit(cache=True, no_cpython_wrapper=True)
 def _end_r(i, q, off, n, short, length, Ups, tip, out):
     """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
     s = 0.0
@@ -313,15 +303,8 @@ def _kinematics(phi, data, theta, rr, R, p3):
     psi2 = math.atan2(p3[1], p3[0])
     d = psi2 - theta2
     psi2 = theta2 + math.atan2(math.sin(d), math.cos(d))
-    a1, a3p, a4p = floats[0], rr[1, 0], rr[2, 0]
-    c, s = math.cos(psi2), math.sin(psi2)
-    k1 = (a1 * a1 + a2p * a2p - a3p * a3p + a4p * a4p) / (2 * a2p * a4p)
-    k2 = a1 / a2p
-    k3 = a1 / a4p
-    k1p = (a1 * a1 + a2p * a2p + a3p * a3p - a4p * a4p) / (2 * a2p * a3p)
-    k3p = a1 / a3p
-    theta4 = _half_angle(k1 - k2 + (1 - k3) * c, -s, k1 + k2 - (1 + k3) * c, branch)
-    theta3 = _half_angle(k1p + k2 - (k3p + 1) * c, s, k1p - k2 - (k3p - 1) * c, -branch)
+    theta3, theta4, _, _ = erls_joint_angles(  # the plain path's own function
+        floats[0], a2p, rr[1, 0], rr[2, 0], psi2, branch)
     if math.isnan(theta3) or math.isnan(theta4):
         return CANNOT_CLOSE
     theta[0], theta[1], theta[2] = theta2, theta3, theta4

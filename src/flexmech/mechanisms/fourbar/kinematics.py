@@ -31,10 +31,12 @@ Corrections to the printed thesis (checked in tests/mechanisms/fourbar/test_four
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
+from numba.extending import register_jitable
 
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.geometry import FourBar
@@ -188,22 +190,50 @@ def equivalent_crank(fourbar: FourBar, q2: np.ndarray) -> EquivalentCrank:
 
 
 # ---------------------------------------------------------------------------- loop closure
-def _solve_half_angle(A: float, B: float, C: float, K: int, what: str,
-                      theta2: float) -> float:
-    """``2 atan((-B + K sqrt(B^2 - AC)) / A)`` (eqs. 3.30-3.31), with ``atan2`` so that
-    ``A = 0`` (the joint angle at +-pi) stays finite."""
+@register_jitable
+def erls_joint_angles(a1: float, a2: float, a3: float, a4: float, psi2: float, branch: int
+                      ) -> tuple[float, float, float, float]:
+    """Coupler and rocker angles of the ERLS (eqs. 3.17-3.34) and the discriminants of their
+    equations: ``(theta3, theta4, disc3, disc4)``, an angle ``nan`` where its ``B^2 - AC < 0``
+    (the loop cannot close). Scalars and ``math`` only, and ``register_jitable``: a plain
+    function here, and compiled into the kernels of :mod:`flexmech.mechanisms.fourbar.compiled`
+    from this very source.
+
+    Eq. (3.31) as printed uses the same K as eq. (3.30); that pairs theta4 of one assembly with
+    theta3 of its mirror image (loop residual ~1.3 m for Table 7.1, checked in
+    test_fourbar_kinematics.py::test_printed_branch_pairing_mixes_the_assemblies). The same
+    assembly needs -K in eq. (3.31).
+    """
+    c, s = math.cos(psi2), math.sin(psi2)
+    k1 = (a1 * a1 + a2 * a2 - a3 * a3 + a4 * a4) / (2 * a2 * a4)    # eq. (3.19)
+    k2 = a1 / a2                                                    # eq. (3.20)
+    k3 = a1 / a4                                                    # eq. (3.21)
+    k1p = (a1 * a1 + a2 * a2 + a3 * a3 - a4 * a4) / (2 * a2 * a3)   # eq. (3.22)
+    k2p = a1 / a2                                                   # eq. (3.23)
+    k3p = a1 / a3                                                   # eq. (3.24)
+    theta4, disc4 = _half_angle(k1 - k2 + (1 - k3) * c, -s, k1 + k2 - (1 + k3) * c,
+                                branch)                              # eqs. (3.27)-(3.30)
+    theta3, disc3 = _half_angle(k1p + k2p - (k3p + 1) * c, s, k1p - k2p - (k3p - 1) * c,
+                                -branch)                             # eqs. (3.31)-(3.34)
+    return theta3, theta4, disc3, disc4
+
+
+@register_jitable
+def _half_angle(A: float, B: float, C: float, K: int) -> tuple[float, float]:
+    """``(2 atan((-B + K sqrt(B^2 - AC)) / A), B^2 - AC)`` (eqs. 3.30-3.31), the angle ``nan``
+    if the discriminant is negative beyond rounding; ``atan2`` keeps ``A = 0`` (the joint at
+    +-pi) finite."""
     disc = B * B - A * C
     scale = max(abs(A), abs(B), abs(C), 1.0)
     if disc < -1e-12 * scale * scale:
-        raise ModelError(f"the loop cannot close at crank angle theta2 = {theta2:.6g} rad: "
-                         f"B^2 - AC = {disc:.3g} < 0 in the {what} equation (eqs. 3.25-3.31); "
-                         "the crank cannot reach this angle with these link lengths")
-    return float(2.0 * np.arctan2(-B + K * np.sqrt(max(disc, 0.0)), A))
+        return math.nan, disc
+    return 2.0 * math.atan2(-B + K * math.sqrt(max(disc, 0.0)), A), disc
 
 
 def joint_angles(lengths: np.ndarray, psi2: float, branch: int,
                  theta2: float | None = None) -> tuple[float, float]:
-    """Coupler and rocker angles ``(theta3, theta4)`` [rad] of the ERLS (eqs. 3.17-3.34).
+    """Coupler and rocker angles ``(theta3, theta4)`` [rad] of the ERLS (eqs. 3.17-3.34),
+    :func:`erls_joint_angles` with the failure as an error.
 
     Parameters
     ----------
@@ -222,21 +252,14 @@ def joint_angles(lengths: np.ndarray, psi2: float, branch: int,
         When ``B^2 - AC < 0``: the loop cannot close at this crank angle.
     """
     a1, a2, a3, a4 = (float(v) for v in lengths)
-    c, s = np.cos(psi2), np.sin(psi2)
-    k1 = (a1**2 + a2**2 - a3**2 + a4**2) / (2 * a2 * a4)      # eq. (3.19)
-    k2 = a1 / a2                                              # eq. (3.20)
-    k3 = a1 / a4                                              # eq. (3.21)
-    k1p = (a1**2 + a2**2 + a3**2 - a4**2) / (2 * a2 * a3)     # eq. (3.22)
-    k2p = a1 / a2                                             # eq. (3.23)
-    k3p = a1 / a3                                             # eq. (3.24)
+    theta3, theta4, disc3, disc4 = erls_joint_angles(a1, a2, a3, a4, float(psi2), int(branch))
     where = psi2 if theta2 is None else theta2
-    theta4 = _solve_half_angle(k1 - k2 + (1 - k3) * c, -s, k1 + k2 - (1 + k3) * c,
-                               branch, "output (rocker)", where)           # eqs. (3.27)-(3.30)
-    # Eq. (3.31) as printed uses the same K as eq. (3.30); that pairs theta4 of one assembly
-    # with theta3 of its mirror image (loop residual ~1.3 m for Table 7.1, checked in
-    # test_fourbar_kinematics.py::test_printed_branch_pairing_mixes_the_assemblies). The same assembly needs -K here.
-    theta3 = _solve_half_angle(k1p + k2p - (k3p + 1) * c, s, k1p - k2p - (k3p - 1) * c,
-                               -branch, "coupler", where)                  # eqs. (3.31)-(3.34)
+    for angle, disc, what in ((theta4, disc4, "output (rocker)"), (theta3, disc3, "coupler")):
+        if math.isnan(angle):
+            raise ModelError(f"the loop cannot close at crank angle theta2 = {where:.6g} rad: "
+                             f"B^2 - AC = {disc:.3g} < 0 in the {what} equation (eqs. "
+                             "3.25-3.31); the crank cannot reach this angle with these link "
+                             "lengths")
     return theta3, theta4
 
 

@@ -29,16 +29,19 @@ from numba import njit
 from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
+from flexmech.simulation import exponential
 from flexmech.simulation.integrators import (
     dopri5,
     fourbar_torque_rhs,
     status_message,
 )
 from flexmech.simulation.sampled_data import (
+    INTEGRATORS,
     Advance,
     Controller,
     SampledDataResult,
     check_saturation,
+    integrator_problems,
     run_sampled_loop,
     timing_problems,
 )
@@ -99,11 +102,42 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
     return advance
 
 
+def etdrk4_advance(plant: CompiledFourBar, *, substeps: int = 1,
+                   refresh_angle: float = 0.05) -> Advance:
+    """Advance the torque-driven compiled four-bar over one sample by ``substeps`` ETDRK4 steps
+    (:mod:`flexmech.simulation.exponential`), refreshing the splitting every ``refresh_angle``
+    rad of crank rotation (and whenever the sample time changes)."""
+    n = 2 * plant.num_dof
+    ops, scratch = exponential.workspace(n)
+    memory = {"angle": math.inf, "h": 0.0, "stats": np.zeros(2, dtype=np.int64)}
+
+    def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
+        x = np.array(x, dtype=float)
+        h = (t1 - t0) / substeps
+        if not (abs(x[0] - memory["angle"]) <= refresh_angle and h == memory["h"]):
+            status = exponential.refresh(x, h, plant.data, ops)
+            if status != 0:
+                raise SimulationError(f"the integrator failed at {t0:.4f} s: "
+                                      f"{status_message(status)}")
+            memory["angle"], memory["h"] = x[0], h
+        before = int(memory["stats"][0])
+        status = exponential.etdrk4(x, substeps, float(u[0]), plant.data, ops, scratch,
+                                    memory["stats"])
+        if status != 0:
+            raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
+                                  f"{status_message(status)}")
+        return x, int(memory["stats"][0]) - before
+
+    return advance
+
+
 def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller: CompiledNocLqg,
                               sensors: Sequence[Sensor], *, sample_time: float, duration: float,
                               input_limit: float = np.inf, rtol: float = 1e-6, atol: float = 1e-9,
                               seed: int = 0, state_limit: float = 1e6,
-                              elastic_limit: float = np.inf) -> SampledDataResult:
+                              elastic_limit: float = np.inf, integrator: str = "dopri5",
+                              substeps: int = 1, refresh_angle: float = 0.05
+                              ) -> SampledDataResult:
     """The whole NOC-LQG closed loop in one compiled call (module notes); the contract of
     :func:`simulate_fourbar_sampled`, with the controller compiled.
 
@@ -121,6 +155,11 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         A state entry beyond this in magnitude is a divergence (as in the reference loop).
     elastic_limit : float
         A curvature coordinate beyond this [1/m] is a divergence.
+    integrator : {"dopri5", "etdrk4"}
+        The plant integrator over a sample (:data:`INTEGRATORS`): DOPRI5 controls its error at
+        ``rtol``/``atol``; ETDRK4 takes ``substeps`` fixed steps a sample (no error control;
+        ``rtol``/``atol`` unused) with its splitting refreshed every ``refresh_angle`` [rad] of
+        crank rotation (:mod:`flexmech.simulation.exponential` gives its accuracy).
 
     Raises
     ------
@@ -152,6 +191,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
             problems.append(field_error(f"sensors.{sensor.name}",
                                         "must be linear (made by linear_sensor) in the compiled loop",
                                         sensor.name, "use the plain loop for nonlinear sensors"))
+    problems += integrator_problems(integrator, substeps, refresh_angle)
     if problems:
         raise ConfigError(problems)
     steps = int(round(duration / sample_time))
@@ -173,11 +213,14 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n))
     stats = np.zeros(4, dtype=np.int64)
+    ops, etd_scratch = exponential.workspace(n)
     status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
                               controller.data, plant.data, float(sample_time), float(input_limit),
                               float(rtol), float(atol), float(state_limit), float(elastic_limit),
                               states, measurements, inputs, estimates,
-                              np.zeros((8, n)), np.zeros((2, max(n, p))), stats)
+                              np.zeros((8, n)), np.zeros((2, max(n, p))), stats,
+                              INTEGRATORS.index(integrator), int(substeps), float(refresh_angle),
+                              ops, etd_scratch)
     wall = _time.perf_counter() - start
     if status != 0:
         t = k * sample_time
@@ -207,15 +250,17 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
 @njit(cache=True)
 def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
-                  estimates, work, scratch, stats):
+                  estimates, work, scratch, stats, integrator, substeps, refresh_angle, ops,
+                  etd_scratch):
     """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
     state where it stopped. ``stats``: ``[rhs evaluations, accepted, rejected steps,
-    saturated samples]``."""
+    saturated samples]``. ``integrator``: the index in :data:`INTEGRATORS`."""
     n = x.size
     r = n // 2
     p = rows.shape[0]
     y, xnext = scratch[0, :p], scratch[1, :n]
     h = 0.0
+    refreshed_at = 0.0                       # crank angle of the last ETDRK4 refresh
     for a in range(n):
         states[0, a] = x[a]
     for k in range(inputs.size):
@@ -241,7 +286,15 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
         for a in range(n):
             estimates[k, a] = xhat[a]
             xhat[a] = xnext[a]
-        status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)
+        if integrator == 1:
+            if k == 0 or not abs(x[0] - refreshed_at) <= refresh_angle:
+                status = exponential.refresh(x, T / substeps, plant, ops)
+                if status != 0:
+                    return status, k
+                refreshed_at = x[0]
+            status = exponential.etdrk4(x, substeps, held, plant, ops, etd_scratch, stats)
+        else:
+            status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)
         if status != 0:
             return status, k
         for a in range(n):

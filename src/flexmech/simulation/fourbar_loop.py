@@ -36,7 +36,12 @@ from flexmech.errors import ConfigError, ModelError, SimulationError, field_erro
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.sampled_data import SampledDataResult, run_sampled_loop, scipy_advance
+from flexmech.simulation.sampled_data import (
+    SampledDataResult,
+    integrator_problems,
+    run_sampled_loop,
+    scipy_advance,
+)
 from flexmech.simulation.sensors import encoder_resolution, linear_sensor
 from flexmech.simulation.trajectories import CrankSpeedReference
 
@@ -267,7 +272,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      noc_options: NocLqgOptions | None = None, pid_inertia: str = "min",
                      pid_filter_cutoff_hz: float | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
-                     max_curvature: float = 10.0, backend: str = "compiled"
+                     max_curvature: float = 10.0, backend: str = "compiled",
+                     integrator: str = "dopri5", substeps: int = 1, refresh_angle: float = 0.05
                      ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
@@ -311,6 +317,11 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         (:func:`~flexmech.simulation.compiled_loop.simulate_noc_lqg_compiled`); the PID stays in
         Python. The controller, sensors and noise are the same as with ``"plain"``; the first
         compiled run in a fresh cache compiles the kernels (then cached on disk).
+    integrator, substeps, refresh_angle
+        The compiled backend's plant integrator (``"dopri5"`` at ``rtol``/``atol``, or the
+        exponential ``"etdrk4"`` with ``substeps`` fixed steps a sample and its splitting
+        refreshed every ``refresh_angle`` rad of crank rotation; see
+        :mod:`flexmech.simulation.exponential`). ``"etdrk4"`` needs ``backend="compiled"``.
 
     Raises
     ------
@@ -343,6 +354,11 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
             problems.append(field_error(name, "must be a positive number", value))
     if backend not in BACKENDS:
         problems.append(field_error("simulation.backend", f"must be one of {BACKENDS}", backend))
+    problems += integrator_problems(integrator, substeps, refresh_angle)
+    if integrator == "etdrk4" and backend == "plain":
+        problems.append(field_error("simulation.integrator", "must be \"dopri5\" with the plain "
+                                    "backend (which integrates with solve_ivp's `method`)",
+                                    integrator, 'set simulation.backend = "compiled"'))
     if not (isinstance(settling_time, (int, float)) and 0 <= settling_time):
         problems.append(field_error("simulation.settling_time", "must be >= 0", settling_time))
     elif isinstance(duration, (int, float)) and settling_time >= duration:
@@ -425,10 +441,12 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
 
     if backend == "compiled":
         from flexmech.mechanisms.fourbar.compiled import compile_model
-        from flexmech.simulation.compiled_loop import dopri5_advance
+        from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
 
         compiled_plant = compile_model(model)
-        compiled = dopri5_advance(compiled_plant, rtol=rtol, atol=atol)
+        compiled = (etdrk4_advance(compiled_plant, substeps=substeps, refresh_angle=refresh_angle)
+                    if integrator == "etdrk4" else dopri5_advance(compiled_plant, rtol=rtol,
+                                                                  atol=atol))
 
         def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray
                     ) -> tuple[np.ndarray, int]:
@@ -453,7 +471,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         run = _run_compiled_noc_lqg(compiled_plant, control, x0, channels, check,
                                     sample_time=sample_time, duration=duration,
                                     torque_limit=torque_limit, seed=seed, rtol=rtol, atol=atol,
-                                    max_curvature=max_curvature)
+                                    max_curvature=max_curvature, integrator=integrator,
+                                    substeps=substeps, refresh_angle=refresh_angle)
     else:
         run = run_sampled_loop(advance, x0, control, channels, sample_time=sample_time,
                                duration=duration, input_limit=torque_limit, seed=seed,
@@ -514,7 +533,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
 def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0: np.ndarray,
                           channels: list, check: Callable[[float, np.ndarray, np.ndarray], None],
                           *, sample_time: float, duration: float, torque_limit: float,
-                          seed: int, rtol: float, atol: float, max_curvature: float
+                          seed: int, rtol: float, atol: float, max_curvature: float,
+                          integrator: str, substeps: int, refresh_angle: float
                           ) -> SampledDataResult:
     """The NOC-LQG loop in one compiled call (:func:`simulate_noc_lqg_compiled`), the same
     divergence messages as the plain loop (``check`` on the state where it stopped)."""
@@ -526,7 +546,8 @@ def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0:
                                          sample_time=sample_time, duration=duration,
                                          input_limit=torque_limit, rtol=rtol, atol=atol,
                                          seed=seed, state_limit=math.inf,
-                                         elastic_limit=max_curvature)
+                                         elastic_limit=max_curvature, integrator=integrator,
+                                         substeps=substeps, refresh_angle=refresh_angle)
     except SimulationError as error:
         if getattr(error, "status", None) == STATE_LIMIT:
             check(error.time, error.state, np.array([error.input]))
@@ -595,4 +616,5 @@ def run_from_config(config: dict, *, controller: str | None = None,
         pid_inertia=ctl["pid_inertia"],
         pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
         seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
-        max_curvature=sim["divergence_curvature"], backend=sim["backend"])
+        max_curvature=sim["divergence_curvature"], backend=sim["backend"],
+        integrator=sim["integrator"], substeps=sim["substeps"], refresh_angle=sim["refresh_angle"])

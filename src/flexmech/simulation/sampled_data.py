@@ -14,6 +14,7 @@ stops with a :class:`~flexmech.errors.SimulationError` naming the time and the q
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -24,6 +25,11 @@ from scipy.integrate import solve_ivp
 
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.simulation.sensors import Sensor, measure_all
+
+#: Plant integrators of the compiled loops (:mod:`flexmech.simulation.compiled_loop`): the
+#: adaptive DOPRI5 at ``rtol``/``atol`` (:func:`~flexmech.simulation.integrators.dopri5`) or the
+#: fixed-step exponential ETDRK4 (:mod:`flexmech.simulation.exponential`).
+INTEGRATORS = ("dopri5", "etdrk4")
 
 
 class Controller(Protocol):
@@ -107,6 +113,23 @@ def timing_problems(sample_time: float, duration: float) -> list[str]:
     if not np.isfinite(duration) or duration <= 0:
         problems.append(field_error("duration", "must be a positive number of seconds",
                                     duration))
+    return problems
+
+
+def integrator_problems(integrator: str, substeps: int, refresh_angle: float) -> list[str]:
+    """The problems with the compiled loops' integrator options (empty if none)."""
+    problems = []
+    if integrator not in INTEGRATORS:
+        problems.append(field_error("simulation.integrator", f"must be one of {INTEGRATORS}",
+                                    integrator))
+    if not (isinstance(substeps, (int, np.integer)) and not isinstance(substeps, bool)
+            and substeps >= 1):
+        problems.append(field_error("simulation.substeps", "must be a positive integer",
+                                    substeps, "1 (one ETDRK4 step a sample) or more"))
+    if not (isinstance(refresh_angle, (int, float)) and not isinstance(refresh_angle, bool)
+            and math.isfinite(refresh_angle) and refresh_angle >= 0):
+        problems.append(field_error("simulation.refresh_angle", "must be a number >= 0 [rad]",
+                                    refresh_angle, "0.05"))
     return problems
 
 

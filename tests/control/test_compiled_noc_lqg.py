@@ -81,9 +81,10 @@ def test_crank_column_of_the_noc(model):
             assert np.all(N[starts[i] + 3:starts[i + 1], 0] == 0.0)   # curvature rows
 
 
-@pytest.mark.parametrize("estimator", ["nonlinear", "linear"])
-def test_compiled_step_matches_the_plain_step(model, estimator):
-    controller = _design(model, estimator=estimator)
+@pytest.mark.parametrize("estimator, predictor", [("nonlinear", "rk4"), ("nonlinear", "etdrk4"),
+                                                  ("linear", "rk4")])
+def test_compiled_step_matches_the_plain_step(model, estimator, predictor):
+    controller = _design(model, estimator=estimator, predictor=predictor)
     fast = compile_controller(controller)
     r = model.num_dof
     rng = np.random.default_rng(7)

@@ -60,7 +60,7 @@ def test_failure_names_the_interval():
                                  duration=0.1)
 
 
-def _noc_lqg_setup():
+def _noc_lqg_setup(options=None):
     """3-node links (fast design), encoder + tachometer + two midspan gauges with noise, offset
     and gain error: every branch of the sensor model and the noise order are exercised."""
     import math
@@ -85,26 +85,26 @@ def _noc_lqg_setup():
         warnings.simplefilter("ignore", SamplingWarning)
         controller = design_noc_lqg(model, CrankSpeedReference(2.4166, "spin-up", 0.4), C,
                                     np.array([quantum / math.sqrt(12), 0.01, 2e-4, 2e-4]),
-                                    sample_time=0.005, options=NocLqgOptions(schedule_points=12),
+                                    sample_time=0.005,
+                                    options=options or NocLqgOptions(schedule_points=12),
                                     input_limit=0.4)
     x0 = np.zeros(n)
     return model, sensors, controller, x0
 
 
-@pytest.mark.parametrize("estimator", ["nonlinear", "linear"])
-def test_compiled_noc_lqg_loop_matches_the_python_controller(estimator):
+@pytest.mark.parametrize("estimator, predictor", [("nonlinear", "rk4"), ("nonlinear", "etdrk4"),
+                                                  ("linear", "rk4")])
+def test_compiled_noc_lqg_loop_matches_the_python_controller(estimator, predictor):
     """The whole loop compiled against the same compiled plant driven by the plain Python
     controller (:class:`NocLqgController`) in the reference loop, same seed: the same noise
     samples, quantization and saturation, and the same integrator, so they differ only by the
     controllers' round-off (~1e-13) carried through the loop over 0.5 s: 1e-8 of each state's peak."""
-    from dataclasses import replace
-
     from flexmech.control.compiled_noc_lqg import compile_controller
     from flexmech.control.noc_lqg import NocLqgOptions
     from flexmech.simulation.compiled_loop import simulate_noc_lqg_compiled
 
-    model, sensors, controller, x0 = _noc_lqg_setup()
-    controller = replace(controller, options=NocLqgOptions(schedule_points=12, estimator=estimator))
+    options = NocLqgOptions(schedule_points=12, estimator=estimator, predictor=predictor)
+    model, sensors, controller, x0 = _noc_lqg_setup(options)
     plant = compile_model(model)
     common = dict(sample_time=0.005, duration=0.5, input_limit=0.4, rtol=1e-8, atol=1e-11, seed=3)
     plain = simulate_fourbar_sampled(plant, x0, controller, sensors, **common)

@@ -188,3 +188,41 @@ def test_integrator_options_are_checked():
         run_from_config(_loop_config("etdrk4", extra=['simulation.backend="plain"']))
     with pytest.raises(ConfigError, match="simulation.substeps"):
         run_from_config(_loop_config("etdrk4", 0))
+
+
+def test_compiled_operators_match_scipy_expm_of_the_whole_splitting():
+    """:func:`exponential.refresh` (modes, 2x2 squaring) against
+    :func:`flexmech.control.sampling.etdrk4_operators` (SciPy's expm of the (4n, 4n) block of
+    the full ``A``): undamped links, so the modal splitting is ``A`` itself."""
+    from flexmech.control.noc_lqg import linear_model
+    from flexmech.control.sampling import etdrk4_operators
+
+    plant = _plant(5)
+    n = 2 * plant.num_dof
+    for angle in (0.0, 1.3, 4.0):
+        x = np.zeros(n)
+        x[0] = angle
+        ops, _ = exponential.workspace(n)
+        assert exponential.refresh(x, SAMPLE, plant.data, ops) == 0
+        A, _ = linear_model(plant.model, angle)
+        ref = etdrk4_operators(A, SAMPLE)
+        for k in range(exponential.NUM_OPERATORS):
+            scale = np.max(np.abs(ref[k]))
+            assert np.max(np.abs(ops[k] - ref[k])) <= 1e-9 * scale, k
+
+
+def test_numpy_step_matches_the_compiled_step():
+    from flexmech.control.sampling import etdrk4_step
+
+    plant = _plant(3)
+    n = 2 * plant.num_dof
+    x = np.zeros(n)
+    x[0], x[n // 2] = 0.4, 2.0
+    x[1:n // 2] = 1e-3
+    ops, scratch = exponential.workspace(n)
+    assert exponential.refresh(x, SAMPLE, plant.data, ops) == 0
+    plain = etdrk4_step(lambda z: plant.model.torque_dynamics(0.0, z, 0.3), x, ops)
+    fast = x.copy()
+    assert exponential.etdrk4(fast, 1, 0.3, plant.data, ops, scratch,
+                              np.zeros(2, dtype=np.int64)) == 0
+    np.testing.assert_allclose(fast, plain, rtol=1e-11, atol=1e-13)

@@ -14,8 +14,10 @@ as a Numba kernel over the controller's precomputed arrays and the four-bar kern
    ``N_r`` when the estimate leaves the closable range;
 4. ``u = tau_ff - K (xhat - x_r)`` (eq. 6.22), the clipped torque fed to the predictor;
 5. the Euler-form Kalman predictor: ``"nonlinear"`` integrates the coupled equations over the
-   sample with classical RK4 (``predictor_substeps`` steps, the compiled ``torque_rhs``), or
-   ``"linear"``, the thesis' eq. (6.10) on the deviation.
+   sample with classical RK4 (``predictor_substeps`` steps, the compiled ``torque_rhs``) or
+   one ETDRK4 step (:func:`flexmech.simulation.exponential.etdrk4` with the design-time
+   operators of the nearest scheduling angle), or ``"linear"``, the thesis' eq. (6.10) on
+   the deviation.
 
 :class:`CompiledNocLqg` wraps it in the controller protocol of the sampled-data loop
 (``reset``, ``step``); :func:`flexmech.simulation.compiled_loop.simulate_noc_lqg_compiled`
@@ -38,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
+from flexmech.control.noc_lqg import ESTIMATORS, PREDICTORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
@@ -49,6 +51,7 @@ from flexmech.mechanisms.fourbar.compiled import (
     rigid_motion_forces,
     torque_rhs,
 )
+from flexmech.simulation.exponential import etdrk4
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).
@@ -117,13 +120,19 @@ def compile_controller(controller: NocLqgController,
     n = controller.num_states
     p = controller.C.shape[0]
     ints = np.array([controller.angles.size, controller.predictor_substeps,
-                     ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
+                     ESTIMATORS.index(controller.options.estimator),
+                     PREDICTORS.index(controller.options.predictor)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
     work = np.zeros((13, max(n, p, 9)))
     mass = np.zeros((n // 2, n // 2))
+    operators = controller.predictor_operators
+    if operators is None:
+        operators = np.zeros((1, 7, n, n))
+    etd_scratch = np.zeros((9, n))
     data = (ints, floats, np.ascontiguousarray(controller.A_e), np.ascontiguousarray(controller.E_e),
             np.ascontiguousarray(controller.B), np.ascontiguousarray(controller.K),
-            np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass)
+            np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass,
+            np.ascontiguousarray(operators), etd_scratch, np.zeros(2, dtype=np.int64))
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
 
 
@@ -203,7 +212,8 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         for b in range(n):
             acc_y -= C[a, b] * xhat[b]
         innovation[a] = acc_y
-    if not linear and _rk4(xhat, applied, T, substeps, plant, work, xhat_next) == 0:
+    if not linear and _predict(xhat, applied, T, substeps, plant, ctrl, i if wj < 0.5 else j,
+                               xhat_next) == 0:
         _matvec_add(H[i], innovation, T * wi, xhat_next)
         _matvec_add(H[j], innovation, T * wj, xhat_next)
         return 0, u
@@ -245,6 +255,17 @@ def _reference_phi(work, angle, rate, r):
     phi[0] = angle
     v[0] = rate
     return phi, v
+
+
+@njit(cache=True, no_cpython_wrapper=True, inline="always")
+def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
+    """The nonlinear predictor's ``x(T)`` into ``out``: RK4 (:func:`_rk4`) or one ETDRK4 step
+    with the operators of the scheduling angle ``nearest`` (``ctrl[0][3]`` selects). Status."""
+    if ctrl[0][3] == 1:
+        for a in range(x0.size):
+            out[a] = x0[a]
+        return etdrk4(out, 1, torque, plant, ctrl[10][nearest], ctrl[11], ctrl[12])
+    return _rk4(x0, torque, T, steps, plant, ctrl[8], out)
 
 
 @njit(cache=True, no_cpython_wrapper=True, inline="always")

@@ -166,7 +166,7 @@ from flexmech.control.digital import (
     digital_lqr,
     resonances,
 )
-from flexmech.control.sampling import zoh
+from flexmech.control.sampling import etdrk4_operators, etdrk4_step, zoh
 from flexmech.errors import ConfigError, DesignError, field_error
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import configuration
@@ -176,6 +176,10 @@ from flexmech.mechanisms.fourbar.noc import noc
 CrankReference = Callable[[float], tuple[float, float, float]]
 
 ESTIMATORS = ("nonlinear", "linear")
+#: How the nonlinear estimator integrates the coupled equations over a sample: classical RK4
+#: with ``h w_max <= 0.5`` substeps, or one ETDRK4 step (exponential: the design model's linear
+#: elastic part exactly, :func:`flexmech.control.sampling.etdrk4_operators`).
+PREDICTORS = ("rk4", "etdrk4")
 
 
 @dataclass(frozen=True)
@@ -221,6 +225,12 @@ class NocLqgOptions:
         How the Kalman predictor propagates the estimate between samples (module notes):
         ``"nonlinear"`` (default) with the coupled equations themselves and the scheduled
         Euler-form gain, ``"linear"`` with the linearized deviation model (the thesis).
+    predictor : {"rk4", "etdrk4"}
+        The nonlinear estimator's integrator over a sample (:data:`PREDICTORS`): ``"rk4"``
+        (default), classical RK4 in ``ceil(w_max T / 0.5)`` substeps (10 at 200 Hz on 5-node
+        links: 40 evaluations of the coupled equations); ``"etdrk4"``, one exponential step
+        (4 evaluations) with the splitting ``A`` of the design model at the scheduling angle
+        nearest the reference, whose operators are computed once at design time.
     """
 
     max_angle_error: float = 0.005
@@ -232,6 +242,7 @@ class NocLqgOptions:
     elastic_noise: float = 1e-4
     schedule_points: int = 36
     estimator: str = "nonlinear"
+    predictor: str = "rk4"
 
     def __post_init__(self) -> None:
         problems = []
@@ -252,6 +263,9 @@ class NocLqgOptions:
         if self.estimator not in ESTIMATORS:
             problems.append(field_error("controller.estimator",
                                         f"must be one of {ESTIMATORS}", self.estimator))
+        if self.predictor not in PREDICTORS:
+            problems.append(field_error("controller.predictor",
+                                        f"must be one of {PREDICTORS}", self.predictor))
         if problems:
             raise ConfigError(problems)
 
@@ -284,6 +298,11 @@ class NocLqgController:
         Actuator limit [N m] used to clip the torque fed to the estimator.
     initial_estimate : (n,) array or None
         ``xhat_0``; ``None``: at rest, undeformed, at the reference's initial angle.
+    predictor_substeps : int
+        RK4 substeps of the nonlinear predictor (``options.predictor = "rk4"``).
+    predictor_operators : (S, 7, n, n) array or None
+        ETDRK4 operators of ``A`` at each scheduling angle for the step ``sample_time``
+        (``options.predictor = "etdrk4"``; :func:`flexmech.control.sampling.etdrk4_operators`).
     """
 
     model: FourBarModel
@@ -301,6 +320,7 @@ class NocLqgController:
     initial_estimate: np.ndarray | None = None
     open_loop_resonances: np.ndarray = field(default_factory=lambda: np.zeros(0))
     predictor_substeps: int = 1
+    predictor_operators: np.ndarray | None = None
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -359,14 +379,29 @@ class NocLqgController:
         drift[r:] = accel - vdot
         return w_ref, torque_ref, drift
 
+    def nearest_schedule_index(self, angle: float) -> int:
+        """The scheduling angle nearest ``angle`` (periodically)."""
+        S = self.angles.size
+        if S == 1:
+            return 0
+        position = (angle % (2 * math.pi)) / (2 * math.pi) * S
+        i = int(position) % S
+        return i if position - int(position) < 0.5 else (i + 1) % S
+
     def _propagate(self, t: float, x: np.ndarray, torque: float) -> np.ndarray:
-        """``x(t + T)`` of the coupled equations under the held torque: classical RK4 with
-        ``predictor_substeps`` steps (each step ``h`` has ``h w_max <= 0.5`` for the highest
-        resonance of the design model: RK4's ``|R(i y)| ~ 1 - y^6 / 144``, an amplitude error
-        of ~1e-4 and a phase error of ~2.4e-4 rad per step at ``y = 0.5``)."""
+        """``x(t + T)`` of the coupled equations under the held torque.
+
+        ``options.predictor = "rk4"``: classical RK4 with ``predictor_substeps`` steps (each
+        step ``h`` has ``h w_max <= 0.5`` for the highest resonance of the design model: RK4's
+        ``|R(i y)| ~ 1 - y^6 / 144``, an amplitude error of ~1e-4 and a phase error of
+        ~2.4e-4 rad per step at ``y = 0.5``). ``"etdrk4"``: one ETDRK4 step with the design
+        model's ``A`` at the scheduling angle nearest the reference at ``t``."""
+        f = self.model.torque_dynamics
+        if self.options.predictor == "etdrk4":
+            ops = self.predictor_operators[self.nearest_schedule_index(self.reference(t)[0])]
+            return etdrk4_step(lambda z: f(t, z, torque), x, ops)
         steps = self.predictor_substeps
         h = self.sample_time / steps
-        f = self.model.torque_dynamics
         for _ in range(steps):
             k1 = f(t, x, torque)
             k2 = f(t, x + 0.5 * h * k1, torque)
@@ -503,6 +538,8 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
     Hs = np.zeros((S, n, C.shape[0]))
     slow = []
     found = np.zeros(0)
+    nonlinear_etd = options.estimator == "nonlinear" and options.predictor == "etdrk4"
+    operators = np.zeros((S, 7, n, n)) if nonlinear_etd else None
     for s, angle in enumerate(angles):
         A, B = linear_model(model, float(angle))
         G = np.zeros((n, 1 + ne))
@@ -530,6 +567,8 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
             raise DesignError(f"{where}: {exc}") from None
         plant = zoh(A, np.eye(n), sample_time)
         A_e[s], E_e[s] = plant.A_e, plant.B_e
+        if operators is not None:
+            operators[s] = etdrk4_operators(A, sample_time)
         Bs[s], Ks[s], Hs[s] = B, K, H
     if slow:
         limit = math.pi / found.max()            # nyquist_sample_time over all the angles
@@ -540,7 +579,7 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
     w_max = float(found.max()) if found.size else 0.0
     substeps = max(1, math.ceil(w_max * sample_time / 0.5))
     return NocLqgController(model=model, reference=reference, sample_time=float(sample_time),
-                            predictor_substeps=substeps,
+                            predictor_substeps=substeps, predictor_operators=operators,
                             angles=angles, A_e=A_e, E_e=E_e, B=Bs, K=Ks, H=Hs, C=C,
                             options=options, input_limit=float(input_limit),
                             initial_estimate=initial_estimate, open_loop_resonances=found)

@@ -131,6 +131,52 @@ def zoh(A: np.ndarray, B: np.ndarray, T: float) -> SampledPlant:
     return SampledPlant(T=T, A_q=A_q, B_q=T * B_e, A_e=A_e, B_e=B_e)
 
 
+#: Layout of :func:`etdrk4_operators` (and of :func:`flexmech.simulation.exponential.refresh`).
+ETDRK4_OPERATORS = ("A", "exp(hA/2)", "h/2 phi1(hA/2)", "exp(hA)", "F1", "F2", "F3")
+
+
+def etdrk4_operators(A: np.ndarray, h: float) -> np.ndarray:
+    """The operators of one ETDRK4 step of size ``h`` for ``x_dot = A x + g(x)`` (Cox and
+    Matthews 2002, eqs. 26-29), stacked ``(7, n, n)`` as :data:`ETDRK4_OPERATORS`:
+    ``A``, ``e^{hA/2}``, ``h/2 phi_1(hA/2)``, ``e^{hA}`` and the weights
+    ``F1 = h (phi_1 - 3 phi_2 + 4 phi_3)``, ``F2 = h (phi_2 - 2 phi_3)``,
+    ``F3 = h (4 phi_3 - phi_2)`` at ``hA``, with ``phi_k(z) = sum_j z^j / (j + k)!``.
+
+    One matrix exponential of the (4n, 4n) block ``[[tA, tI, 0, 0], [0, 0, tI, 0],
+    [0, 0, 0, tI], 0]`` at ``t = h/2`` has the first block row ``[e^{tA}, t phi_1, t^2 phi_2,
+    t^3 phi_3](tA)`` (Higham, *Functions of Matrices*, Thm. 10.40, as :func:`zoh` uses Van Loan's
+    two-block case); its square is the same at ``t = h``.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    t = 0.5 * h
+    block = np.zeros((4 * n, 4 * n))
+    block[:n, :n] = t * A
+    for k in range(3):
+        block[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = t * np.eye(n)
+    half = scipy.linalg.expm(block)
+    full = half @ half
+    p1, p2, p3 = (full[:n, k * n:(k + 1) * n] / h ** (k - 1) for k in (1, 2, 3))
+    return np.array([A, half[:n, :n], half[:n, n:2 * n], full[:n, :n],
+                     p1 - 3 * p2 + 4 * p3, p2 - 2 * p3, 4 * p3 - p2])
+
+
+def etdrk4_step(f, x: np.ndarray, ops: np.ndarray) -> np.ndarray:
+    """One ETDRK4 step (Cox and Matthews 2002, eqs. 26-29) of ``x_dot = f(x)`` with the splitting
+    ``f(x) = A x + g(x)`` of ``ops`` (:func:`etdrk4_operators`): four evaluations of ``f``."""
+    A, E2, P1h, E, F1, F2, F3 = ops
+    g = lambda z: f(z) - A @ z
+    Nu = g(x)
+    E2x = E2 @ x
+    a = E2x + P1h @ Nu
+    Na = g(a)
+    b = E2x + P1h @ Na
+    Nb = g(b)
+    c = E2 @ a + P1h @ (2 * Nb - Nu)
+    Nc = g(c)
+    return E @ x + F1 @ Nu + 2 * F2 @ (Na + Nb) + F3 @ Nc
+
+
 @dataclass(frozen=True)
 class DiscreteCost:
     """Discrete equivalent of ``int_0^T (x^T Q_c x + u^T R_c u) dt`` over one ZOH interval.

@@ -38,8 +38,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from flexmech._kernels import kernel
 from flexmech.control.noc_lqg import ESTIMATORS, PREDICTORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
@@ -136,7 +136,7 @@ def compile_controller(controller: NocLqgController,
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _matvec_add(A, x, scale, out):
     """``out += scale * A @ x``."""
     for a in range(A.shape[0]):
@@ -146,7 +146,7 @@ def _matvec_add(A, x, scale, out):
         out[a] += scale * acc
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
     receives the predicted estimate.
@@ -245,7 +245,7 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     return 0, u
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _reference_phi(work, angle, rate, r):
     """``(phi_r, v_r)``: the undeformed reference configuration and speeds, in scratch rows."""
     phi, v = work[6, :r], work[7, :r]
@@ -257,7 +257,7 @@ def _reference_phi(work, angle, rate, r):
     return phi, v
 
 
-@njit(cache=True, no_cpython_wrapper=True, inline="always")
+@kernel(no_cpython_wrapper=True, inline="always")
 def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     """The nonlinear predictor's ``x(T)`` into ``out``: RK4 (:func:`_rk4`) or one ETDRK4 step
     with the operators of the scheduling angle ``nearest`` (``ctrl[0][3]`` selects). Status."""
@@ -268,7 +268,7 @@ def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     return _rk4(x0, torque, T, steps, plant, ctrl[8], out)
 
 
-@njit(cache=True, no_cpython_wrapper=True, inline="always")
+@kernel(no_cpython_wrapper=True, inline="always")
 def _rk4(x0, torque, T, steps, plant, work, out):
     """``x(T)`` of the coupled equations under a held torque by classical RK4 (the plain
     ``NocLqgController._propagate``) into ``out``; the RHS status (non-zero: cannot close)."""

@@ -247,7 +247,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                              sample_time, int(stats[0]), wall, saturated / max(steps, 1))
 
 
-@njit(cache=True)
+@njit(cache=True)   # not a kernel: exponential.refresh allocates
 def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
                   estimates, work, scratch, stats, integrator, substeps, refresh_angle, ops,

@@ -38,6 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
+from flexmech._kernels import kernel
 from flexmech.mechanisms.fourbar.compiled import (
     SINGULAR,
     cholesky_solve,
@@ -56,7 +57,7 @@ def workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((NUM_OPERATORS, n, n)), np.zeros((9, n))
 
 
-@njit(cache=True)
+@kernel
 def _mat2(A, B, out):
     """``out = A B`` for 2x2 arrays (``out`` may not alias ``A`` or ``B``)."""
     out[0, 0] = A[0, 0] * B[0, 0] + A[0, 1] * B[1, 0]
@@ -198,7 +199,7 @@ def refresh(x, h, plant, ops):
     return 0
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _remainder(x, torque, plant, A, out, fx):
     """``g(x) = f(x) - A x`` into ``out`` (``fx`` scratch). Returns the RHS status."""
     status = torque_rhs(x, torque, plant, fx)
@@ -211,7 +212,7 @@ def _remainder(x, torque, plant, A, out, fx):
     return status
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _matvec_add(M, v, out, scale, accumulate):
     """``out = (out if accumulate else 0) + scale M v``."""
     n = v.size
@@ -222,7 +223,7 @@ def _matvec_add(M, v, out, scale, accumulate):
         out[i] = (out[i] if accumulate else 0.0) + scale * acc
 
 
-@njit(cache=True)
+@kernel
 def etdrk4(x, steps, torque, plant, ops, scratch, stats):
     """``steps`` ETDRK4 steps of the size ``ops`` was made for (:func:`refresh`), in place on
     ``x``, under the held crank ``torque`` [N m]. ``stats[0]`` counts RHS evaluations and

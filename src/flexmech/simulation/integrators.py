@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from flexmech._kernels import kernel
 from flexmech.mechanisms.fourbar.compiled import prescribed_rhs, torque_rhs
 from flexmech.mechanisms.spinning_beam import spin_up
 
@@ -122,7 +123,7 @@ def _call_overload(rhs, t, x, u, data, out):
     return lambda rhs, t, x, u, data, out: rhs(x, u, data, out)
 
 
-@njit(cache=True)
+@kernel
 def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000):
     """Integrate ``x_dot = rhs(x, u, data)`` from ``t0`` to ``t1`` in place.
 

@@ -2,8 +2,9 @@
 
 Same equations as :mod:`flexmech.mechanisms.fourbar.dynamics` (eqs. 4.46-4.67), the per-link
 terms of :mod:`flexmech.mechanisms.links` (Tables 4.1-4.2) and the NOC of
-:mod:`flexmech.mechanisms.fourbar.noc` (eqs. 3.70-3.80), written as ``@njit(cache=True)``
-kernels over arrays extracted once from a :class:`FourBarModel` by :func:`compile_model`.
+:mod:`flexmech.mechanisms.fourbar.noc` (eqs. 3.70-3.80), written as kernels
+(:func:`flexmech._kernels.kernel`: ``njit``, cached, without reference counting) over arrays
+extracted once from a :class:`FourBarModel` by :func:`compile_model`.
 ``tests/mechanisms/fourbar/test_compiled.py`` checks them against the plain path entry by entry.
 
 What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 6, B5):
@@ -50,8 +51,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from flexmech._kernels import kernel
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -149,19 +150,19 @@ def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(offset), meta
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _w1(ws, meta, j):
     o = meta[j, 0]
     return ws[o:o + meta[j, 1]]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _w2(ws, meta, j):
     o, a, b = meta[j, 0], meta[j, 1], meta[j, 2]
     return ws[o:o + a * b].reshape((a, b))
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _w3(ws, meta, j):
     o, a, b, c = meta[j, 0], meta[j, 1], meta[j, 2], meta[j, 3]
     return ws[o:o + a * b * c].reshape((a, b, c))
@@ -191,11 +192,13 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     Notes
     -----
     ``data`` holds, in order: ``ints = [r, branch, nq0, nq1, nq2, K0, K1, K2, short0, short1,
-    short2, structured]``; ``floats = [a1, a2, a3, a4, mass0, mass1, mass2]``; per-link arrays
-    padded to the largest link (``quad_x (3, K)``, ``quad_w (3, K)``, ``Phi (3, K, nq)``,
-    ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``, ``int_Phi (3, nq)``, ``Omega``, ``Lambda``
-    (zeroed without damping), ``Upsilon`` and ``tip (3, nq)`` of the link ends); and the inverse
-    of the constant ``G`` of the Woodbury solve (``(r, r)``, zeros when unused).
+    short2, structured]``; ``floats = [a1, a2, a3, a4, mass0, mass1, mass2, sum w x (3),
+    sum w x^2 (3)]``; per-link arrays padded to the largest link (``quad_x (3, K)``,
+    ``quad_w (3, K)``, ``Phi (3, K, nq)``, ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``,
+    ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
+    ``tip (3, nq)`` of the link ends); the inverse of the constant ``G`` of the Woodbury solve
+    (``(r, r)``, zeros when unused); the workspace and its layout; ``x_Phi (3, nq)`` =
+    ``sum w x Phi``.
     """
     fourbar = model.fourbar
     links = model.links
@@ -253,9 +256,13 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     ints = np.array([r, fourbar.branch, *nq, *K, *(int(s) for s in short), int(structured)],
                     dtype=np.int64)
     floats = np.array([fourbar.ground_length, *(spec.length for spec in fourbar.links),
-                       *(q.mass for q in quads)], dtype=float)
+                       *(q.mass for q in quads), *(q.w @ q.x for q in quads),
+                       *(q.w @ q.x ** 2 for q in quads)], dtype=float)
+    x_Phi = np.zeros((3, nq_max))
+    for i, quad in enumerate(quads):
+        x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
     data = (ints, floats, quad_x, quad_w, Phi, S, Gamma, int_Phi, Omega, Lambda, Ups, tip, Ginv,
-            *_workspace(r, nq_max))
+            *_workspace(r, nq_max), x_Phi)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -265,7 +272,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
 _PAIR_LINK = np.array([0, 1, 1, 1, 2])
 _PAIR_ROW = np.array([2, 0, 1, 2, 2])
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _end_r(i, q, off, n, short, length, Ups, tip, out):
     """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
     s = 0.0
@@ -283,7 +290,7 @@ def _end_r(i, q, off, n, short, length, Ups, tip, out):
     out[1] = u
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _kinematics(phi, data, theta, rr, R, p3):
     """Loop closure (eqs. 3.13-3.34): frame angles ``theta (3,)``, link ends ``rr (3, 2)``,
     rotations ``R (3, 2, 2)`` and the coupler origin ``p3 (2,)``. Returns a status."""
@@ -317,7 +324,7 @@ def _kinematics(phi, data, theta, rr, R, p3):
     return 0
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
     theta]`` of ``N`` for crank, coupler, rocker. Also ``J^-1 (2, 2)``, ``E R_i r_i (3, 2)``
@@ -379,7 +386,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     return 0
 
 
-@njit(cache=True, no_cpython_wrapper=True, inline="always")
+@kernel(no_cpython_wrapper=True, inline="always")
 def _configuration(phi, data):
     """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
     ``phi``, in the workspace: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``; the arrays are
@@ -393,7 +400,7 @@ def _configuration(phi, data):
     return status, theta, R, Dn, Jinv, ERr, rq_top
 
 
-@njit(cache=True)
+@kernel
 def noc_matrix(phi, data, N):
     """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
     ints = data[0]
@@ -415,16 +422,13 @@ def noc_matrix(phi, data, N):
     return 0
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
     ints = data[0]
     n = ints[2 + i]
-    Kp = ints[5 + i]
-    short = ints[8 + i] == 1
     mass = data[1][4 + i]
-    X, W, Phi, S = data[2], data[3], data[4], data[5]
     Gamma, int_Phi, Omega, Lambda = data[6], data[7], data[8], data[9]
     c, s = math.cos(theta_i), math.sin(theta_i)
     nz = 3 + n
@@ -432,6 +436,50 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         hi[a] = 0.0
         for b in range(nz):
             Mi[a, b] = 0.0
+    if ints[8 + i] == 1:
+        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
+                                                              Mi, hi)
+    else:
+        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_moments(i, n, omega, q, qd, off, data,
+                                                           Mi, hi)
+    Mi[0, 0] = mass
+    Mi[1, 1] = mass
+    Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
+    Mi[1, 2] = s * (-sum_wu) + c * sum_wxs
+    Mi[2, 2] = m22
+    for a in range(n):
+        top = Mi[0, 3 + a]                     # -(w @ Sq)_a, zero without shortening
+        Mi[0, 3 + a] = c * top - s * int_Phi[i, a]
+        Mi[1, 3 + a] = s * top + c * int_Phi[i, a]
+        for b in range(n):
+            Mi[3 + a, 3 + b] += Gamma[i, a, b]
+    for a in range(3):
+        for b in range(a + 1, nz):
+            Mi[b, a] = Mi[a, b]
+    for a in range(n):
+        for b in range(a + 1, n):
+            avg = 0.5 * (Mi[3 + a, 3 + b] + Mi[3 + b, 3 + a])
+            Mi[3 + a, 3 + b] = avg
+            Mi[3 + b, 3 + a] = avg
+    hi[0] = c * sg1 - s * sg2
+    hi[1] = s * sg1 + c * sg2
+    hi[2] = h2
+    for a in range(n):
+        acc = 0.0
+        for b in range(n):
+            acc += Omega[i, a, b] * q[off + b] + Lambda[i, a, b] * qd[off + b]
+        hi[3 + a] += acc
+
+
+@kernel(no_cpython_wrapper=True)
+def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
+    """The state-dependent sums of :func:`_link_terms` by the link's quadrature (any link; the
+    shortening ``s = q^T S(x) q / 2`` needs it). Fills ``Mi[2, 3:]``, ``hi[3:]`` and, with
+    shortening, ``Mi[0, 3:]`` (unrotated) and the ``S q`` part of ``Mi[3:, 3:]``; returns
+    ``(sum w u, sum w x_s, sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``."""
+    X, W, Phi, S = data[2], data[3], data[4], data[5]
+    Kp = data[0][5 + i]
+    short = data[0][8 + i] == 1
     sum_wu = 0.0
     sum_wxs = 0.0
     m22 = 0.0
@@ -482,39 +530,43 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
             for a in range(n):
                 Mi[2, 3 + a] += wu * Sq[a]
                 hi[3 + a] -= wg1 * Sq[a]
-                Mi[0, 3 + a] -= w * Sq[a]      # first row of int m B, rotated below
+                Mi[0, 3 + a] -= w * Sq[a]      # first row of int m B, rotated by the caller
                 for b in range(n):
                     Mi[3 + a, 3 + b] += w * Sq[a] * Sq[b]
-    Mi[0, 0] = mass
-    Mi[1, 1] = mass
-    Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
-    Mi[1, 2] = s * (-sum_wu) + c * sum_wxs
-    Mi[2, 2] = m22
-    for a in range(n):
-        top = Mi[0, 3 + a]                     # -(w @ Sq)_a, zero without shortening
-        Mi[0, 3 + a] = c * top - s * int_Phi[i, a]
-        Mi[1, 3 + a] = s * top + c * int_Phi[i, a]
-        for b in range(n):
-            Mi[3 + a, 3 + b] += Gamma[i, a, b]
-    for a in range(3):
-        for b in range(a + 1, nz):
-            Mi[b, a] = Mi[a, b]
-    for a in range(n):
-        for b in range(a + 1, n):
-            avg = 0.5 * (Mi[3 + a, 3 + b] + Mi[3 + b, 3 + a])
-            Mi[3 + a, 3 + b] = avg
-            Mi[3 + b, 3 + a] = avg
-    hi[0] = c * sg1 - s * sg2
-    hi[1] = s * sg1 + c * sg2
-    hi[2] = h2
-    for a in range(n):
-        acc = 0.0
-        for b in range(n):
-            acc += Omega[i, a, b] * q[off + b] + Lambda[i, a, b] * qd[off + b]
-        hi[3 + a] += acc
+    return sum_wu, sum_wxs, m22, sg1, sg2, h2
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
+def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
+    """:func:`_link_quadrature` for a link that does not shorten, from its constant moments
+    ``m1 = sum w x``, ``m2 = sum w x^2``, ``x_Phi = sum w x Phi``, ``int_Phi = sum w Phi`` and
+    ``Gamma = sum w Phi^T Phi``: with ``u = Phi q`` the sums of ``g1 = -w^2 x - 2 w u_dot`` and
+    ``g2 = -w^2 u`` are ``sum w g1 = -w^2 m1 - 2 w int_Phi q_dot``,
+    ``sum w g2 = -w^2 int_Phi q``, ``sum w (g2 x - g1 u) = 2 w q_dot^T Gamma q`` (the ``w^2``
+    terms cancel), ``sum w g2 Phi = -w^2 Gamma q`` and ``sum w (x^2 + u^2) = m2 + q^T Gamma q``:
+    ``O(nq^2)`` instead of ``O(K nq)`` (the same numbers to round-off)."""
+    floats, Gamma, int_Phi, x_Phi = data[1], data[6], data[7], data[15]
+    m1, m2 = floats[7 + i], floats[10 + i]
+    om2 = omega * omega
+    sum_wu = 0.0
+    sum_wud = 0.0
+    qGq = 0.0
+    qdGq = 0.0
+    for a in range(n):
+        Gq = 0.0
+        for b in range(n):
+            Gq += Gamma[i, a, b] * q[off + b]
+        sum_wu += int_Phi[i, a] * q[off + a]
+        sum_wud += int_Phi[i, a] * qd[off + a]
+        qGq += q[off + a] * Gq
+        qdGq += qd[off + a] * Gq
+        Mi[2, 3 + a] = x_Phi[i, a]
+        hi[3 + a] = -om2 * Gq
+    return (sum_wu, m1, m2 + qGq, -om2 * m1 - 2.0 * omega * sum_wud, -om2 * sum_wu,
+            2.0 * omega * qdGq)
+
+
+@kernel(no_cpython_wrapper=True)
 def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
     and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
@@ -571,7 +623,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
 
@@ -664,14 +716,14 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     return 0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
     empty = _w2(data[13], data[14], 26)
     return _assemble(phi, v, data, mass_out, rhs_out, empty, empty)
 
 
-@njit(cache=True)
+@kernel
 def cholesky_solve(A, b, n, out):
     """Solve ``A out = b`` for SPD ``A`` (leading ``n x n``) by Cholesky; ``A`` is overwritten
     by its factor. Returns False if ``A`` is not positive definite."""
@@ -701,7 +753,7 @@ def cholesky_solve(A, b, n, out):
     return True
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _lu_solve_small(A, b, n):
     """Gaussian elimination with partial pivoting on the small Woodbury capacitance; ``b``
     (n, m) is overwritten by the solution."""
@@ -732,7 +784,7 @@ def _lu_solve_small(A, b, n):
             b[k, j] = s / A[k, k]
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _apply_Ginv(data, x, out):
     """``G^-1 x`` with the block-diagonal ``G^-1`` of the structured solve (O(sum nq^2))."""
     ints, Ginv = data[0], data[12]
@@ -748,7 +800,7 @@ def _apply_Ginv(data, x, out):
         off += n
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True)
 def _structured_solve(data, Lcols, Mdd_all, b, out):
     """Solve ``M'' out = b`` with ``M'' = G + L C L^T`` by the Woodbury identity.
 
@@ -805,7 +857,7 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
         out[e] = acc
 
 
-@njit(cache=True)
+@kernel
 def accelerations(phi, v, torque, data, out):
     """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status."""
     ints = data[0]
@@ -830,7 +882,7 @@ def accelerations(phi, v, torque, data, out):
     return 0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
     r = data[0][0]
@@ -844,7 +896,7 @@ def torque_rhs(x, torque, data, out):
     return status
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
@@ -879,7 +931,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
     return 0, torque
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
@@ -892,7 +944,7 @@ def noc_crank_column(phi, data, col):
     return 0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def rigid_motion_forces(theta2, rate, acc, data, w_dense):
     """Decoupled forces ``w = M(Z) Z_ddot + h(Z, Z_dot)`` (eq. 4.46, ``f = 0``) of the rigid-body
     motion ``(theta2, rate, acc)`` with undeformed links, on the dense rows: ``w_dense (3, 3)`` =

@@ -51,7 +51,7 @@ from flexmech.mechanisms.fourbar.compiled import (
     rigid_motion_forces,
     torque_rhs,
 )
-from flexmech.simulation.exponential import etdrk4
+from flexmech.simulation.exponential import etdrk4, table_index
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).
@@ -212,7 +212,7 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         for b in range(n):
             acc_y -= C[a, b] * xhat[b]
         innovation[a] = acc_y
-    if not linear and _predict(xhat, applied, T, substeps, plant, ctrl, i if wj < 0.5 else j,
+    if not linear and _predict(xhat, applied, T, substeps, plant, ctrl, table_index(angle, S),
                                xhat_next) == 0:
         _matvec_add(H[i], innovation, T * wi, xhat_next)
         _matvec_add(H[j], innovation, T * wj, xhat_next)
@@ -264,7 +264,7 @@ def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     if ctrl[0][3] == 1:
         for a in range(x0.size):
             out[a] = x0[a]
-        return etdrk4(out, 1, torque, plant, ctrl[10][nearest], ctrl[11], ctrl[12])
+        return etdrk4(out, np.int64(1), torque, plant, ctrl[10][nearest], ctrl[11], ctrl[12])
     return _rk4(x0, torque, T, steps, plant, ctrl[8], out)
 
 

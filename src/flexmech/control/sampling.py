@@ -131,7 +131,7 @@ def zoh(A: np.ndarray, B: np.ndarray, T: float) -> SampledPlant:
     return SampledPlant(T=T, A_q=A_q, B_q=T * B_e, A_e=A_e, B_e=B_e)
 
 
-#: Layout of :func:`etdrk4_operators` (and of :func:`flexmech.simulation.exponential.refresh`).
+#: Layout of :func:`etdrk4_operators` (the order :func:`flexmech.simulation.exponential.etdrk4` reads).
 ETDRK4_OPERATORS = ("A", "exp(hA/2)", "h/2 phi1(hA/2)", "exp(hA)", "F1", "F2", "F3")
 
 

@@ -24,8 +24,8 @@ import time as _time
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
+from flexmech._kernels import kernel
 from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
@@ -103,26 +103,25 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
 
 
 def etdrk4_advance(plant: CompiledFourBar, *, substeps: int = 1,
-                   refresh_angle: float = 0.05) -> Advance:
+                   operator_points: int = exponential.OPERATOR_POINTS) -> Advance:
     """Advance the torque-driven compiled four-bar over one sample by ``substeps`` ETDRK4 steps
-    (:mod:`flexmech.simulation.exponential`), refreshing the splitting every ``refresh_angle``
-    rad of crank rotation (and whenever the sample time changes)."""
-    n = 2 * plant.num_dof
-    ops, scratch = exponential.workspace(n)
-    memory = {"angle": math.inf, "h": 0.0, "stats": np.zeros(2, dtype=np.int64)}
+    (:mod:`flexmech.simulation.exponential`), with the operators of the crank angle nearest the
+    state's among ``operator_points`` (tabulated at the first call, again if the sample time
+    changes)."""
+    memory = {"h": 0.0, "table": None, "stats": np.zeros(2, dtype=np.int64),
+              "scratch": exponential.scratch(2 * plant.num_dof)}
 
     def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
         x = np.array(x, dtype=float)
         h = (t1 - t0) / substeps
-        if not (abs(x[0] - memory["angle"]) <= refresh_angle and h == memory["h"]):
-            status = exponential.refresh(x, h, plant.data, ops)
-            if status != 0:
-                raise SimulationError(f"the integrator failed at {t0:.4f} s: "
-                                      f"{status_message(status)}")
-            memory["angle"], memory["h"] = x[0], h
+        if memory["table"] is None or h != memory["h"]:
+            memory["table"] = exponential.operator_table(plant, h, operator_points)
+            memory["h"] = h
+        table = memory["table"]
+        ops = table[exponential.table_index(float(x[0]), table.shape[0])]
         before = int(memory["stats"][0])
-        status = exponential.etdrk4(x, substeps, float(u[0]), plant.data, ops, scratch,
-                                    memory["stats"])
+        status = exponential.etdrk4(x, substeps, float(u[0]), plant.data, ops,
+                                    memory["scratch"], memory["stats"])
         if status != 0:
             raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
                                   f"{status_message(status)}")
@@ -136,7 +135,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                               input_limit: float = np.inf, rtol: float = 1e-6, atol: float = 1e-9,
                               seed: int = 0, state_limit: float = 1e6,
                               elastic_limit: float = np.inf, integrator: str = "dopri5",
-                              substeps: int = 1, refresh_angle: float = 0.05
+                              substeps: int = 1,
+                              operator_points: int = exponential.OPERATOR_POINTS
                               ) -> SampledDataResult:
     """The whole NOC-LQG closed loop in one compiled call (module notes); the contract of
     :func:`simulate_fourbar_sampled`, with the controller compiled.
@@ -158,8 +158,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     integrator : {"dopri5", "etdrk4"}
         The plant integrator over a sample (:data:`INTEGRATORS`): DOPRI5 controls its error at
         ``rtol``/``atol``; ETDRK4 takes ``substeps`` fixed steps a sample (no error control;
-        ``rtol``/``atol`` unused) with its splitting refreshed every ``refresh_angle`` [rad] of
-        crank rotation (:mod:`flexmech.simulation.exponential` gives its accuracy).
+        ``rtol``/``atol`` unused) with its operators tabulated at ``operator_points`` crank
+        angles before the run (:mod:`flexmech.simulation.exponential` gives its accuracy).
 
     Raises
     ------
@@ -191,7 +191,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
             problems.append(field_error(f"sensors.{sensor.name}",
                                         "must be linear (made by linear_sensor) in the compiled loop",
                                         sensor.name, "use the plain loop for nonlinear sensors"))
-    problems += integrator_problems(integrator, substeps, refresh_angle)
+    problems += integrator_problems(integrator, substeps, operator_points)
     if problems:
         raise ConfigError(problems)
     steps = int(round(duration / sample_time))
@@ -204,6 +204,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     noisy = np.flatnonzero(std > 0)
     noise = np.zeros((steps, p))
     noise[:, noisy] = np.random.default_rng(seed).standard_normal((steps, noisy.size)) * std[noisy]
+    table = (exponential.operator_table(plant, sample_time / substeps, operator_points)
+             if integrator == "etdrk4" else np.zeros((1, 7, n, n)))
     x = np.array(x0, dtype=float)
     xhat = np.array(controller.reset(x), dtype=float)
     start = _time.perf_counter()
@@ -213,14 +215,13 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n))
     stats = np.zeros(4, dtype=np.int64)
-    ops, etd_scratch = exponential.workspace(n)
     status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
                               controller.data, plant.data, float(sample_time), float(input_limit),
                               float(rtol), float(atol), float(state_limit), float(elastic_limit),
                               states, measurements, inputs, estimates,
                               np.zeros((8, n)), np.zeros((2, max(n, p))), stats,
-                              INTEGRATORS.index(integrator), int(substeps), float(refresh_angle),
-                              ops, etd_scratch)
+                              INTEGRATORS.index(integrator), int(substeps), table,
+                              exponential.scratch(n))
     wall = _time.perf_counter() - start
     if status != 0:
         t = k * sample_time
@@ -247,20 +248,19 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                              sample_time, int(stats[0]), wall, saturated / max(steps, 1))
 
 
-@njit(cache=True)   # not a kernel: exponential.refresh allocates
+@kernel
 def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
-                  estimates, work, scratch, stats, integrator, substeps, refresh_angle, ops,
-                  etd_scratch):
+                  estimates, work, scratch, stats, integrator, substeps, table, etd_scratch):
     """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
     state where it stopped. ``stats``: ``[rhs evaluations, accepted, rejected steps,
-    saturated samples]``. ``integrator``: the index in :data:`INTEGRATORS`."""
+    saturated samples]``. ``integrator``: the index in :data:`INTEGRATORS`; ``table``: the
+    ETDRK4 operators (:func:`~flexmech.simulation.exponential.operator_table`)."""
     n = x.size
     r = n // 2
     p = rows.shape[0]
     y, xnext = scratch[0, :p], scratch[1, :n]
     h = 0.0
-    refreshed_at = 0.0                       # crank angle of the last ETDRK4 refresh
     for a in range(n):
         states[0, a] = x[a]
     for k in range(inputs.size):
@@ -287,11 +287,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
             estimates[k, a] = xhat[a]
             xhat[a] = xnext[a]
         if integrator == 1:
-            if k == 0 or not abs(x[0] - refreshed_at) <= refresh_angle:
-                status = exponential.refresh(x, T / substeps, plant, ops)
-                if status != 0:
-                    return status, k
-                refreshed_at = x[0]
+            ops = table[exponential.table_index(x[0], table.shape[0])]
             status = exponential.etdrk4(x, substeps, held, plant, ops, etd_scratch, stats)
         else:
             status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)

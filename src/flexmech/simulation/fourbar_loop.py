@@ -273,7 +273,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      pid_filter_cutoff_hz: float | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
                      max_curvature: float = 10.0, backend: str = "compiled",
-                     integrator: str = "dopri5", substeps: int = 1, refresh_angle: float = 0.05
+                     integrator: str = "dopri5", substeps: int = 1, operator_points: int = 72
                      ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
@@ -317,10 +317,10 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         (:func:`~flexmech.simulation.compiled_loop.simulate_noc_lqg_compiled`); the PID stays in
         Python. The controller, sensors and noise are the same as with ``"plain"``; the first
         compiled run in a fresh cache compiles the kernels (then cached on disk).
-    integrator, substeps, refresh_angle
+    integrator, substeps, operator_points
         The compiled backend's plant integrator (``"dopri5"`` at ``rtol``/``atol``, or the
-        exponential ``"etdrk4"`` with ``substeps`` fixed steps a sample and its splitting
-        refreshed every ``refresh_angle`` rad of crank rotation; see
+        exponential ``"etdrk4"`` with ``substeps`` fixed steps a sample and its operators
+        tabulated at ``operator_points`` crank angles; see
         :mod:`flexmech.simulation.exponential`). ``"etdrk4"`` needs ``backend="compiled"``.
 
     Raises
@@ -354,7 +354,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
             problems.append(field_error(name, "must be a positive number", value))
     if backend not in BACKENDS:
         problems.append(field_error("simulation.backend", f"must be one of {BACKENDS}", backend))
-    problems += integrator_problems(integrator, substeps, refresh_angle)
+    problems += integrator_problems(integrator, substeps, operator_points)
     if integrator == "etdrk4" and backend == "plain":
         problems.append(field_error("simulation.integrator", "must be \"dopri5\" with the plain "
                                     "backend (which integrates with solve_ivp's `method`)",
@@ -444,7 +444,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
 
         compiled_plant = compile_model(model)
-        compiled = (etdrk4_advance(compiled_plant, substeps=substeps, refresh_angle=refresh_angle)
+        compiled = (etdrk4_advance(compiled_plant, substeps=substeps, operator_points=operator_points)
                     if integrator == "etdrk4" else dopri5_advance(compiled_plant, rtol=rtol,
                                                                   atol=atol))
 
@@ -472,7 +472,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                                     sample_time=sample_time, duration=duration,
                                     torque_limit=torque_limit, seed=seed, rtol=rtol, atol=atol,
                                     max_curvature=max_curvature, integrator=integrator,
-                                    substeps=substeps, refresh_angle=refresh_angle)
+                                    substeps=substeps, operator_points=operator_points)
     else:
         run = run_sampled_loop(advance, x0, control, channels, sample_time=sample_time,
                                duration=duration, input_limit=torque_limit, seed=seed,
@@ -534,7 +534,7 @@ def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0:
                           channels: list, check: Callable[[float, np.ndarray, np.ndarray], None],
                           *, sample_time: float, duration: float, torque_limit: float,
                           seed: int, rtol: float, atol: float, max_curvature: float,
-                          integrator: str, substeps: int, refresh_angle: float
+                          integrator: str, substeps: int, operator_points: int
                           ) -> SampledDataResult:
     """The NOC-LQG loop in one compiled call (:func:`simulate_noc_lqg_compiled`), the same
     divergence messages as the plain loop (``check`` on the state where it stopped)."""
@@ -547,7 +547,7 @@ def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0:
                                          input_limit=torque_limit, rtol=rtol, atol=atol,
                                          seed=seed, state_limit=math.inf,
                                          elastic_limit=max_curvature, integrator=integrator,
-                                         substeps=substeps, refresh_angle=refresh_angle)
+                                         substeps=substeps, operator_points=operator_points)
     except SimulationError as error:
         if getattr(error, "status", None) == STATE_LIMIT:
             check(error.time, error.state, np.array([error.input]))
@@ -617,4 +617,4 @@ def run_from_config(config: dict, *, controller: str | None = None,
         pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
         seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
         max_curvature=sim["divergence_curvature"], backend=sim["backend"],
-        integrator=sim["integrator"], substeps=sim["substeps"], refresh_angle=sim["refresh_angle"])
+        integrator=sim["integrator"], substeps=sim["substeps"], operator_points=sim["operator_points"])

@@ -14,7 +14,6 @@ stops with a :class:`~flexmech.errors.SimulationError` naming the time and the q
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -116,7 +115,7 @@ def timing_problems(sample_time: float, duration: float) -> list[str]:
     return problems
 
 
-def integrator_problems(integrator: str, substeps: int, refresh_angle: float) -> list[str]:
+def integrator_problems(integrator: str, substeps: int, operator_points: int) -> list[str]:
     """The problems with the compiled loops' integrator options (empty if none)."""
     problems = []
     if integrator not in INTEGRATORS:
@@ -126,10 +125,10 @@ def integrator_problems(integrator: str, substeps: int, refresh_angle: float) ->
             and substeps >= 1):
         problems.append(field_error("simulation.substeps", "must be a positive integer",
                                     substeps, "1 (one ETDRK4 step a sample) or more"))
-    if not (isinstance(refresh_angle, (int, float)) and not isinstance(refresh_angle, bool)
-            and math.isfinite(refresh_angle) and refresh_angle >= 0):
-        problems.append(field_error("simulation.refresh_angle", "must be a number >= 0 [rad]",
-                                    refresh_angle, "0.05"))
+    if not (isinstance(operator_points, (int, np.integer)) and not isinstance(operator_points, bool)
+            and operator_points >= 1):
+        problems.append(field_error("simulation.operator_points", "must be a positive integer",
+                                    operator_points, "72 (every 5 degrees)"))
     return problems
 
 

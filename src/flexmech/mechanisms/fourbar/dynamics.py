@@ -238,16 +238,19 @@ class FourBarModel:
         return scipy.linalg.block_diag(*[link.damping for link in self.links])
 
     def linearized_jacobian(self, phi: np.ndarray, v: np.ndarray, *,
-                            prescribed: bool) -> np.ndarray:
+                            prescribed: bool, mass: np.ndarray | None = None) -> np.ndarray:
         """The stiff part of the state Jacobian, ``[[0, I], [-M''^-1 K'', -M''^-1 D'']]``
-        (the ``Phi`` of eq. 4.67 with ``C''`` reduced to the damping), for implicit integrators.
+        (the ``Phi`` of eq. 4.67 with ``C''`` reduced to the damping), for implicit integrators
+        and the splitting of the exponential one.
 
         It drops the velocity-dependent and geometric terms; Newton iterations of an implicit
         method converge with it because the elastic stiffness dominates. ``prescribed`` gives
         the (2(r-1))-square Jacobian of the elastic state ``[q, q_dot]``, else the (2r)-square
-        one of ``[phi, v]``.
+        one of ``[phi, v]``. ``mass``: ``M''(phi)`` if the caller has it (e.g. from the
+        compiled kernels), else computed here.
         """
-        mass = self.coupled(phi, v).mass
+        if mass is None:
+            mass = self.coupled(phi, v).mass
         K = self.elastic_stiffness
         D = self.elastic_damping
         if prescribed:

@@ -36,9 +36,11 @@ and rocker at several element counts and time steps (its own convergence), then 
 simulation (:func:`flexmech.mechanisms.fourbar.dynamics.simulate`, ``drive="prescribed"``) with the
 thesis' chords (``a_i' = a_i``) and with chord shortening, at 9 and 17 nodes per flexible link, the
 relative differences against the finest Exudyn run, and the wall times of both (issue 6, B3).
-flexmech runs with ``backend="compiled"`` by default (compiled RHS and DOPRI5; the one-off Numba
-compilation is done before the timings and reported as ``flexmech_compile_s``);
-``--flexmech-backends plain compiled`` times the plain ``solve_ivp`` path too.
+flexmech runs with ``backend="compiled"`` by default, twice: with the compiled DOPRI5 at
+``--flexmech-rtol`` (``compiled``) and with the exponential ETDRK4, one step per output
+interval (``etdrk4``); the one-off Numba compilation is done before the timings and reported as
+``flexmech_compile_s``; ``--flexmech-backends plain compiled etdrk4`` times the plain
+``solve_ivp`` path too.
 
 Run: ``python bench/exudyn_fourbar.py`` (about 15 min; ``--quick`` for a two-minute smoke run).
 Needs ``pip install exudyn`` (the ``bench`` extra).
@@ -316,8 +318,12 @@ def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: flo
     times = np.arange(0.0, duration + 0.5 * sample_step, sample_step)
     times = times[times <= duration]
     start = time.perf_counter()
+    # "etdrk4": the compiled backend with the exponential integrator, one step per output
+    # interval (flexmech.simulation.exponential).
+    integrator = "etdrk4" if backend == "etdrk4" else "dopri5"
     res = simulate(model, drive="prescribed", duration=duration, crank=crank, output_times=times,
-                   method=method, rtol=rtol, atol=atol, backend=backend)
+                   method=method, rtol=rtol, atol=atol,
+                   backend="plain" if backend == "plain" else "compiled", integrator=integrator)
     wall = time.perf_counter() - start
     coupler, rocker = model.nodal_curvatures(res.phi)
     # Equally spaced nodes, an odd count: midspan is node (n - 1) / 2 (ends included).
@@ -329,8 +335,9 @@ def warm_up_compiled(fourbar: FourBar, crank: CrankTrajectory) -> float:
     """Compile (or load from the Numba cache) the compiled prescribed-crank kernels: one short
     run, whose wall time is returned. The kernels' types do not depend on the node count."""
     start = time.perf_counter()
-    simulate(FourBarModel(fourbar), drive="prescribed", duration=1e-3, crank=crank,
-             output_times=np.array([0.0, 1e-3]), backend="compiled")
+    for integrator in ("dopri5", "etdrk4"):
+        simulate(FourBarModel(fourbar), drive="prescribed", duration=1e-3, crank=crank,
+                 output_times=np.array([0.0, 1e-3]), backend="compiled", integrator=integrator)
     return time.perf_counter() - start
 
 
@@ -421,7 +428,7 @@ def run_speed(speed: float, *, spin_up_time: float, revolutions: float, elements
         f"{n} {case['reference'][f'{n}_axial_force_N']['max_abs_over_euler']:.2f}"
         for n in ("coupler", "rocker")))
     ref_grid = ref.time
-    if "compiled" in backends:
+    if "compiled" in backends or "etdrk4" in backends:
         case["flexmech_compile_s"] = warm_up_compiled(fourbar, crank)
         log(f"  flexmech compiled kernels ready in {case['flexmech_compile_s']:.1f} s "
             "(compiled or loaded from the numba cache; not in the timings below)")
@@ -436,6 +443,8 @@ def run_speed(speed: float, *, spin_up_time: float, revolutions: float, elements
             ("DOP853" if count <= 9 else "Radau")
         if backend == "compiled":
             method = "DOPRI5 (compiled)"
+        if backend == "etdrk4":
+            method = f"ETDRK4 (compiled, step {sample_step:g} s)"
         run = simulate_flexmech(f, crank, duration=duration, sample_step=sample_step,
                                 method=method, rtol=flexmech_rtol,
                                 atol=flexmech_rtol * 1e-2, backend=backend)
@@ -552,10 +561,11 @@ def main(argv: list[str] | None = None) -> int:
                              "with flexmech's linearized Jacobian was measured faster: 9 nodes, "
                              "6.2 s at 2.4166 rad/s, DOP853 119 s against Radau at 17 nodes 66 s")
     parser.add_argument("--flexmech-rtol", type=float, default=1e-6)
-    parser.add_argument("--flexmech-backends", nargs="+", choices=("compiled", "plain"),
-                        default=["compiled"],
-                        help="flexmech backends timed (default compiled: the compiled RHS and "
-                             "DOPRI5, compile time excluded and reported separately; plain: "
+    parser.add_argument("--flexmech-backends", nargs="+", choices=("compiled", "etdrk4", "plain"),
+                        default=["compiled", "etdrk4"],
+                        help="flexmech backends timed (default compiled and etdrk4: the "
+                             "compiled RHS with DOPRI5 or with ETDRK4 at one step per output "
+                             "interval, compile time excluded and reported separately; plain: "
                              "solve_ivp with --flexmech-method on the NumPy model)")
     parser.add_argument("--quick", action="store_true",
                         help="one speed (8 rad/s), 0.5 s spin-up, 1 revolution, 8/16 elements, 9 nodes")

@@ -47,6 +47,8 @@ from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
+from flexmech.simulation.exponential import etdrk4, operator_table, table_index
+from flexmech.simulation.exponential import scratch as etd_scratch
 from flexmech.simulation.integrators import dopri5, fourbar_torque_rhs
 
 SAMPLE = 0.005
@@ -86,6 +88,33 @@ def _run_compiled(x, data, steps, rtol, atol, torques, states):
             return status, stats
         states[k + 1] = x
     return 0, stats
+
+
+@njit(cache=True)
+def _run_etdrk4(x, data, steps, substeps, torques, states, table, scratch):
+    stats = np.zeros(2, dtype=np.int64)
+    states[0] = x
+    for k in range(steps):
+        ops = table[table_index(x[0], table.shape[0])]
+        status = etdrk4(None, x, 0.0, substeps, SAMPLE / substeps, torques[k], data, ops, scratch,
+                        stats)
+        if status != 0:
+            return status, stats
+        states[k + 1] = x
+    return 0, stats
+
+
+def run_etdrk4(fast, steps, substeps):
+    """The B1-plant sequence with ETDRK4 (operators tabulated inside the timing)."""
+    r = fast.num_dof
+    table = operator_table(fast, SAMPLE / substeps)
+    torques = np.array([torque_at(k) for k in range(steps)])
+    states = np.zeros((steps + 1, 2 * r))
+    status, stats = _run_etdrk4(np.zeros(2 * r), fast.data, steps, substeps, torques, states,
+                                table, etd_scratch(2 * r))
+    if status != 0:
+        raise RuntimeError(f"ETDRK4 run failed with status {status}")
+    return states, int(stats[0])
 
 
 def run_compiled(fast, steps, rtol, atol):
@@ -162,6 +191,13 @@ def b1_plant(quick: bool, repeats: int) -> dict:
         rows.append({"method": "B1 compiled DOPRI5", "rtol": rtol, "wall_s": wall,
                      "realtime_factor": duration / wall, "rhs_evaluations": nfev,
                      "midspan_error": err})
+    run_etdrk4(fast, 2, 1)
+    for substeps in (1, 2):
+        wall, _, (states, nfev) = timed(lambda: run_etdrk4(fast, steps, substeps), repeats)
+        err = float(np.max(np.abs(midspans(model, states) - ref_mid)))
+        rows.append({"method": f"B1 compiled ETDRK4 x{substeps}", "rtol": math.nan,
+                     "wall_s": wall, "realtime_factor": duration / wall,
+                     "rhs_evaluations": nfev, "midspan_error": err})
     # B2: one run each (it is slow), at tolerances bracketing the B1 accuracies.
     for rtol in ((1e-3,) if quick else (1e-3, 1e-5)):
         atol = rtol * 1e-3
@@ -181,23 +217,27 @@ def matched_ratios(rows: list[dict], key: str | None = None) -> list[dict]:
     span different durations)."""
     ratios = []
     for b2 in (r for r in rows if r["method"].startswith("B2")):
-        ok = [r for r in rows if r["method"].startswith("B1")
+        # Same plant and controller only: a B1 row with the ETDRK4 predictor runs another filter.
+        ok = [r for r in rows if r["method"].startswith("B1") and r.get("predictor", "rk4") == "rk4"
               and (key is None or r[key] == b2[key]) and r["midspan_error"] <= b2["midspan_error"]]
         if ok:
             b1 = max(ok, key=lambda r: r["realtime_factor"])
-            ratios.append({"b2_rtol": b2["rtol"], "b1_rtol": b1["rtol"],
+            ratios.append({"b2_rtol": b2["rtol"], "b1_rtol": b1["rtol"], "b1_method": b1["method"],
                            **({key: b2[key]} if key else {}),
                            "speedup": b1["realtime_factor"] / b2["realtime_factor"],
                            "b1_error": b1["midspan_error"], "b2_error": b2["midspan_error"]})
     return ratios
 
 
-def _loop_config(duration: float, backend: str, estimator: str, rtol: float, method: str = "DOP853"):
+def _loop_config(duration: float, backend: str, estimator: str, rtol: float, method: str = "DOP853",
+                 integrator: str = "dopri5", substeps: int = 1, predictor: str = "rk4"):
     return load_config(preset="cho1995-fourbar", overrides=[
         f"simulation.duration={duration}", f'simulation.backend="{backend}"',
         f'controller.estimator="{estimator}"', f"simulation.rtol={rtol}",
         f"simulation.atol={rtol * 1e-3}", f'simulation.method="{method}"',
-        f"simulation.settling_time={min(1.0, duration / 2)}"])
+        f"simulation.settling_time={min(1.0, duration / 2)}",
+        f'simulation.integrator="{integrator}"', f"simulation.substeps={substeps}",
+        f'controller.predictor="{predictor}"'])
 
 
 def _closed_loop(config) -> tuple[float, float, np.ndarray, int]:
@@ -226,15 +266,34 @@ def b1_b2(quick: bool, repeats: int, skip_b2: bool) -> dict:
     for estimator in ("nonlinear", "linear"):
         _closed_loop(_loop_config(0.05, "compiled", estimator, 1e-3))      # compile / load cache
         _, _, ref_mid, _ = _closed_loop(_loop_config(duration, "compiled", estimator, 1e-10))
-        for rtol in (1e-3, 1e-4, 1e-6):
-            runs = [_closed_loop(_loop_config(duration, "compiled", estimator, rtol))
-                    for _ in range(repeats)]
+        # DOPRI5 at three tolerances, then the exponential ETDRK4 plant (1 and 2 steps a
+        # sample; rtol unused, reported as nan) and, for the nonlinear estimator, the ETDRK4
+        # predictor too. The reference is the DOPRI5 rtol 1e-10 loop with the RK4 predictor:
+        # an ETDRK4 predictor is a (slightly) different controller, so its rows also give
+        # their distance to the loop with the same controller at rtol 1e-10.
+        variants = [("dopri5", 1, "rk4", rtol) for rtol in (1e-3, 1e-4, 1e-6)]
+        variants += [("etdrk4", sub, "rk4", math.nan) for sub in (1, 2)]
+        if estimator == "nonlinear":
+            variants += [("etdrk4", sub, "etdrk4", math.nan) for sub in (1, 2)]
+            _, _, ref_etd, _ = _closed_loop(_loop_config(duration, "compiled", estimator, 1e-10,
+                                                         predictor="etdrk4"))
+        for integrator, substeps, predictor, rtol in variants:
+            config = _loop_config(duration, "compiled", estimator, 1e-3 if math.isnan(rtol) else rtol,
+                                  integrator=integrator, substeps=substeps, predictor=predictor)
+            runs = [_closed_loop(config) for _ in range(repeats)]
             wall = statistics.median(r[0] for r in runs)
-            rows.append({"method": f"B1 compiled loop, {estimator} predictor", "estimator": estimator,
-                         "rtol": rtol, "wall_s": wall, "realtime_factor": duration / wall,
-                         "total_s": statistics.median(r[1] for r in runs),
-                         "rhs_evaluations": runs[0][3],
-                         "midspan_error": float(np.max(np.abs(runs[0][2] - ref_mid)))})
+            name = f"B1 compiled loop, {estimator} predictor"
+            if integrator == "etdrk4":
+                name = f"B1 {estimator}/{predictor} predictor, ETDRK4 x{substeps}"
+            row = {"method": name, "estimator": estimator, "integrator": integrator,
+                   "substeps": substeps, "predictor": predictor,
+                   "rtol": rtol, "wall_s": wall, "realtime_factor": duration / wall,
+                   "total_s": statistics.median(r[1] for r in runs),
+                   "rhs_evaluations": runs[0][3],
+                   "midspan_error": float(np.max(np.abs(runs[0][2] - ref_mid)))}
+            if predictor == "etdrk4":
+                row["midspan_error_same_controller"] = float(np.max(np.abs(runs[0][2] - ref_etd)))
+            rows.append(row)
         if not skip_b2:
             # B2: one run (it is slow), BDF as the thesis' Gear's method, at rtol 1e-3.
             b2_duration = min(duration, 2.0)
@@ -427,12 +486,14 @@ def b4(repeats: int) -> dict:
     std = np.array([2 * math.pi / 4096 / math.sqrt(12), 2e-4, 2e-4])
     out = {"what": "one step at t = 0.1 s: reference forces, schedule, NOC filter, LQ law, "
                    "Kalman predictor"}
-    for estimator in ("nonlinear", "linear"):
+    for name, estimator, predictor in (("nonlinear", "nonlinear", "rk4"),
+                                       ("nonlinear-etdrk4", "nonlinear", "etdrk4"),
+                                       ("linear", "linear", "rk4")):
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SamplingWarning)
             ctrl = design_noc_lqg(model, CrankSpeedReference(2.4166), C, std, sample_time=SAMPLE,
-                                  options=NocLqgOptions(estimator=estimator))
+                                  options=NocLqgOptions(estimator=estimator, predictor=predictor))
         design = time.perf_counter() - start
         fast = compile_controller(ctrl)
         xhat = ctrl.reset(np.zeros(n))
@@ -451,7 +512,7 @@ def b4(repeats: int) -> dict:
                         repeats)[0] / (reps // 10)
         inner = timed(lambda: _steps_in_compiled_loop(refs, y, xhat, fast.data, fast.plant.data,
                                                       nxt, reps), repeats)[0] / reps
-        out[estimator] = {"plain_step_from_python_us": 1e6 * plain,
+        out[name] = {"plain_step_from_python_us": 1e6 * plain,
                           "compiled_kernel_from_python_us": 1e6 * kernel,
                           "compiled_wrapper_from_python_us": 1e6 * wrapper,
                           "compiled_step_in_compiled_loop_us": 1e6 * inner,
@@ -511,14 +572,15 @@ def table(result: dict) -> str:
         lines.append(f"B1/B2  NOC-LQG closed loop, 5 nodes, {c['duration_s']:g} s simulated at 200 Hz")
         lines += _runs_table(c["runs"], 44, total=True)
         for q in c["b1_vs_b2_at_matched_accuracy"]:
-            lines.append(f"  {q['estimator']}: B1 (rtol {q['b1_rtol']:.0e}) vs B2: {q['speedup']:.0f}x "
-                         f"faster, errors {q['b1_error']:.1e} vs {q['b2_error']:.1e} 1/m")
+            lines.append(f"  {q['estimator']}: {q['b1_method']} (rtol {q['b1_rtol']:.0e}) vs B2: "
+                         f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
+                         f"{q['b2_error']:.1e} 1/m")
     if "B1_plant" in result:
         c = result["B1_plant"]
         lines.append(f"B1-plant  plant alone, held torque, {c['duration_s']:g} s simulated")
         lines += _runs_table(c["runs"], 32, total=False)
         for q in c["b1_vs_b2_at_matched_accuracy"]:
-            lines.append(f"  B1 (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
+            lines.append(f"  {q['b1_method']} (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
                          f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
                          f"{q['b2_error']:.1e} 1/m")
     if "B1_integrators" in result and "runs" in result["B1_integrators"]:
@@ -547,9 +609,9 @@ def table(result: dict) -> str:
     if "B4" in result:
         lines += ["", "B4  NOC-LQG step [us]: plain from Python / compiled from Python / compiled in a "
                       "compiled loop"]
-        for est in ("nonlinear", "linear"):
+        for est in ("nonlinear", "nonlinear-etdrk4", "linear"):
             b = result["B4"][est]
-            lines.append(f"  {est:10s} {b['plain_step_from_python_us']:9.0f} "
+            lines.append(f"  {est:16s} {b['plain_step_from_python_us']:9.0f} "
                          f"{b['compiled_kernel_from_python_us']:9.1f} "
                          f"{b['compiled_step_in_compiled_loop_us']:9.2f}   "
                          f"({b['speedup_plain_over_compiled_loop']:.0f}x)")

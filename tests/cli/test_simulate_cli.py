@@ -105,3 +105,35 @@ def test_open_loop_compiled_backend_gives_the_plain_summary(flexmech):
         assert np.isclose(fast["max_abs_midspan_curvature_per_m"][link], value, rtol=1e-5,
                           atol=0), link
     assert fast["max_loop_residual_m"] < 1e-12
+
+
+def test_etdrk4_integrator_from_the_command_line(flexmech):
+    """``--integrator etdrk4`` in the closed loop (with ``--predictor etdrk4``) and the open loop
+    against the DOPRI5 runs of the same command. Closed loop: same controller, sensors and noise;
+    two ETDRK4 steps a sample agree with DOPRI5 at the preset's rtol 1e-6 to ~1e-5 relative in
+    the library test (tests/simulation/test_exponential.py), checked at 1e-3 here. Open loop:
+    one step per 5 ms output step (drive.output_step), the peak curvatures within 1e-3 (fourth order, measured
+    ~1e-6 at 5 ms in tests/mechanisms/fourbar/test_compiled_open_loop.py)."""
+    runs = {}
+    for integrator in ("dopri5", "etdrk4"):
+        result = flexmech("simulate", "--controller", "noc-lqg", "--crank-speed", "2.4166",
+                          *SMALL, "--integrator", integrator, "--substeps", "2", "--json")
+        runs[integrator] = json.loads(result.stdout)
+    assert runs["etdrk4"]["integrator"] == "etdrk4" and runs["etdrk4"]["substeps"] == 2
+    for key in ("rms_speed_error_rad_s", "rms_curvature_coupler_mid", "max_abs_torque_Nm"):
+        assert np.isclose(runs["etdrk4"][key], runs["dopri5"][key], rtol=1e-3, atol=0), key
+    predicted = flexmech("simulate", "--controller", "noc-lqg", *SMALL, "--predictor", "etdrk4",
+                         "--integrator", "etdrk4", "--json")
+    assert json.loads(predicted.stdout)["realtime_factor"] > 0
+    open_loop = {}
+    for integrator in ("dopri5", "etdrk4"):
+        result = flexmech("simulate", "--drive", "prescribed", "--crank-speed", "8",
+                          "--spin-up-time", "0.1", "--duration", "0.2", "--backend", "compiled",
+                          "--integrator", integrator, "--json")
+        open_loop[integrator] = json.loads(result.stdout)
+    assert open_loop["etdrk4"]["integrator"] == "etdrk4"
+    for link, value in open_loop["dopri5"]["max_abs_midspan_curvature_per_m"].items():
+        assert np.isclose(open_loop["etdrk4"]["max_abs_midspan_curvature_per_m"][link], value,
+                          rtol=1e-3, atol=0), link
+    refused = flexmech("simulate", "--drive", "prescribed", "--integrator", "etdrk4", check=False)
+    assert refused.returncode == 2 and "--backend compiled" in refused.stderr

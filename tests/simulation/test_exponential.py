@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from flexmech.control.sampling import etdrk4_operators, etdrk4_step
 from flexmech.errors import ConfigError
@@ -96,7 +97,8 @@ def _run(plant, steps, substeps=None, points=exponential.OPERATOR_POINTS):
                                plant.data, 1e-11, 1e-14, h, work, stats)
         else:
             ops = table[exponential.table_index(x[0], points)]
-            status = exponential.etdrk4(x, substeps, _torque(k), plant.data, ops, scratch, stats)
+            status = exponential.etdrk4(None, x, k * SAMPLE, substeps, SAMPLE / substeps,
+                                        _torque(k), plant.data, ops, scratch, stats)
         assert status == 0
         out.append(x.copy())
     return np.array(out), stats
@@ -189,6 +191,36 @@ def test_numpy_step_matches_the_compiled_step():
     scratch = exponential.scratch(n)
     plain = etdrk4_step(lambda z: plant.model.torque_dynamics(0.0, z, 0.3), x, ops)
     fast = x.copy()
-    assert exponential.etdrk4(fast, 1, 0.3, plant.data, ops, scratch,
+    assert exponential.etdrk4(None, fast, 0.0, 1, SAMPLE, 0.3, plant.data, ops, scratch,
                               np.zeros(2, dtype=np.int64)) == 0
     np.testing.assert_allclose(fast, plain, rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_modal_operators_match_the_expm_of_the_whole_splitting(prescribed):
+    """:func:`modal_etdrk4_operators` (SciPy ``eigh`` + 2x2 squaring per mode) against
+    :func:`etdrk4_operators` (SciPy ``expm`` of the (4m)-square block of the full ``A``) for the
+    undamped 5-node four-bar, whose modal splitting is ``A`` itself: 1e-9 of each operator's
+    largest entry (the exponential's own accuracy at ``||hA||`` ~ 1e4)."""
+    from flexmech.control.sampling import modal_etdrk4_operators
+
+    plant = _plant(5)
+    model, r = plant.model, plant.num_dof
+    table = exponential.operator_table(plant, SAMPLE, 4, prescribed=prescribed)
+    for j, angle in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
+        phi = np.zeros(r)
+        phi[0] = angle
+        A = model.linearized_jacobian(phi, np.zeros(r), prescribed=prescribed)
+        ref = etdrk4_operators(A, SAMPLE)
+        for k in range(7):
+            scale = np.max(np.abs(ref[k]))
+            assert np.max(np.abs(table[j, k] - ref[k])) <= 1e-9 * scale, (angle, k)
+    # A damped system whose damping is not modal: the diagonal of V^T D V is kept.
+    M, K = np.diag([2.0, 1.0]), np.array([[3.0, -1.0], [-1.0, 1.0]])
+    D = np.array([[0.0, 0.1], [0.1, 0.0]])
+    ops = modal_etdrk4_operators(M, K, D, 0.1)
+    lam, V = scipy.linalg.eigh(K, M)
+    c = np.diag(V.T @ D @ V)
+    A_modal = np.block([[np.zeros((2, 2)), np.eye(2)],
+                        [-V @ np.diag(lam) @ V.T @ M, -V @ np.diag(c) @ V.T @ M]])
+    np.testing.assert_allclose(ops, etdrk4_operators(A_modal, 0.1), atol=1e-13)

@@ -16,7 +16,10 @@ of ``solve_ivp`` on the NumPy model: in the closed loop at ``simulation.rtol/ato
 ``--drive prescribed`` at ``drive.rtol/atol`` with the spin-up evaluated in compiled code
 (``drive.method`` unused; same summary keys, agreeing to the tolerance). Not for
 ``--drive rigid-torque``. The default stays ``plain`` because the first compiled run in a
-fresh numba cache compiles the kernels (cached afterwards).
+fresh numba cache compiles the kernels (cached afterwards). ``--integrator etdrk4`` (with the
+compiled backend) replaces DOPRI5 by the exponential ETDRK4: ``--substeps`` fixed steps per
+sample (closed loop) or per output step (open loop), the elastic modes' linear part solved
+exactly, no error control.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
 CONTROLLERS = ("noc-lqg", "pid")
 BACKENDS = ("plain", "compiled")
+INTEGRATORS = ("dopri5", "etdrk4")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,6 +64,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="drop the 4th-order Butterworth on the PID's measured rate "
                            "(controller.pid_filter, on by default)")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
+    loop.add_argument("--predictor", choices=("rk4", "etdrk4"),
+                      help="NOC-LQG nonlinear Kalman predictor's integrator over a sample "
+                           "(default controller.predictor = rk4; etdrk4: one exponential step)")
     p.add_argument("--backend", choices=BACKENDS,
                    help="plant integrator (closed loop: default simulation.backend = compiled; "
                         "open loop: plain): plain = solve_ivp(simulation.method or "
@@ -68,6 +75,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "drive.rtol/atol (--drive prescribed), faster per run, but the first "
                         "run in a fresh numba cache compiles the kernels. Not for --drive "
                         "rigid-torque")
+    p.add_argument("--integrator", choices=INTEGRATORS,
+                   help="compiled backend's integrator: dopri5 (default; adaptive at rtol/atol) "
+                        "or etdrk4 (exponential, --substeps fixed steps per sample or output "
+                        "step; closed loop: simulation.integrator)")
+    p.add_argument("--substeps", type=int, metavar="N",
+                   help="ETDRK4 steps per sample / output step (default simulation.substeps = 1)")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -94,6 +107,12 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
         out.append(f'simulation.reference="{args.reference}"')
     if args.backend:
         out.append(f'simulation.backend="{args.backend}"')
+    if args.integrator:
+        out.append(f'simulation.integrator="{args.integrator}"')
+    if args.substeps is not None:
+        out.append(f"simulation.substeps={args.substeps}")
+    if args.predictor:
+        out.append(f'controller.predictor="{args.predictor}"')
     if args.no_pid_filter:
         out.append("controller.pid_filter=false")
     if args.nodes is not None:
@@ -106,6 +125,10 @@ def run(args: argparse.Namespace):
     if args.controller:
         return run_closed_loop(args)
     backend = args.backend or "plain"
+    integrator = args.integrator or "dopri5"
+    if integrator == "etdrk4" and backend != "compiled":
+        raise ConfigError(field_error("--integrator", "etdrk4 runs on the compiled backend",
+                                      integrator, "add --backend compiled"))
     if backend == "compiled" and args.drive == "rigid-torque":
         # The rigid inverse-dynamics torque is a Python function of time (RigidFourBar).
         raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
@@ -141,7 +164,8 @@ def run(args: argparse.Namespace):
     initial[0] = drive["initial_angle"]
     if args.drive == "prescribed":
         response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
-                            backend=backend, **options)
+                            backend=backend, integrator=integrator,
+                            substeps=args.substeps or 1, **options)
     else:
         from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 
@@ -151,6 +175,7 @@ def run(args: argparse.Namespace):
     columns, units = response_columns(model, response)
     summary = _summary(model, response, columns, config, args.drive)
     summary["backend"] = backend
+    summary["integrator"] = integrator if backend == "compiled" else drive["method"]
     if args.out:
         summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
     rows = [("drive", f"{args.drive} (backend {backend})"), ("duration [s]", f"{duration:g}"),
@@ -237,7 +262,8 @@ def run_closed_loop(args: argparse.Namespace):
                    sampling_check=result.sampling.message, sampling_warnings=flagged)
     if args.out:
         summary["files"] = _write_loop(Path(args.out), result, summary)
-    rows = [("controller", f"{args.controller} (plant backend {metrics['backend']})"),
+    rows = [("controller", f"{args.controller} (plant backend {metrics['backend']}, "
+                            f"{metrics['integrator']})"),
             ("crank speed [rad/s]", f"{metrics['crank_speed_rad_s']:g} "
                                     f"({config['simulation']['reference']})"),
             ("sampling", f"{1 / metrics['sample_time_s']:g} Hz; {result.sampling.message}"),

@@ -25,11 +25,12 @@ calls the kernel directly inside the compiled loop. ``tests/control/test_compile
 compares every output with the plain step.
 
 What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, load ~1): the nonlinear predictor
-is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10 substeps here:
-40 evaluations, ~150 us in the compiled loop against 16-30 ms for the NumPy step); the linear
-one is the reference's elastic load (one mass-matrix assembly and Cholesky) and a handful of
-``(n, n)`` matrix-vector products (6.5-7 us against ~0.65 ms). The rigid-motion forces (~2 us) and
-the NOC column at the estimate (~0.7 us) are common to both.
+with RK4 is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10 substeps
+here: 40 evaluations, ~87 us in the compiled loop against ~19 ms for the NumPy step), with
+ETDRK4 four evaluations and seven ``(n, n)`` products (~12 us against ~2.3 ms); the linear one is
+the reference's elastic load (one mass-matrix assembly and Cholesky) and a handful of
+``(n, n)`` matrix-vector products (~4.7 us against ~0.64 ms). The rigid-motion forces and the
+NOC column at the estimate are common to all three.
 """
 
 from __future__ import annotations
@@ -264,7 +265,8 @@ def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     if ctrl[0][3] == 1:
         for a in range(x0.size):
             out[a] = x0[a]
-        return etdrk4(out, np.int64(1), torque, plant, ctrl[10][nearest], ctrl[11], ctrl[12])
+        return etdrk4(None, out, 0.0, np.int64(1), T, torque, plant, ctrl[10][nearest],
+                      ctrl[11], ctrl[12])
     return _rk4(x0, torque, T, steps, plant, ctrl[8], out)
 
 

@@ -120,7 +120,7 @@ def etdrk4_advance(plant: CompiledFourBar, *, substeps: int = 1,
         table = memory["table"]
         ops = table[exponential.table_index(float(x[0]), table.shape[0])]
         before = int(memory["stats"][0])
-        status = exponential.etdrk4(x, substeps, float(u[0]), plant.data, ops,
+        status = exponential.etdrk4(None, x, t0, substeps, h, float(u[0]), plant.data, ops,
                                     memory["scratch"], memory["stats"])
         if status != 0:
             raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
@@ -288,7 +288,8 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
             xhat[a] = xnext[a]
         if integrator == 1:
             ops = table[exponential.table_index(x[0], table.shape[0])]
-            status = exponential.etdrk4(x, substeps, held, plant, ops, etd_scratch, stats)
+            status = exponential.etdrk4(None, x, t, substeps, T / substeps, held, plant, ops,
+                                        etd_scratch, stats)
         else:
             status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)
         if status != 0:

@@ -14,7 +14,10 @@ compiled call.
 How it differs from the plain path, by construction: DOPRI5 (5th order, SciPy's ``RK45``
 controller) instead of the solver chosen by ``method``, and every output time is a step end
 (the plain path interpolates ``solve_ivp``'s dense output), so the two agree to the integration
-tolerance, not to rounding (``tests/mechanisms/fourbar/test_compiled_open_loop.py``).
+tolerance, not to rounding (``tests/mechanisms/fourbar/test_compiled_open_loop.py``). With
+``integrator="etdrk4"`` the elastic state is advanced by fixed exponential steps instead
+(:mod:`flexmech.simulation.exponential`, the operators of the elastic Jacobian tabulated over
+the crank angle), fourth order in the step, without error control.
 """
 
 from __future__ import annotations
@@ -28,18 +31,23 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.exponential import OPERATOR_POINTS, etdrk4, operator_table, table_index
 from flexmech.simulation.integrators import SpinUpDrive, dopri5, spin_up_motion, status_message
+from flexmech.simulation.sampled_data import integrator_problems
 
 
 @njit(cache=True)
-def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats):
+def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats, h_etd,
+         table):
     """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the
     frame angles ``[theta2, theta3, theta4]`` and the loop-closure residual there. Returns
     ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
-    output interval that failed."""
+    output interval that failed. ``h_etd > 0``: ETDRK4 steps of that size with the operators
+    ``table`` (every output time a multiple of it), else DOPRI5 at ``rtol``/``atol``."""
     n = x.size
     r = data[0][0]
     work = np.zeros((8, n))
+    etd_work = np.zeros((9, n))
     out = np.empty(n)
     phi = np.zeros(r)
     theta = np.zeros(3)
@@ -50,8 +58,15 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     h = 0.0
     t = 0.0
     for k in range(times.size):
-        if times[k] > t:
-            if n > 0:      # all links rigid: no elastic state, only the outputs
+        if times[k] > t:     # n == 0 (all links rigid): no elastic state, only the outputs
+            if n > 0 and h_etd > 0:
+                steps = int(round((times[k] - t) / h_etd))
+                angle, _, _ = spin_up_motion(t, drive.final_speed, drive.spin_up_time)
+                ops = table[table_index(drive.initial_angle + angle, table.shape[0])]
+                status = etdrk4(drive, x, t, steps, h_etd, 0.0, data, ops, etd_work, stats)
+                if status != 0:
+                    return status, k
+            elif n > 0:
                 status, h = dopri5(drive, x, t, times[k], 0.0, data, rtol, atol, h, work,
                                    stats)
                 if status != 0:
@@ -89,7 +104,8 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
 def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration: float,
                         output_times: np.ndarray, initial_phi: np.ndarray | None = None,
                         initial_v: np.ndarray | None = None, rtol: float = 1e-8,
-                        atol: float = 1e-10) -> FourBarResponse:
+                        atol: float = 1e-10, integrator: str = "dopri5",
+                        substeps: int = 1) -> FourBarResponse:
     """The prescribed-crank run of :func:`~flexmech.mechanisms.fourbar.dynamics.simulate`,
     compiled (module notes).
 
@@ -105,6 +121,11 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
         As for the plain path; their crank entries are replaced by the crank motion.
     rtol, atol : float
         Tolerances of the DOPRI5 error norm.
+    integrator : {"dopri5", "etdrk4"}
+        ``"etdrk4"``: ``substeps`` exponential steps per output interval
+        (:mod:`flexmech.simulation.exponential`; the elastic modes' linear part exactly, no error
+        control), with the operators of the crank angle nearest the interval's start among 72;
+        the output times must then lie on a uniform grid starting at ``0`` or one interval.
 
     Raises
     ------
@@ -133,6 +154,18 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     for name, value in (("rtol", rtol), ("atol", atol)):
         if not (isinstance(value, (int, float)) and value > 0):
             problems.append(field_error(name, "must be positive", value))
+    problems += integrator_problems(integrator, substeps, OPERATOR_POINTS)
+    h_etd = 0.0
+    if integrator == "etdrk4" and not problems:
+        grid = np.concatenate([[0.0], times]) if times[0] > 0 else times
+        interval = float(np.median(np.diff(grid))) if grid.size > 1 else float(times[0])
+        h_etd = interval / substeps
+        counts = np.diff(grid) / h_etd if grid.size > 1 else np.array([1.0])
+        if interval <= 0 or np.max(np.abs(counts - np.round(counts))) > 1e-6:
+            problems.append(field_error("output_times", "must be a uniform grid (from 0) for "
+                                        "integrator='etdrk4' (each interval is a whole number "
+                                        "of steps)", f"[{times[0]:.6g} ... {times[-1]:.6g}]",
+                                        "use np.arange(0, duration, dt) or integrator='dopri5'"))
     if problems:
         raise ConfigError(problems)
     r = model.num_dof
@@ -150,8 +183,10 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     profile = crank.profile
     drive = SpinUpDrive(float(profile.final_speed), float(profile.spin_up_time),
                         float(crank.initial_angle))
+    table = (operator_table(fast, h_etd, prescribed=True) if h_etd > 0
+             else np.zeros((1, 7, 2 * ne, 2 * ne)))
     status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
-                     angles, residuals, stats)
+                     angles, residuals, stats, h_etd, table)
     if status != 0:
         start = 0.0 if k == 0 else times[k - 1]
         raise SimulationError(f"between t = {start:.6g} s and t = {times[k]:.6g} s: "
@@ -165,5 +200,6 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     v[:, 1:] = states[:, ne:]
     return FourBarResponse(time=times.copy(), phi=phi, v=v, theta=angles, torque=torques,
                            loop_residual=residuals, drive="prescribed", nfev=int(stats[0]),
-                           status=0, message="compiled DOPRI5: the integration reached the end "
-                                             f"({int(stats[1])} steps, {int(stats[2])} rejected)")
+                           status=0, message=f"compiled {integrator.upper()}: the integration "
+                                             f"reached the end ({int(stats[1])} steps, "
+                                             f"{int(stats[2])} rejected)")

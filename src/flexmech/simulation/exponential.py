@@ -14,9 +14,9 @@ with four right-hand-side evaluations, where the explicit DOPRI5 needs ~30 (it r
 130-143 Hz third modes of the 5-node links by its step size; bench/run.py B1-plant).
 ``A`` only splits the equations: ``g`` is the exact remainder, so an ``A`` taken at a nearby
 crank angle changes the accuracy, not the equations solved. :func:`operator_table` computes the
-step's operators once, before the run, at ``points`` crank angles over the turn
-(:func:`flexmech.control.sampling.etdrk4_operators`: SciPy's ``expm`` of one block matrix per
-angle); each step uses those of the angle nearest the crank (:func:`table_index`).
+step's operators once, before the run, at ``points`` crank angles over the turn (mode by mode,
+:func:`flexmech.control.sampling.modal_etdrk4_operators`); each step uses those of the angle
+nearest the crank (:func:`table_index`).
 
 Accuracy (bench/run.py B1-plant, 5 nodes, 1 s of the held-torque test sequence, against DOPRI5 at
 rtol 1e-11): max midspan-curvature error 2.1e-5 1/m with one step per 5 ms sample and ``A`` at
@@ -25,6 +25,14 @@ whole second; 7.2e-7 with two steps a sample (fourth order). DOPRI5 reaches 1.7e
 1e-3 (31 evaluations a sample) and 8.0e-6 at rtol 1e-4 (42). There is no error estimate: the
 step is ``sample / substeps``; ``tests/simulation/test_exponential.py`` checks the order and the
 agreement with DOPRI5.
+
+Where it fails (measured, ``tests/mechanisms/fourbar/test_compiled_open_loop.py``): a flexible
+*crank* under a prescribed spin-up to 8 rad/s in 0.1 s. Its own modes (4200 and 9100 rad/s, so
+``h w`` = 21-45 at 5 ms) are exact in ``A``, but the velocity-dependent couplings left in ``g``
+act on them explicitly, and the error grows four-fold every 15 ms to 6 % of the peak curvature
+(1 ms steps: 0.2 %), where DOPRI5 at rtol 1e-6 stays within 1e-6. Exponential integrators of
+highly oscillatory problems are known to need filter functions at large ``h w`` (Hochbruck and
+Ostermann, Acta Numerica 19, 2010); none is applied here, so keep DOPRI5 for such runs.
 """
 
 from __future__ import annotations
@@ -32,11 +40,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.linalg
 
 from flexmech._kernels import kernel
-from flexmech.control.sampling import etdrk4_operators
-from flexmech.mechanisms.fourbar.compiled import CompiledFourBar, torque_rhs
-from flexmech.simulation.integrators import NOT_FINITE
+from flexmech.control.sampling import modal_etdrk4_operators
+from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
+from flexmech.simulation.integrators import NOT_FINITE, rhs_call
 
 #: Crank angles of :func:`operator_table` over the turn by default: every 5 degrees, so the
 #: splitting is taken within 0.044 rad of the crank (measured above: as good as refreshing it
@@ -44,20 +53,31 @@ from flexmech.simulation.integrators import NOT_FINITE
 OPERATOR_POINTS = 72
 
 
-def operator_table(plant: CompiledFourBar, h: float, points: int = OPERATOR_POINTS) -> np.ndarray:
-    """``(points, 7, 2r, 2r)`` ETDRK4 operators of the step ``h`` [s] (layout of
-    :data:`flexmech.control.sampling.ETDRK4_OPERATORS`) for the torque-driven four-bar at the
-    crank angles ``2 pi j / points``, undeformed and at rest: ``A`` is
-    :meth:`FourBarModel.linearized_jacobian` there (its ``M''`` from the compiled kernels:
-    30 ms for 72 angles on 5-node links, before the run)."""
+def operator_table(plant: CompiledFourBar, h: float, points: int = OPERATOR_POINTS, *,
+                   prescribed: bool = False) -> np.ndarray:
+    """``(points, 7, m, m)`` ETDRK4 operators of the step ``h`` [s] (layout of
+    :data:`flexmech.control.sampling.ETDRK4_OPERATORS`) for the four-bar at the crank angles
+    ``2 pi j / points``, undeformed and at rest: ``A`` is the stiff part of the Jacobian
+    (:meth:`FourBarModel.linearized_jacobian`) there, ``M''`` from the compiled kernels and the
+    operators mode by mode (:func:`flexmech.control.sampling.modal_etdrk4_operators`; 72 angles:
+    35 ms on 5-node links, 0.12 s on 17-node ones, before the run). ``prescribed``: for the
+    elastic state ``[q, q_dot]`` under a prescribed crank motion (``m = 2 (r - 1)``), else for
+    ``[phi, v]`` under a crank torque (``m = 2 r``)."""
+    model = plant.model
     r = plant.num_dof
-    table = np.empty((points, 7, 2 * r, 2 * r))
+    K, D = model.elastic_stiffness, model.elastic_damping
+    if not prescribed:                          # the crank angle: no stiffness, no damping
+        K = scipy.linalg.block_diag(np.zeros((1, 1)), K)
+        D = scipy.linalg.block_diag(np.zeros((1, 1)), D)
+    m = 2 * (r - 1) if prescribed else 2 * r
+    table = np.empty((points, 7, m, m))
     for j in range(points):
         phi, v = np.zeros(r), np.zeros(r)
         phi[0] = 2 * math.pi * j / points
         mass, _ = plant.coupled(phi, v)
-        A = plant.model.linearized_jacobian(phi, v, prescribed=False, mass=mass)
-        table[j] = etdrk4_operators(A, h)
+        if prescribed:
+            mass = mass[1:, 1:]
+        table[j] = modal_etdrk4_operators(mass, K, D, h)
     return table
 
 
@@ -75,9 +95,9 @@ def table_index(angle, points):
 
 
 @kernel(no_cpython_wrapper=True)
-def _remainder(x, torque, plant, A, out, fx):
-    """``g(x) = f(x) - A x`` into ``out`` (``fx`` scratch). Returns the RHS status."""
-    status = torque_rhs(x, torque, plant, fx)
+def _remainder(rhs, t, x, u, plant, A, out, fx):
+    """``g(t, x) = f(t, x) - A x`` into ``out`` (``fx`` scratch). Returns the RHS status."""
+    status = rhs_call(rhs, t, x, u, plant, fx)
     n = x.size
     for i in range(n):
         acc = fx[i]
@@ -99,16 +119,21 @@ def _matvec_add(M, v, out, scale, accumulate):
 
 
 @kernel
-def etdrk4(x, steps, torque, plant, ops, scratch, stats):
-    """``steps`` ETDRK4 steps of the size ``ops`` was made for (:func:`operator_table`), in place on
-    ``x``, under the held crank ``torque`` [N m]. ``stats[0]`` counts RHS evaluations and
-    ``stats[1]`` steps. Returns a status: 0, the RHS' own, or ``NOT_FINITE``."""
+def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
+    """``steps`` ETDRK4 steps of size ``h`` (the step ``ops`` was made for,
+    :func:`operator_table`) from time ``t``, in place on ``x``. ``rhs`` as for
+    :func:`~flexmech.simulation.integrators.dopri5`: ``None``, the four-bar under the held crank
+    torque ``u`` [N m]; a :class:`~flexmech.simulation.integrators.SpinUpDrive`, its elastic
+    state under that crank motion (the stages are taken at ``t``, ``t + h/2``, ``t + h``).
+    ``stats[0]`` counts RHS evaluations and ``stats[1]`` steps. Returns a status: 0, the RHS'
+    own, or ``NOT_FINITE``."""
     A, E2, P1h, E, F1, F2, F3 = ops[0], ops[1], ops[2], ops[3], ops[4], ops[5], ops[6]
     Nu, Na, Nb, Nc = scratch[0], scratch[1], scratch[2], scratch[3]
     a, b, c, tmp, fx = scratch[4], scratch[5], scratch[6], scratch[7], scratch[8]
     n = x.size
-    for _ in range(steps):
-        status = _remainder(x, torque, plant, A, Nu, fx)
+    for k in range(steps):
+        t0 = t + k * h
+        status = _remainder(rhs, t0, x, u, plant, A, Nu, fx)
         if status != 0:
             return status
         _matvec_add(E2, x, tmp, 1.0, False)            # e^{hA/2} x, used twice
@@ -116,18 +141,18 @@ def etdrk4(x, steps, torque, plant, ops, scratch, stats):
             a[i] = tmp[i]
             b[i] = tmp[i]
         _matvec_add(P1h, Nu, a, 1.0, True)
-        status = _remainder(a, torque, plant, A, Na, fx)
+        status = _remainder(rhs, t0 + 0.5 * h, a, u, plant, A, Na, fx)
         if status != 0:
             return status
         _matvec_add(P1h, Na, b, 1.0, True)
-        status = _remainder(b, torque, plant, A, Nb, fx)
+        status = _remainder(rhs, t0 + 0.5 * h, b, u, plant, A, Nb, fx)
         if status != 0:
             return status
         _matvec_add(E2, a, c, 1.0, False)
         for i in range(n):
             tmp[i] = 2.0 * Nb[i] - Nu[i]
         _matvec_add(P1h, tmp, c, 1.0, True)
-        status = _remainder(c, torque, plant, A, Nc, fx)
+        status = _remainder(rhs, t0 + h, c, u, plant, A, Nc, fx)
         if status != 0:
             return status
         for i in range(n):

@@ -502,6 +502,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                    saturated_fraction=run.saturated_fraction,
                    sample_time_s=float(sample_time), duration_s=float(duration),
                    crank_speed_rad_s=reference.speed, controller=controller, backend=backend,
+                   integrator=(integrator if backend == "compiled" else method),
+                   substeps=int(substeps) if integrator == "etdrk4" else None,
                    sampling_too_slow=sampling.too_slow,
                    highest_resonance_hz=sampling.highest_resonance_hz)
     if estimates is not None:

@@ -16,8 +16,10 @@ for the Table 7.1 discretization (5 nodes per link) the fastest elastic mode is 
 DOPRI5's stability limit (``|h lambda| <~ 3.3`` on the imaginary axis) allows ~3.7 ms steps,
 near the 5 ms sample; a step of an implicit method costs a Jacobian factorization and Newton
 iterations and does not pay off. The eigenvalues grow as ``nodes^2`` (94 000 rad/s at 33
-nodes): there the explicit steps are stability-limited and an implicit scheme would win;
-B5 reports that growth.
+nodes): there the explicit steps are stability-limited; B5 reports that growth. Both limits
+are lifted by the exponential ETDRK4 of :mod:`flexmech.simulation.exponential`, which solves
+the linear elastic part exactly and takes one step a sample (no error control, so DOPRI5 stays
+the default).
 
 Why not CyRK (measured, ``bench/run.py`` case B1-integrators: the same plant, one call per
 sample from a compiled loop, 1 s simulated, same machine and run): at rtol 1e-4 our DOPRI5
@@ -101,7 +103,7 @@ class SpinUpDrive(NamedTuple):
 spin_up_motion = njit(cache=True)(spin_up)
 
 
-def _call(rhs, t, x, u, data, out):
+def rhs_call(rhs, t, x, u, data, out):
     """``rhs(x, u, data, out)``, the four-bar torque RHS when ``rhs`` is None, or the
     prescribed-crank RHS at time ``t`` for a :class:`SpinUpDrive` (typed at compile time by
     the overload below)."""
@@ -114,8 +116,8 @@ def _spin_up_rhs(rhs, t, x, u, data, out):
     return status
 
 
-@overload(_call)
-def _call_overload(rhs, t, x, u, data, out):
+@overload(rhs_call)
+def _rhs_call_overload(rhs, t, x, u, data, out):
     if isinstance(rhs, types.NoneType):
         return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)
     if isinstance(rhs, types.BaseNamedTuple) and rhs.instance_class is SpinUpDrive:
@@ -162,7 +164,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     if h <= 0.0:
         h = 0.01 * span
     t = t0
-    status = _call(rhs, t, x, u, data, K[0])
+    status = rhs_call(rhs, t, x, u, data, K[0])
     stats[0] += 1
     if status != 0:
         return status, h
@@ -183,7 +185,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
                 for j in range(s):
                     acc += h * _A[s, j] * K[j, i]
                 y[i] = acc
-            status = _call(rhs, t + _C[s] * h, y, u, data, K[s])
+            status = rhs_call(rhs, t + _C[s] * h, y, u, data, K[s])
             if status != 0:
                 return status, h
         for i in range(n):
@@ -191,7 +193,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
             for j in range(6):
                 acc += h * _B[j] * K[j, i]
             y[i] = acc
-        status = _call(rhs, t + h, y, u, data, K[6])
+        status = rhs_call(rhs, t + h, y, u, data, K[6])
         stats[0] += 6
         if status != 0:
             return status, h

@@ -96,3 +96,42 @@ def test_compiled_backend_errors_name_the_field():
     with pytest.raises(ConfigError, match="`output_times` must increase strictly"):
         simulate(model, drive="prescribed", crank=crank, duration=0.1,
                  output_times=[0.0, 0.2], backend="compiled")
+
+
+@pytest.mark.parametrize("variant, damping", [({}, 0.0), ({}, 0.02), ({"chord_shortening": True}, 0.0)])
+def test_etdrk4_prescribed_run_converges_to_the_plain_run(variant, damping):
+    """The exponential integrator (1, 2, 4 steps per 5 ms output interval) against the plain
+    DOP853 run at rtol 1e-10 during an 8 rad/s spin-up in 0.1 s: fourth order (measured on the
+    preset-like case: 8.5e-6, 5.4e-7, 3.4e-8 1/m against a peak of 0.28 1/m; ratios 16; >= 12
+    asserted) and within 1e-4 of the peak with two steps. Chord shortening makes the mass
+    matrix depend on q; the splitting, taken undeformed, leaves that in the remainder
+    (measured 1.4e-4, 1.0e-5, 5.9e-7 against 0.33 1/m).
+
+    Not covered, and documented in flexmech.simulation.exponential: the flexible crank of the
+    "chord" variant under this spin-up, where ETDRK4's error at 5 ms grows four-fold every
+    15 ms to 6 % of the peak while DOPRI5 stays within 1e-6."""
+    model = FourBarModel(table_7_1(damping=damping, **variant))
+    crank = CrankTrajectory(SpinUpProfile(8.0, 0.1), 0.3)
+    run = dict(RUN, output_times=np.linspace(0.0, 0.15, 31))
+    plain = simulate(model, drive="prescribed", crank=crank, **run)
+    ref = np.concatenate(model.nodal_curvatures(plain.phi), axis=1)
+    errors = []
+    for substeps in (1, 2, 4):
+        fast = simulate(model, drive="prescribed", crank=crank, backend="compiled",
+                        integrator="etdrk4", substeps=substeps, **run)
+        assert fast.nfev == 4 * substeps * (run["output_times"].size - 1)
+        errors.append(np.max(np.abs(np.concatenate(model.nodal_curvatures(fast.phi), axis=1) - ref)))
+    scale = np.max(np.abs(ref))
+    assert errors[0] / errors[1] > 12 and errors[1] / errors[2] > 12, errors
+    assert errors[1] < 1e-4 * scale, (errors, scale)
+
+
+def test_etdrk4_needs_a_uniform_grid_and_the_compiled_backend():
+    model = FourBarModel(table_7_1(**VARIANTS["preset-like"]))
+    crank = CrankTrajectory(SpinUpProfile(8.0, 0.1), 0.3)
+    with pytest.raises(ConfigError, match="uniform grid"):
+        simulate(model, drive="prescribed", crank=crank, duration=0.1, backend="compiled",
+                 integrator="etdrk4", output_times=np.array([0.0, 0.01, 0.025]))
+    with pytest.raises(ConfigError, match="integrator"):
+        simulate(model, drive="prescribed", crank=crank, duration=0.1, integrator="etdrk4",
+                 output_times=np.array([0.0, 0.01, 0.02]))

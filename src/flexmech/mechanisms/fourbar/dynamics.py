@@ -420,7 +420,8 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
              crank: Callable[[float], CrankMotion] | None = None,
              output_times: np.ndarray | None = None, method: str = "DOP853",
              rtol: float = 1e-8, atol: float = 1e-10,
-             max_step: float = math.inf, backend: str = "plain") -> FourBarResponse:
+             max_step: float = math.inf, backend: str = "plain", integrator: str = "dopri5",
+             substeps: int = 1) -> FourBarResponse:
     """Integrate the coupled equations (eq. 4.67) open loop.
 
     Parameters
@@ -443,6 +444,9 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
         only): the compiled RHS and DOPRI5 of
         :func:`flexmech.simulation.compiled_open_loop.simulate_prescribed`; ``method`` and
         ``max_step`` are then unused. Same response, agreeing to the integration tolerance.
+    integrator, substeps
+        The compiled backend's integrator: ``"dopri5"`` at ``rtol``/``atol``, or ``"etdrk4"``,
+        ``substeps`` exponential steps per output interval (uniform ``output_times``).
 
     Raises
     ------
@@ -453,6 +457,10 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
         raise ConfigError(field_error("drive", f"must be one of {DRIVES}", drive))
     if backend not in BACKENDS:
         raise ConfigError(field_error("backend", f"must be one of {BACKENDS}", backend))
+    if integrator != "dopri5" and backend != "compiled":
+        raise ConfigError(field_error("integrator", "must be 'dopri5' with backend='plain' "
+                                      "(which integrates with solve_ivp's `method`)", integrator,
+                                      "use backend='compiled'"))
     if backend == "compiled":
         if drive != "prescribed":
             raise ConfigError(field_error("backend", "'compiled' needs drive='prescribed' (a "
@@ -462,7 +470,8 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
 
         return simulate_prescribed(model, crank=crank, duration=duration,
                                    output_times=output_times, initial_phi=initial_phi,
-                                   initial_v=initial_v, rtol=rtol, atol=atol)
+                                   initial_v=initial_v, rtol=rtol, atol=atol,
+                                   integrator=integrator, substeps=substeps)
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ConfigError(field_error("duration", "must be a positive finite number", duration))
     r = model.num_dof

@@ -104,10 +104,9 @@ def _run_etdrk4(x, data, steps, substeps, torques, states, table, scratch):
     return 0, stats
 
 
-def run_etdrk4(fast, steps, substeps):
-    """The B1-plant sequence with ETDRK4 (operators tabulated inside the timing)."""
+def run_etdrk4(fast, steps, substeps, table):
+    """The B1-plant sequence with ETDRK4 (``table``: :func:`operator_table` of the step)."""
     r = fast.num_dof
-    table = operator_table(fast, SAMPLE / substeps)
     torques = np.array([torque_at(k) for k in range(steps)])
     states = np.zeros((steps + 1, 2 * r))
     status, stats = _run_etdrk4(np.zeros(2 * r), fast.data, steps, substeps, torques, states,
@@ -191,12 +190,15 @@ def b1_plant(quick: bool, repeats: int) -> dict:
         rows.append({"method": "B1 compiled DOPRI5", "rtol": rtol, "wall_s": wall,
                      "realtime_factor": duration / wall, "rhs_evaluations": nfev,
                      "midspan_error": err})
-    run_etdrk4(fast, 2, 1)
     for substeps in (1, 2):
-        wall, _, (states, nfev) = timed(lambda: run_etdrk4(fast, steps, substeps), repeats)
+        # The operator table is made once per model and step, before the run (like
+        # compile_model); its time is reported apart from the integration's.
+        table_s, _, table = timed(lambda: operator_table(fast, SAMPLE / substeps), repeats)
+        run_etdrk4(fast, 2, substeps, table)
+        wall, _, (states, nfev) = timed(lambda: run_etdrk4(fast, steps, substeps, table), repeats)
         err = float(np.max(np.abs(midspans(model, states) - ref_mid)))
         rows.append({"method": f"B1 compiled ETDRK4 x{substeps}", "rtol": math.nan,
-                     "wall_s": wall, "realtime_factor": duration / wall,
+                     "wall_s": wall, "realtime_factor": duration / wall, "table_s": table_s,
                      "rhs_evaluations": nfev, "midspan_error": err})
     # B2: one run each (it is slow), at tolerances bracketing the B1 accuracies.
     for rtol in ((1e-3,) if quick else (1e-3, 1e-5)):

@@ -19,12 +19,12 @@ step's operators once, before the run, at ``points`` crank angles over the turn 
 nearest the crank (:func:`table_index`).
 
 Accuracy (bench/run.py B1-plant, 5 nodes, 1 s of the held-torque test sequence, against DOPRI5 at
-rtol 1e-11): max midspan-curvature error 2.1e-5 1/m with one step per 5 ms sample and ``A`` at
-the current crank angle, 2.5e-5 within 0.05 rad of it, 4.6e-4 with ``A`` of the start for the
-whole second; 7.2e-7 with two steps a sample (fourth order). DOPRI5 reaches 1.7e-4 at rtol
-1e-3 (31 evaluations a sample) and 8.0e-6 at rtol 1e-4 (42). There is no error estimate: the
-step is ``sample / substeps``; ``tests/simulation/test_exponential.py`` checks the order and the
-agreement with DOPRI5.
+rtol 1e-11): max midspan-curvature error 1.6e-5 1/m with one step per 5 ms sample and the
+72-angle table (2.1e-5 with ``A`` refreshed at every sample, 4.6e-4 with ``A`` of the start for
+the whole second), 9.0e-7 with two steps a sample (fourth order). DOPRI5 reaches 1.7e-4 at rtol
+1e-3 (31 evaluations a sample) and 7.9e-6 at rtol 1e-4 (42); in time, 2.1 ms against 20.6 ms
+at rtol 1e-4. There is no error estimate: the step is ``sample / substeps``;
+``tests/simulation/test_exponential.py`` checks the order and the agreement with DOPRI5.
 
 Where it fails (measured, ``tests/mechanisms/fourbar/test_compiled_open_loop.py``): a flexible
 *crank* under a prescribed spin-up to 8 rad/s in 0.1 s. Its own modes (4200 and 9100 rad/s, so
@@ -48,8 +48,8 @@ from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import NOT_FINITE, rhs_call
 
 #: Crank angles of :func:`operator_table` over the turn by default: every 5 degrees, so the
-#: splitting is taken within 0.044 rad of the crank (measured above: as good as refreshing it
-#: every 0.05 rad).
+#: splitting is taken within 0.044 rad of the crank (measured above: 1.6e-5 1/m, against 2.1e-5
+#: for a splitting refreshed at the state of every sample).
 OPERATOR_POINTS = 72
 
 

@@ -230,7 +230,13 @@ class NocLqgOptions:
         (default), classical RK4 in ``ceil(w_max T / 0.5)`` substeps (10 at 200 Hz on 5-node
         links: 40 evaluations of the coupled equations); ``"etdrk4"``, one exponential step
         (4 evaluations) with the splitting ``A`` of the design model at the scheduling angle
-        nearest the reference, whose operators are computed once at design time.
+        nearest the reference, whose operators are computed once at design time. Measured
+        (5-node preset, 200 Hz, seeds 0-2): the step takes 12 us instead of 87 us in the
+        compiled loop (B4), the one-sample curvature increment errs by a median 2.7e-4 against
+        RK4's 4.4e-4 (max 3.1e-3 against 7.9e-4), and issue 5's curvature-rate estimate is a
+        little worse: 0.151-0.177 against 0.111-0.150 with the matched filter and midspan
+        gauges (0.130-0.138 against 0.093-0.128 with 144 scheduling angles), equal with
+        quarter-point gauges (0.102-0.114 against 0.099-0.118) and with the preset's filter.
     """
 
     max_angle_error: float = 0.005

@@ -39,9 +39,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from flexmech._kernels import kernel
-from flexmech.control.noc_lqg import ESTIMATORS, PREDICTORS, NocLqgController
+from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
@@ -121,19 +123,19 @@ def compile_controller(controller: NocLqgController,
     n = controller.num_states
     p = controller.C.shape[0]
     ints = np.array([controller.angles.size, controller.predictor_substeps,
-                     ESTIMATORS.index(controller.options.estimator),
-                     PREDICTORS.index(controller.options.predictor)], dtype=np.int64)
+                     ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
     work = np.zeros((13, max(n, p, 9)))
     mass = np.zeros((n // 2, n // 2))
+    # The ETDRK4 predictor's operators, or None for RK4 (typed, so RK4 never compiles ETDRK4).
     operators = controller.predictor_operators
-    if operators is None:
-        operators = np.zeros((1, 7, n, n))
+    if operators is not None:
+        operators = np.ascontiguousarray(operators)
     etd_scratch = np.zeros((9, n))
     data = (ints, floats, np.ascontiguousarray(controller.A_e), np.ascontiguousarray(controller.E_e),
             np.ascontiguousarray(controller.B), np.ascontiguousarray(controller.K),
             np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass,
-            np.ascontiguousarray(operators), etd_scratch, np.zeros(2, dtype=np.int64))
+            operators, etd_scratch, np.zeros(2, dtype=np.int64))
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
 
 
@@ -261,13 +263,30 @@ def _reference_phi(work, angle, rate, r):
 @kernel(no_cpython_wrapper=True, inline="always")
 def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     """The nonlinear predictor's ``x(T)`` into ``out``: RK4 (:func:`_rk4`) or one ETDRK4 step
-    with the operators of the scheduling angle ``nearest`` (``ctrl[0][3]`` selects). Status."""
-    if ctrl[0][3] == 1:
-        for a in range(x0.size):
-            out[a] = x0[a]
-        return etdrk4(None, out, 0.0, np.int64(1), T, torque, plant, ctrl[10][nearest],
-                      ctrl[11], ctrl[12])
-    return _rk4(x0, torque, T, steps, plant, ctrl[8], out)
+    with the operators of the scheduling angle ``nearest``. Status. Which one is decided when
+    the step is typed (:func:`_nonlinear_predictor`), so a controller compiles only its own."""
+    return _nonlinear_predictor(ctrl[10], x0, torque, T, steps, plant, ctrl, nearest, out)
+
+
+def _nonlinear_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
+    """RK4 if ``table`` (``ctrl[10]``) is None, else one ETDRK4 step with ``table[nearest]``
+    (typed at compile time by the overload below: B6 cold start)."""
+    raise NotImplementedError("only callable from compiled code")
+
+
+def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
+    for a in range(x0.size):
+        out[a] = x0[a]
+    return etdrk4(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest], ctrl[11],
+                  ctrl[12])
+
+
+@overload(_nonlinear_predictor)
+def _nonlinear_predictor_overload(table, x0, torque, T, steps, plant, ctrl, nearest, out):
+    if isinstance(table, types.NoneType):
+        return lambda table, x0, torque, T, steps, plant, ctrl, nearest, out: \
+            _rk4(x0, torque, T, steps, plant, ctrl[8], out)
+    return _etdrk4_predictor
 
 
 @kernel(no_cpython_wrapper=True, inline="always")

@@ -36,7 +36,6 @@ from flexmech.simulation.integrators import (
     status_message,
 )
 from flexmech.simulation.sampled_data import (
-    INTEGRATORS,
     Advance,
     Controller,
     SampledDataResult,
@@ -156,7 +155,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     elastic_limit : float
         A curvature coordinate beyond this [1/m] is a divergence.
     integrator : {"dopri5", "etdrk4"}
-        The plant integrator over a sample (:data:`INTEGRATORS`): DOPRI5 controls its error at
+        The plant integrator over a sample
+        (:data:`~flexmech.simulation.sampled_data.INTEGRATORS`): DOPRI5 controls its error at
         ``rtol``/``atol``; ETDRK4 takes ``substeps`` fixed steps a sample (no error control;
         ``rtol``/``atol`` unused) with its operators tabulated at ``operator_points`` crank
         angles before the run (:mod:`flexmech.simulation.exponential` gives its accuracy).
@@ -204,8 +204,10 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     noisy = np.flatnonzero(std > 0)
     noise = np.zeros((steps, p))
     noise[:, noisy] = np.random.default_rng(seed).standard_normal((steps, noisy.size)) * std[noisy]
+    # None selects DOPRI5 when the loop is typed (exponential.advance), so that a DOPRI5 run
+    # does not compile ETDRK4 (B6 cold start).
     table = (exponential.operator_table(plant, sample_time / substeps, operator_points)
-             if integrator == "etdrk4" else np.zeros((1, 7, n, n)))
+             if integrator == "etdrk4" else None)
     x = np.array(x0, dtype=float)
     xhat = np.array(controller.reset(x), dtype=float)
     start = _time.perf_counter()
@@ -220,7 +222,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                               float(rtol), float(atol), float(state_limit), float(elastic_limit),
                               states, measurements, inputs, estimates,
                               np.zeros((8, n)), np.zeros((2, max(n, p))), stats,
-                              INTEGRATORS.index(integrator), int(substeps), table,
+                              int(substeps), table,
                               exponential.scratch(n))
     wall = _time.perf_counter() - start
     if status != 0:
@@ -251,11 +253,11 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
 @kernel
 def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
-                  estimates, work, scratch, stats, integrator, substeps, table, etd_scratch):
+                  estimates, work, scratch, stats, substeps, table, etd_scratch):
     """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
     state where it stopped. ``stats``: ``[rhs evaluations, accepted, rejected steps,
-    saturated samples]``. ``integrator``: the index in :data:`INTEGRATORS`; ``table``: the
-    ETDRK4 operators (:func:`~flexmech.simulation.exponential.operator_table`)."""
+    saturated samples]``. ``table``: the ETDRK4 operators
+    (:func:`~flexmech.simulation.exponential.operator_table`), or None for DOPRI5."""
     n = x.size
     r = n // 2
     p = rows.shape[0]
@@ -286,12 +288,8 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
         for a in range(n):
             estimates[k, a] = xhat[a]
             xhat[a] = xnext[a]
-        if integrator == 1:
-            ops = table[exponential.table_index(x[0], table.shape[0])]
-            status = exponential.etdrk4(None, x, t, substeps, T / substeps, held, plant, ops,
-                                        etd_scratch, stats)
-        else:
-            status, h = dopri5(None, x, t, t + T, held, plant, rtol, atol, h, work, stats)
+        status, h = exponential.advance(table, None, x, t, t + T, held, x[0], plant, rtol, atol,
+                                        h, T / substeps, work, etd_scratch, stats)
         if status != 0:
             return status, k
         for a in range(n):

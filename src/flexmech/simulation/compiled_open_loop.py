@@ -31,8 +31,8 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.exponential import OPERATOR_POINTS, etdrk4, operator_table, table_index
-from flexmech.simulation.integrators import SpinUpDrive, dopri5, spin_up_motion, status_message
+from flexmech.simulation.exponential import OPERATOR_POINTS, advance, operator_table
+from flexmech.simulation.integrators import SpinUpDrive, spin_up_motion, status_message
 from flexmech.simulation.sampled_data import integrator_problems
 
 
@@ -42,8 +42,8 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the
     frame angles ``[theta2, theta3, theta4]`` and the loop-closure residual there. Returns
     ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
-    output interval that failed. ``h_etd > 0``: ETDRK4 steps of that size with the operators
-    ``table`` (every output time a multiple of it), else DOPRI5 at ``rtol``/``atol``."""
+    output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
+    steps of ``h_etd`` with those operators (every output time a multiple of it)."""
     n = x.size
     r = data[0][0]
     work = np.zeros((8, n))
@@ -59,16 +59,10 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     t = 0.0
     for k in range(times.size):
         if times[k] > t:     # n == 0 (all links rigid): no elastic state, only the outputs
-            if n > 0 and h_etd > 0:
-                steps = int(round((times[k] - t) / h_etd))
+            if n > 0:
                 angle, _, _ = spin_up_motion(t, drive.final_speed, drive.spin_up_time)
-                ops = table[table_index(drive.initial_angle + angle, table.shape[0])]
-                status = etdrk4(drive, x, t, steps, h_etd, 0.0, data, ops, etd_work, stats)
-                if status != 0:
-                    return status, k
-            elif n > 0:
-                status, h = dopri5(drive, x, t, times[k], 0.0, data, rtol, atol, h, work,
-                                   stats)
+                status, h = advance(table, drive, x, t, times[k], 0.0, drive.initial_angle + angle,
+                                    data, rtol, atol, h, h_etd, work, etd_work, stats)
                 if status != 0:
                     return status, k
             t = times[k]
@@ -183,8 +177,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     profile = crank.profile
     drive = SpinUpDrive(float(profile.final_speed), float(profile.spin_up_time),
                         float(crank.initial_angle))
-    table = (operator_table(fast, h_etd, prescribed=True) if h_etd > 0
-             else np.zeros((1, 7, 2 * ne, 2 * ne)))
+    table = operator_table(fast, h_etd, prescribed=True) if h_etd > 0 else None
     status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
                      angles, residuals, stats, h_etd, table)
     if status != 0:

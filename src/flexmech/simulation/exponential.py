@@ -41,11 +41,13 @@ import math
 
 import numpy as np
 import scipy.linalg
+from numba import types
+from numba.extending import overload
 
 from flexmech._kernels import kernel
 from flexmech.control.sampling import modal_etdrk4_operators
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
-from flexmech.simulation.integrators import NOT_FINITE, rhs_call
+from flexmech.simulation.integrators import NOT_FINITE, dopri5, rhs_call
 
 #: Crank angles of :func:`operator_table` over the turn by default: every 5 degrees, so the
 #: splitting is taken within 0.044 rad of the crank (measured above: 1.6e-5 1/m, against 2.1e-5
@@ -168,3 +170,32 @@ def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
                 return NOT_FINITE
             x[i] = a[i]
     return 0
+
+
+def advance(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work, etd_scratch,
+            stats):
+    """Integrate ``x`` in place from ``t`` to ``t1`` (``rhs``, ``u``, ``plant`` as for
+    :func:`~flexmech.simulation.integrators.dopri5`); returns ``(status, h)``.
+
+    ``table`` None: the adaptive DOPRI5 at ``rtol``/``atol`` from the step ``h`` (``h`` returns
+    its last accepted step). Else ETDRK4 steps of ``h_etd`` (``t1 - t`` a whole number of them)
+    with the operators of the table angle nearest ``angle`` [rad]. Which one is decided when
+    the caller is typed (the overload below), so that a DOPRI5 run never compiles ETDRK4 (and
+    the reverse): issue 6, B6, 36.9 -> 27.5 s of cold compilation for the NOC-LQG command."""
+    raise NotImplementedError("only callable from compiled code")
+
+
+def _advance_etdrk4(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work,
+                    etd_scratch, stats):
+    steps = int(round((t1 - t) / h_etd))
+    ops = table[table_index(angle, table.shape[0])]
+    return etdrk4(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
+
+
+@overload(advance)
+def _advance_overload(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work,
+                      etd_scratch, stats):
+    if isinstance(table, types.NoneType):
+        return lambda table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work, \
+            etd_scratch, stats: dopri5(rhs, x, t, t1, u, plant, rtol, atol, h, work, stats)
+    return _advance_etdrk4

@@ -147,7 +147,7 @@ def _loop_config(integrator, substeps=1, extra=()):
 @pytest.mark.parametrize("controller", ["noc-lqg", "pid"])
 def test_closed_loop_with_etdrk4_matches_dopri5(controller):
     """Same controller, sensors and noise; the plants differ by the integration error only.
-    Two ETDRK4 steps a sample (measured: curvatures within 1.4-1.8e-5 of their peak, crank
+    Two ETDRK4 steps a sample (measured: curvatures within 1.3-1.7e-5 of their peak, crank
     angle within 8e-6 rad, the same quantized measurements and torques). With one step a sample
     a count of the 1.5 mrad encoder flips and the runs part (3 % of the peak): the loop's
     sensitivity, not the integrator's accuracy, which the tests above measure."""

@@ -567,24 +567,26 @@ def _runs_table(runs: list[dict], width: int, *, total: bool) -> list[str]:
     return lines
 
 
+def _matched_line(q: dict, prefix: str, b2: str) -> str:
+    """One line of ``matched_ratios``: which B1 run, how much faster than B2, both errors."""
+    return (f"  {prefix}{q['b1_method']} (rtol {q['b1_rtol']:.0e}) vs {b2}: {q['speedup']:.0f}x "
+            f"faster, errors {q['b1_error']:.1e} vs {q['b2_error']:.1e} 1/m")
+
+
 def table(result: dict) -> str:
     lines = ["flexmech benchmarks (medians; see JSON below for everything)", ""]
     if "B1_B2" in result:
         c = result["B1_B2"]
         lines.append(f"B1/B2  NOC-LQG closed loop, 5 nodes, {c['duration_s']:g} s simulated at 200 Hz")
         lines += _runs_table(c["runs"], 44, total=True)
-        for q in c["b1_vs_b2_at_matched_accuracy"]:
-            lines.append(f"  {q['estimator']}: {q['b1_method']} (rtol {q['b1_rtol']:.0e}) vs B2: "
-                         f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
-                         f"{q['b2_error']:.1e} 1/m")
+        lines += [_matched_line(q, f"{q['estimator']}: ", "B2")
+                  for q in c["b1_vs_b2_at_matched_accuracy"]]
     if "B1_plant" in result:
         c = result["B1_plant"]
         lines.append(f"B1-plant  plant alone, held torque, {c['duration_s']:g} s simulated")
         lines += _runs_table(c["runs"], 32, total=False)
-        for q in c["b1_vs_b2_at_matched_accuracy"]:
-            lines.append(f"  {q['b1_method']} (rtol {q['b1_rtol']:.0e}) vs B2 (rtol {q['b2_rtol']:.0e}): "
-                         f"{q['speedup']:.0f}x faster, errors {q['b1_error']:.1e} vs "
-                         f"{q['b2_error']:.1e} 1/m")
+        lines += [_matched_line(q, "", f"B2 (rtol {q['b2_rtol']:.0e})")
+                  for q in c["b1_vs_b2_at_matched_accuracy"]]
     if "B1_integrators" in result and "runs" in result["B1_integrators"]:
         c = result["B1_integrators"]
         lines += ["", f"B1-integrators  plant alone, {c['duration_s']:g} s: our DOPRI5 vs CyRK {c['cyrk']}"]

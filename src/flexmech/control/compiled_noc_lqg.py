@@ -55,6 +55,7 @@ from flexmech.mechanisms.fourbar.compiled import (
     torque_rhs,
 )
 from flexmech.simulation.exponential import etdrk4, table_index
+from flexmech.simulation.exponential import scratch as exponential_scratch
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).
@@ -131,7 +132,7 @@ def compile_controller(controller: NocLqgController,
     operators = controller.predictor_operators
     if operators is not None:
         operators = np.ascontiguousarray(operators)
-    etd_scratch = np.zeros((9, n))
+    etd_scratch = exponential_scratch(n)
     data = (ints, floats, np.ascontiguousarray(controller.A_e), np.ascontiguousarray(controller.E_e),
             np.ascontiguousarray(controller.B), np.ascontiguousarray(controller.K),
             np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass,

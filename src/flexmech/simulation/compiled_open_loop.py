@@ -31,23 +31,23 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.exponential import OPERATOR_POINTS, advance, operator_table
+from flexmech.simulation.exponential import OPERATOR_POINTS, advance, operator_table, scratch
 from flexmech.simulation.integrators import SpinUpDrive, spin_up_motion, status_message
 from flexmech.simulation.sampled_data import integrator_problems
 
 
 @njit(cache=True)
 def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats, h_etd,
-         table):
+         table, etd_work):
     """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the
     frame angles ``[theta2, theta3, theta4]`` and the loop-closure residual there. Returns
     ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
     output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
-    steps of ``h_etd`` with those operators (every output time a multiple of it)."""
+    steps of ``h_etd`` with those operators (every output time a multiple of it) in the
+    scratch ``etd_work`` (:func:`~flexmech.simulation.exponential.scratch`)."""
     n = x.size
     r = data[0][0]
     work = np.zeros((8, n))
-    etd_work = np.zeros((9, n))
     out = np.empty(n)
     phi = np.zeros(r)
     theta = np.zeros(3)
@@ -179,7 +179,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
                         float(crank.initial_angle))
     table = operator_table(fast, h_etd, prescribed=True) if h_etd > 0 else None
     status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
-                     angles, residuals, stats, h_etd, table)
+                     angles, residuals, stats, h_etd, table, scratch(2 * ne))
     if status != 0:
         start = 0.0 if k == 0 else times[k - 1]
         raise SimulationError(f"between t = {start:.6g} s and t = {times[k]:.6g} s: "

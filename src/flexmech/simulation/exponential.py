@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 from numba import types
 from numba.extending import overload
 
@@ -60,26 +59,20 @@ def operator_table(plant: CompiledFourBar, h: float, points: int = OPERATOR_POIN
     """``(points, 7, m, m)`` ETDRK4 operators of the step ``h`` [s] (layout of
     :data:`flexmech.control.sampling.ETDRK4_OPERATORS`) for the four-bar at the crank angles
     ``2 pi j / points``, undeformed and at rest: ``A`` is the stiff part of the Jacobian
-    (:meth:`FourBarModel.linearized_jacobian`) there, ``M''`` from the compiled kernels and the
+    (:meth:`FourBarModel.stiff_terms`) there, ``M''`` from the compiled kernels and the
     operators mode by mode (:func:`flexmech.control.sampling.modal_etdrk4_operators`; 72 angles:
     35 ms on 5-node links, 0.12 s on 17-node ones, before the run). ``prescribed``: for the
     elastic state ``[q, q_dot]`` under a prescribed crank motion (``m = 2 (r - 1)``), else for
     ``[phi, v]`` under a crank torque (``m = 2 r``)."""
-    model = plant.model
     r = plant.num_dof
-    K, D = model.elastic_stiffness, model.elastic_damping
-    if not prescribed:                          # the crank angle: no stiffness, no damping
-        K = scipy.linalg.block_diag(np.zeros((1, 1)), K)
-        D = scipy.linalg.block_diag(np.zeros((1, 1)), D)
     m = 2 * (r - 1) if prescribed else 2 * r
     table = np.empty((points, 7, m, m))
     for j in range(points):
         phi, v = np.zeros(r), np.zeros(r)
         phi[0] = 2 * math.pi * j / points
         mass, _ = plant.coupled(phi, v)
-        if prescribed:
-            mass = mass[1:, 1:]
-        table[j] = modal_etdrk4_operators(mass, K, D, h)
+        terms = plant.model.stiff_terms(phi, v, prescribed=prescribed, mass=mass)
+        table[j] = modal_etdrk4_operators(*terms, h)
     return table
 
 

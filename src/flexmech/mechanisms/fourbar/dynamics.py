@@ -237,27 +237,34 @@ class FourBarModel:
             return np.zeros((self.num_elastic, self.num_elastic))
         return scipy.linalg.block_diag(*[link.damping for link in self.links])
 
-    def linearized_jacobian(self, phi: np.ndarray, v: np.ndarray, *,
-                            prescribed: bool, mass: np.ndarray | None = None) -> np.ndarray:
-        """The stiff part of the state Jacobian, ``[[0, I], [-M''^-1 K'', -M''^-1 D'']]``
-        (the ``Phi`` of eq. 4.67 with ``C''`` reduced to the damping), for implicit integrators
-        and the splitting of the exponential one.
-
-        It drops the velocity-dependent and geometric terms; Newton iterations of an implicit
-        method converge with it because the elastic stiffness dominates. ``prescribed`` gives
-        the (2(r-1))-square Jacobian of the elastic state ``[q, q_dot]``, else the (2r)-square
-        one of ``[phi, v]``. ``mass``: ``M''(phi)`` if the caller has it (e.g. from the
-        compiled kernels), else computed here.
-        """
+    def stiff_terms(self, phi: np.ndarray, v: np.ndarray, *, prescribed: bool,
+                    mass: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M'', K'', D'')`` of the stiff linear part ``M'' v_dot + D'' v + K'' phi`` of
+        eq. (4.67) at ``phi``: the elastic stiffness and damping, zero on the crank angle
+        (``prescribed``: the elastic coordinates alone). ``mass``: ``M''(phi)`` if the caller
+        has it (e.g. from the compiled kernels), else computed here."""
         if mass is None:
             mass = self.coupled(phi, v).mass
         K = self.elastic_stiffness
         D = self.elastic_damping
         if prescribed:
-            mass = mass[1:, 1:]
-        else:
-            K = scipy.linalg.block_diag(np.zeros((1, 1)), K)
-            D = scipy.linalg.block_diag(np.zeros((1, 1)), D)
+            return mass[1:, 1:], K, D
+        return (mass, scipy.linalg.block_diag(np.zeros((1, 1)), K),
+                scipy.linalg.block_diag(np.zeros((1, 1)), D))
+
+    def linearized_jacobian(self, phi: np.ndarray, v: np.ndarray, *,
+                            prescribed: bool) -> np.ndarray:
+        """The stiff part of the state Jacobian, ``[[0, I], [-M''^-1 K'', -M''^-1 D'']]``
+        (the ``Phi`` of eq. 4.67 with ``C''`` reduced to the damping, :meth:`stiff_terms`), for
+        implicit integrators and the splitting of the exponential one.
+
+        It drops the velocity-dependent and geometric terms; Newton iterations of an implicit
+        method converge with it because the elastic stiffness dominates. ``prescribed`` gives
+        the (2(r-1))-square Jacobian of the elastic state ``[q, q_dot]``, else the (2r)-square
+        one of ``[phi, v]``.
+        """
+        mass, K, D = self.stiff_terms(phi, v, prescribed=prescribed)
         n = mass.shape[0]
         lower = -np.linalg.solve(mass, np.hstack([K, D]))
         return np.block([[np.zeros((n, n)), np.eye(n)], [lower]])

@@ -54,7 +54,7 @@ from flexmech.mechanisms.fourbar.compiled import (
     rigid_motion_forces,
     torque_rhs,
 )
-from flexmech.simulation.exponential import etdrk4, table_index
+from flexmech.simulation.exponential import etdrk4
 from flexmech.simulation.exponential import scratch as exponential_scratch
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
@@ -216,7 +216,8 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         for b in range(n):
             acc_y -= C[a, b] * xhat[b]
         innovation[a] = acc_y
-    if not linear and _predict(xhat, applied, T, substeps, plant, ctrl, table_index(angle, S),
+    nearest = i if wj < 0.5 else j             # the scheduling angle nearest the reference
+    if not linear and _predict(xhat, applied, T, substeps, plant, ctrl, nearest,
                                xhat_next) == 0:
         _matvec_add(H[i], innovation, T * wi, xhat_next)
         _matvec_add(H[j], innovation, T * wj, xhat_next)

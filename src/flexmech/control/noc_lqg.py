@@ -328,6 +328,19 @@ class NocLqgController:
     predictor_substeps: int = 1
     predictor_operators: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        # The compiled step selects the predictor by whether the operators exist; the options
+        # must say the same (a controller whose options were replaced after the design does not).
+        wants = self.options.estimator == "nonlinear" and self.options.predictor == "etdrk4"
+        shape = (self.angles.size, 7, 2 * self.model.num_dof, 2 * self.model.num_dof)
+        if wants != (self.predictor_operators is not None) or (
+                wants and np.shape(self.predictor_operators) != shape):
+            raise ConfigError(field_error(
+                "predictor_operators", f"must be {shape} exactly when options.estimator is "
+                "'nonlinear' and options.predictor 'etdrk4'",
+                None if self.predictor_operators is None else np.shape(self.predictor_operators),
+                "design the controller with design_noc_lqg and these options"))
+
     # ------------------------------------------------------------------ helpers
     @property
     def num_states(self) -> int:
@@ -394,18 +407,17 @@ class NocLqgController:
         i = int(position) % S
         return i if position - int(position) < 0.5 else (i + 1) % S
 
-    def _propagate(self, t: float, x: np.ndarray, torque: float) -> np.ndarray:
+    def _propagate(self, t: float, x: np.ndarray, torque: float, nearest: int) -> np.ndarray:
         """``x(t + T)`` of the coupled equations under the held torque.
 
         ``options.predictor = "rk4"``: classical RK4 with ``predictor_substeps`` steps (each
         step ``h`` has ``h w_max <= 0.5`` for the highest resonance of the design model: RK4's
         ``|R(i y)| ~ 1 - y^6 / 144``, an amplitude error of ~1e-4 and a phase error of
         ~2.4e-4 rad per step at ``y = 0.5``). ``"etdrk4"``: one ETDRK4 step with the design
-        model's ``A`` at the scheduling angle nearest the reference at ``t``."""
+        model's ``A`` at the scheduling angle ``nearest`` (the one nearest the reference)."""
         f = self.model.torque_dynamics
-        if self.options.predictor == "etdrk4":
-            ops = self.predictor_operators[self.nearest_schedule_index(self.reference(t)[0])]
-            return etdrk4_step(lambda z: f(t, z, torque), x, ops)
+        if self.predictor_operators is not None:
+            return etdrk4_step(lambda z: f(t, z, torque), x, self.predictor_operators[nearest])
         steps = self.predictor_substeps
         h = self.sample_time / steps
         for _ in range(steps):
@@ -445,7 +457,8 @@ class NocLqgController:
         T = self.sample_time
         if self.options.estimator == "nonlinear":
             try:
-                predicted = self._propagate(t, xhat, applied)
+                predicted = self._propagate(t, xhat, applied,
+                                            self.nearest_schedule_index(x_ref[0]))
             except ValueError:   # estimate outside the closable range: linear prediction
                 predicted = None
             if predicted is not None:

@@ -113,7 +113,8 @@ def etdrk4_advance(plant: CompiledFourBar, *, substeps: int = 1,
     def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
         x = np.array(x, dtype=float)
         h = (t1 - t0) / substeps
-        if memory["table"] is None or h != memory["h"]:
+        # t0 = k T is not bit-exact from sample to sample: a new step only beyond round-off.
+        if memory["table"] is None or abs(h - memory["h"]) > 1e-9 * h:
             memory["table"] = exponential.operator_table(plant, h, operator_points)
             memory["h"] = h
         table = memory["table"]

@@ -165,7 +165,7 @@ def run(args: argparse.Namespace):
     if args.drive == "prescribed":
         response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
                             backend=backend, integrator=integrator,
-                            substeps=args.substeps or 1, **options)
+                            substeps=1 if args.substeps is None else args.substeps, **options)
     else:
         from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 

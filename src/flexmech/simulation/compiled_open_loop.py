@@ -150,12 +150,13 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
             problems.append(field_error(name, "must be positive", value))
     problems += integrator_problems(integrator, substeps, OPERATOR_POINTS)
     h_etd = 0.0
+    grid = None
     if integrator == "etdrk4" and not problems:
         grid = np.concatenate([[0.0], times]) if times[0] > 0 else times
-        interval = float(np.median(np.diff(grid))) if grid.size > 1 else float(times[0])
-        h_etd = interval / substeps
-        counts = np.diff(grid) / h_etd if grid.size > 1 else np.array([1.0])
-        if interval <= 0 or np.max(np.abs(counts - np.round(counts))) > 1e-6:
+    if grid is not None and grid.size > 1:          # times = [0.0]: nothing to integrate
+        h_etd = float(np.median(np.diff(grid))) / substeps
+        counts = np.diff(grid) / h_etd
+        if np.max(np.abs(counts - np.round(counts))) > 1e-6:
             problems.append(field_error("output_times", "must be a uniform grid (from 0) for "
                                         "integrator='etdrk4' (each interval is a whole number "
                                         "of steps)", f"[{times[0]:.6g} ... {times[-1]:.6g}]",

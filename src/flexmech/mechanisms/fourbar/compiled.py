@@ -473,13 +473,12 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
 
 @kernel(no_cpython_wrapper=True)
 def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
-    """The state-dependent sums of :func:`_link_terms` by the link's quadrature (any link; the
-    shortening ``s = q^T S(x) q / 2`` needs it). Fills ``Mi[2, 3:]``, ``hi[3:]`` and, with
-    shortening, ``Mi[0, 3:]`` (unrotated) and the ``S q`` part of ``Mi[3:, 3:]``; returns
-    ``(sum w u, sum w x_s, sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``."""
+    """The state-dependent sums of :func:`_link_terms` for a link that shortens (``s = q^T S(x)
+    q / 2``, which needs the link's quadrature): fills ``Mi[2, 3:]``, ``hi[3:]``, ``Mi[0, 3:]``
+    (unrotated) and the ``S q`` part of ``Mi[3:, 3:]``; returns ``(sum w u, sum w x_s,
+    sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``."""
     X, W, Phi, S = data[2], data[3], data[4], data[5]
     Kp = data[0][5 + i]
-    short = data[0][8 + i] == 1
     sum_wu = 0.0
     sum_wxs = 0.0
     m22 = 0.0
@@ -495,26 +494,22 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
         for a in range(n):
             u += Phi[i, k, a] * q[off + a]
             ud += Phi[i, k, a] * qd[off + a]
-        xs = X[i, k]
-        g1 = -om2 * xs - 2.0 * omega * ud
-        g2 = -om2 * u
-        if short:
-            sq = 0.0
-            sdot = 0.0
-            sqd = 0.0
-            for a in range(n):
-                acc = 0.0
-                accd = 0.0
-                for b in range(n):
-                    acc += S[i, k, a, b] * q[off + b]
-                    accd += S[i, k, a, b] * qd[off + b]
-                Sq[a] = acc
-                sq += q[off + a] * acc
-                sdot += acc * qd[off + a]
-                sqd += qd[off + a] * accd
-            xs -= 0.5 * sq
-            g1 = -om2 * xs - 2.0 * omega * ud - sqd
-            g2 = -om2 * u - 2.0 * omega * sdot
+        sq = 0.0
+        sdot = 0.0
+        sqd = 0.0
+        for a in range(n):
+            acc = 0.0
+            accd = 0.0
+            for b in range(n):
+                acc += S[i, k, a, b] * q[off + b]
+                accd += S[i, k, a, b] * qd[off + b]
+            Sq[a] = acc
+            sq += q[off + a] * acc
+            sdot += acc * qd[off + a]
+            sqd += qd[off + a] * accd
+        xs = X[i, k] - 0.5 * sq
+        g1 = -om2 * xs - 2.0 * omega * ud - sqd
+        g2 = -om2 * u - 2.0 * omega * sdot
         wxs, wu = w * xs, w * u
         sum_wu += wu
         sum_wxs += wxs
@@ -524,15 +519,11 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
         sg2 += wg2
         h2 += wg2 * xs - wg1 * u
         for a in range(n):
-            Mi[2, 3 + a] += wxs * Phi[i, k, a]
-            hi[3 + a] += wg2 * Phi[i, k, a]
-        if short:
-            for a in range(n):
-                Mi[2, 3 + a] += wu * Sq[a]
-                hi[3 + a] -= wg1 * Sq[a]
-                Mi[0, 3 + a] -= w * Sq[a]      # first row of int m B, rotated by the caller
-                for b in range(n):
-                    Mi[3 + a, 3 + b] += w * Sq[a] * Sq[b]
+            Mi[2, 3 + a] += wxs * Phi[i, k, a] + wu * Sq[a]
+            hi[3 + a] += wg2 * Phi[i, k, a] - wg1 * Sq[a]
+            Mi[0, 3 + a] -= w * Sq[a]          # first row of int m B, rotated by the caller
+            for b in range(n):
+                Mi[3 + a, 3 + b] += w * Sq[a] * Sq[b]
     return sum_wu, sum_wxs, m22, sg1, sg2, h2
 
 

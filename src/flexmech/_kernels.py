@@ -13,8 +13,8 @@ refuses to compile it) and never returns one, or a view of one (its caller would
 reference the kernel never took). Every kernel here works in memory its caller owns -- the
 workspaces built by ``compile_model`` and the loops' Python wrappers -- and returns status codes
 and numbers. ``inline="always"`` helpers that return views are inlined into their caller's
-code and follow the caller's setting. Allocating kernels (the ETDRK4 refresh, the open-loop
-driver) keep ``njit(cache=True)``.
+code and follow the caller's setting. Allocating code (the open-loop driver
+``compiled_open_loop._run``) keeps ``njit(cache=True)``.
 """
 
 from __future__ import annotations

@@ -20,10 +20,10 @@ nearest the crank (:func:`table_index`).
 
 Accuracy (bench/run.py B1-plant, 5 nodes, 1 s of the held-torque test sequence, against DOPRI5 at
 rtol 1e-11): max midspan-curvature error 1.6e-5 1/m with one step per 5 ms sample and the
-72-angle table (2.1e-5 with ``A`` refreshed at every sample, 4.6e-4 with ``A`` of the start for
-the whole second), 9.0e-7 with two steps a sample (fourth order). DOPRI5 reaches 1.7e-4 at rtol
-1e-3 (31 evaluations a sample) and 7.9e-6 at rtol 1e-4 (42); in time, 2.1 ms against 20.6 ms
-at rtol 1e-4. There is no error estimate: the step is ``sample / substeps``;
+72-angle table (2.1e-5 in an earlier version that rebuilt ``A`` at every sample's state, 4.6e-4
+with ``A`` of the start for the whole second), 9.0e-7 with two steps a sample (fourth order).
+DOPRI5 reaches 1.7e-4 at rtol 1e-3 (31 evaluations a sample) and 7.9e-6 at rtol 1e-4 (42); in
+time, 2.1 ms against 20.6 ms at rtol 1e-4. There is no error estimate: the step is ``sample / substeps``;
 ``tests/simulation/test_exponential.py`` checks the order and the agreement with DOPRI5.
 
 Where it fails (measured, ``tests/mechanisms/fourbar/test_compiled_open_loop.py``): a flexible
@@ -50,7 +50,7 @@ from flexmech.simulation.integrators import NOT_FINITE, dopri5, rhs_call
 
 #: Crank angles of :func:`operator_table` over the turn by default: every 5 degrees, so the
 #: splitting is taken within 0.044 rad of the crank (measured above: 1.6e-5 1/m, against 2.1e-5
-#: for a splitting refreshed at the state of every sample).
+#: for an earlier version that rebuilt it at every sample's state).
 OPERATOR_POINTS = 72
 
 

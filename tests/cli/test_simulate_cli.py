@@ -124,7 +124,8 @@ def test_etdrk4_integrator_from_the_command_line(flexmech):
         assert np.isclose(runs["etdrk4"][key], runs["dopri5"][key], rtol=1e-3, atol=0), key
     predicted = flexmech("simulate", "--controller", "noc-lqg", *SMALL, "--predictor", "etdrk4",
                          "--integrator", "etdrk4", "--json")
-    assert json.loads(predicted.stdout)["realtime_factor"] > 0
+    assert json.loads(predicted.stdout)["predictor"] == "etdrk4"
+    assert runs["dopri5"]["predictor"] == "rk4"
     open_loop = {}
     for integrator in ("dopri5", "etdrk4"):
         result = flexmech("simulate", "--drive", "prescribed", "--crank-speed", "8",

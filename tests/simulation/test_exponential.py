@@ -215,7 +215,9 @@ def test_modal_operators_match_the_expm_of_the_whole_splitting(prescribed):
         for k in range(7):
             scale = np.max(np.abs(ref[k]))
             assert np.max(np.abs(table[j, k] - ref[k])) <= 1e-9 * scale, (angle, k)
-    # A damped system whose damping is not modal: the diagonal of V^T D V is kept.
+    # A damped system whose damping is not modal: the diagonal of V^T D V is kept. The reference
+    # builds that modal A by the same rule, so this checks the exponentials, not the rule (which
+    # only splits the equations: the remainder g carries the rest).
     M, K = np.diag([2.0, 1.0]), np.array([[3.0, -1.0], [-1.0, 1.0]])
     D = np.array([[0.0, 0.1], [0.1, 0.0]])
     ops = modal_etdrk4_operators(M, K, D, 0.1)

@@ -409,6 +409,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                                      sample_time=sample_time, options=noc_options,
                                      input_limit=torque_limit)
         details["schedule_points"] = control.angles.size
+        details["estimator"] = control.options.estimator
+        details["predictor"] = control.options.predictor
     else:
         rigid = RigidFourBar.from_fourbar(model.fourbar)
         inertias = np.array([rigid.inertia_terms(a)[0]

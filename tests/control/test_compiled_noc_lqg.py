@@ -52,11 +52,17 @@ def test_rigid_motion_forces_give_the_rigid_inverse_dynamics(model):
     rigid = RigidFourBar.from_fourbar(model.fourbar)
     controller = _design(model, schedule_points=1)
     r = model.num_dof
-    w = np.zeros((3, 3))
+    w, mass, rhs = np.zeros((3, 3)), np.zeros((r, r)), np.zeros(r)
     for angle, rate, acc in [(0.0, 2.4166, 0.0), (1.3, -1.0, 4.0), (4.9, 5.0, -2.0)]:
-        status, torque = rigid_motion_forces(angle, rate, acc, fast.data, w)
+        status, torque = rigid_motion_forces(angle, rate, acc, fast.data, w, mass, rhs)
         assert status == 0
         assert torque == pytest.approx(rigid.inverse_dynamics(angle, rate, acc), rel=1e-9)
+        # The coupled terms at the undeformed state come out of the same assembly.
+        phi, v = np.zeros(r), np.zeros(r)
+        phi[0], v[0] = angle, rate
+        terms = model.coupled(phi, v)
+        np.testing.assert_allclose(mass, terms.mass, rtol=1e-10, atol=1e-14)
+        np.testing.assert_allclose(rhs, terms.rhs, rtol=1e-10, atol=1e-12)
         # The dense rows of the plain decoupled forces, link by link.
         x_ref = np.zeros(2 * r)
         x_ref[0], x_ref[r] = angle, rate

@@ -49,7 +49,6 @@ from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
     cholesky_solve,
     compile_model,
-    coupled_terms,
     noc_crank_column,
     rigid_motion_forces,
     torque_rhs,
@@ -126,7 +125,7 @@ def compile_controller(controller: NocLqgController,
     ints = np.array([controller.angles.size, controller.predictor_substeps,
                      ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
-    work = np.zeros((13, max(n, p, 9)))
+    work = np.zeros((11, max(n, p, 9)))
     mass = np.zeros((n // 2, n // 2))
     # The ETDRK4 predictor's operators, or None for RK4 (typed, so RK4 never compiles ETDRK4).
     operators = controller.predictor_operators
@@ -178,9 +177,11 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     p = y.size
     e, innovation, w_ref, col = work[0, :n], work[1, :p], work[2, :9].reshape((3, 3)), \
         work[3, :9].reshape((3, 3))
-    # Reference state and the rigid-motion forces (eqs. 4.46, 6.22).
+    # Reference state and the rigid-motion forces (eqs. 4.46, 6.22); with them, from the same
+    # link terms, M'' and the rhs of eq. (4.61) at the reference for the linear predictor.
     angle, rate, acc = ref[0], ref[1], ref[2]
-    status, torque_ref = rigid_motion_forces(angle, rate, acc, plant, w_ref)
+    drift = work[4, :n]
+    status, torque_ref = rigid_motion_forces(angle, rate, acc, plant, w_ref, mass, drift[r:])
     if status != 0:
         return REFERENCE_CANNOT_CLOSE, math.nan
     for a in range(n):
@@ -223,11 +224,8 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         _matvec_add(H[j], innovation, T * wj, xhat_next)
         return 0, u
     # Linear predictor (eq. 6.10): e + T (A_e e + E_e (B (u - tau_r) + c) + H (y - C xhat)).
-    drift = work[4, :n]
-    for a in range(n):
+    for a in range(r):
         drift[a] = 0.0
-    phi_r, v_r = _reference_phi(work, angle, rate, r)
-    coupled_terms(phi_r, v_r, plant, mass, drift[r:])
     drift[r] += torque_ref
     accel = work[5, :r]
     cholesky_solve(mass, drift[r:], r, accel)
@@ -248,18 +246,6 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     xhat_next[0] += ref[3]
     xhat_next[r] += ref[4]
     return 0, u
-
-
-@kernel(no_cpython_wrapper=True, inline="always")
-def _reference_phi(work, angle, rate, r):
-    """``(phi_r, v_r)``: the undeformed reference configuration and speeds, in scratch rows."""
-    phi, v = work[6, :r], work[7, :r]
-    for a in range(r):
-        phi[a] = 0.0
-        v[a] = 0.0
-    phi[0] = angle
-    v[0] = rate
-    return phi, v
 
 
 @kernel(no_cpython_wrapper=True, inline="always")
@@ -296,7 +282,7 @@ def _rk4(x0, torque, T, steps, plant, work, out):
     """``x(T)`` of the coupled equations under a held torque by classical RK4 (the plain
     ``NocLqgController._propagate``) into ``out``; the RHS status (non-zero: cannot close)."""
     n = x0.size
-    k1, k2, k3, k4, xs = work[8, :n], work[9, :n], work[10, :n], work[11, :n], work[12, :n]
+    k1, k2, k3, k4, xs = work[6, :n], work[7, :n], work[8, :n], work[9, :n], work[10, :n]
     h = T / steps
     for a in range(n):
         out[a] = x0[a]

@@ -615,16 +615,21 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
 
 
 @kernel(no_cpython_wrapper=True)
-def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
+def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
 
     When ``Lcols`` has columns (structured solve), ``mass_out`` receives nothing and ``Lcols``
     ``(r, 10)`` / ``Mdd_all (5, 5)`` receive the low-rank factors of ``M'' - G + g0 e0 e0^T``
-    instead (see :func:`_structured_solve`). Returns a status.
+    instead (see :func:`_structured_solve`). When ``w_dense`` is ``(3, 3)`` (not the empty
+    view), it receives the dense rows ``[f_x, f_y, moment]`` of crank, coupler, rocker of the
+    decoupled forces ``w = M (N e0 acc0 + N_dot v) + h + f`` (eq. 4.46) of a motion with crank
+    acceleration ``acc0`` and no elastic acceleration (:func:`rigid_motion_forces`): the same
+    link terms, so the controller's reference needs one assembly, not two. Returns a status.
     """
     ints = data[0]
     r = ints[0]
     structured = Lcols.shape[1] > 0
+    forces = w_dense.shape[0] > 0
     ws, meta = data[13], data[14]
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
@@ -641,6 +646,12 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
     for i in range(3):
         n = ints[2 + i]
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
+        if forces:
+            for a in range(3):
+                force = hi[a]
+                for b in range(3):
+                    force += Mi[a, b] * (Dn[i, b, 0] * acc0 + bias[i, b])
+                w_dense[i, a] = force
         # a_i = M_i (N_dot v)_i + h_i + f_i; the curvature rows of N_dot are zero.
         for a in range(3 + n):
             acc = hi[a]
@@ -711,7 +722,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all):
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
     empty = _w2(data[13], data[14], 26)
-    return _assemble(phi, v, data, mass_out, rhs_out, empty, empty)
+    return _assemble(phi, v, data, mass_out, rhs_out, empty, empty, 0.0, empty)
 
 
 @kernel
@@ -857,14 +868,15 @@ def accelerations(phi, v, torque, data, out):
     rhs = _w1(ws, meta, 23)
     if ints[11] == 1:
         Lcols, Mdd = _w2(ws, meta, 24), _w2(ws, meta, 25)
-        status = _assemble(phi, v, data, _w2(ws, meta, 26), rhs, Lcols, Mdd)
+        empty = _w2(ws, meta, 26)
+        status = _assemble(phi, v, data, empty, rhs, Lcols, Mdd, 0.0, empty)
         if status != 0:
             return status
         rhs[0] += torque
         _structured_solve(data, Lcols, Mdd, rhs, out)
         return 0
-    mass = _w2(ws, meta, 27)
-    status = _assemble(phi, v, data, mass, rhs, _w2(ws, meta, 26), _w2(ws, meta, 26))
+    mass, empty = _w2(ws, meta, 27), _w2(ws, meta, 26)
+    status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
         return status
     rhs[0] += torque
@@ -900,8 +912,8 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
     for a in range(ne):
         phi[1 + a] = x[a]
         v[1 + a] = x[ne + a]
-    mass, rhs = _w2(ws, meta, 27), _w1(ws, meta, 23)
-    status = _assemble(phi, v, data, mass, rhs, _w2(ws, meta, 26), _w2(ws, meta, 26))
+    mass, rhs, empty = _w2(ws, meta, 27), _w1(ws, meta, 23), _w2(ws, meta, 26)
+    status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
         return status, math.nan
     m00 = mass[0, 0]
@@ -936,15 +948,18 @@ def noc_crank_column(phi, data, col):
 
 
 @kernel(inline="always")
-def rigid_motion_forces(theta2, rate, acc, data, w_dense):
+def rigid_motion_forces(theta2, rate, acc, data, w_dense, mass_out, rhs_out):
     """Decoupled forces ``w = M(Z) Z_ddot + h(Z, Z_dot)`` (eq. 4.46, ``f = 0``) of the rigid-body
     motion ``(theta2, rate, acc)`` with undeformed links, on the dense rows: ``w_dense (3, 3)`` =
-    ``[f_x, f_y, moment]`` of crank, coupler, rocker (constraint forces included).
+    ``[f_x, f_y, moment]`` of crank, coupler, rocker (constraint forces included); and, from the
+    same link terms, ``M'' (r, r)`` and ``rhs (r,)`` of eq. (4.61) at that undeformed state
+    (:func:`coupled_terms`), which the linear Kalman predictor needs.
 
     Returns ``(status, torque)`` with ``torque = p^T N^T w`` [N m], the rigid inverse-dynamics
     torque (the constraint forces drop out, eq. 4.60). ``Z_ddot = N v_dot + N_dot v`` has no
     curvature components here (``q = q_dot = q_ddot = 0``), so the curvature rows of ``w`` do
-    not enter, and neither do they enter ``N^T w`` through the crank column.
+    not enter ``N^T w`` through the crank column, whose curvature rows are zero; hence
+    ``torque = (N^T w)_0 = M''_00 acc - rhs_0`` (row 0 of eq. 4.61 with ``v_dot = acc e0``).
     """
     r = data[0][0]
     ws, meta = data[13], data[14]
@@ -954,21 +969,8 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense):
         v[a] = 0.0
     phi[0] = theta2
     v[0] = rate
-    status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
+    empty = _w2(ws, meta, 26)
+    status = _assemble(phi, v, data, mass_out, rhs_out, empty, empty, acc, w_dense)
     if status != 0:
         return status, math.nan
-    zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)
-    _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias)
-    Mi, hi = _w2(ws, meta, 12), _w1(ws, meta, 13)
-    torque = 0.0
-    off = np.int64(1)  # not Literal[int](1): see "Compile time"
-    for i in range(3):
-        _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
-        for a in range(3):
-            force = hi[a]
-            for b in range(3):
-                force += Mi[a, b] * (Dn[i, b, 0] * acc + bias[i, b])
-            w_dense[i, a] = force
-            torque += Dn[i, a, 0] * force
-        off += data[0][2 + i]
-    return 0, torque
+    return 0, mass_out[0, 0] * acc - rhs_out[0]

@@ -1,6 +1,6 @@
-"""flexmech's process defaults (src/flexmech/_environment.py): one BLAS thread and Numba's
-optimization level 1, set on import unless the user set them. Reference: the environment a
-fresh interpreter sees."""
+"""flexmech's process defaults (src/flexmech/_environment.py): one BLAS thread, Numba's
+optimization level 1 and a Numba cache per version of the sources, set on import unless the user
+set them. Reference: the environment a fresh interpreter sees."""
 
 import os
 import subprocess
@@ -19,3 +19,33 @@ def test_import_sets_the_defaults_unless_the_user_chose():
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "NUMBA_OPT")}
     assert _run(env) == "1 1"
     assert _run(dict(env, OPENBLAS_NUM_THREADS="3", NUMBA_OPT="3")) == "3 3"
+
+
+def test_numba_cache_follows_the_sources(tmp_path):
+    def cache_dir(env):
+        return subprocess.run([sys.executable, "-c", "import flexmech, os; "
+                               "print(os.environ['NUMBA_CACHE_DIR'])"], env=env,
+                              capture_output=True, text=True, check=True).stdout.strip()
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    out = cache_dir(env)
+    parent, stamp = os.path.split(out)
+    assert parent == str(tmp_path / "flexmech" / "numba") and len(stamp) == 16
+    assert os.path.isdir(out)
+    assert cache_dir(dict(env, NUMBA_CACHE_DIR=str(tmp_path / "mine"))) == str(tmp_path / "mine")
+
+
+def test_source_stamp_changes_with_any_module_but_not_with_bytecode(tmp_path):
+    from flexmech._environment import source_stamp
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "sub" / "b.py").write_text("y = 2\n")
+    first = source_stamp(str(tmp_path))
+    (tmp_path / "__pycache__").mkdir()
+    (tmp_path / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"\0")
+    (tmp_path / "notes.txt").write_text("not a module")
+    assert source_stamp(str(tmp_path)) == first
+    (tmp_path / "sub" / "b.py").write_text("y = 20\n")         # an edit in another folder
+    assert source_stamp(str(tmp_path)) != first

@@ -16,10 +16,48 @@ first compilation is dominated by LLVM's optimization passes. Measured on the fi
 runs 2 s in 0.107 s at level 1 against 0.131 s at 3 (nonlinear predictor) and 0.061 against
 0.056 s (linear), the four-bar right-hand side 2.96 against 3.28 us: the loops are scalar
 code that level 1 already optimizes. Level 0 runs 20 times slower.
+
+``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path, size
+and modification time of every module of the package: Numba checks only the file of a cached
+kernel, yet a kernel's cached machine code contains every kernel it calls, from other files too.
+Edit ``mechanisms/fourbar/compiled.py`` and the cached closed loop of
+``simulation/compiled_loop.py`` would still run the old right-hand side (it did, once, while
+measuring issue 6). With the stamp, any edit, install or upgrade starts a new cache.
+``$XDG_CACHE_HOME`` (default ``~/.cache``) holds it; it is not set if that cannot be written.
+Old stamps are not pruned: ``rm -rf ~/.cache/flexmech/numba`` clears them.
 """
 
+import hashlib
 import os
+
+
+def source_stamp(package: str) -> str:
+    """16 hex digits that change with the path, size or modification time of any ``.py`` file
+    under ``package`` (``__pycache__`` excluded)."""
+    stamp = hashlib.sha256()
+    for folder, dirs, files in sorted(os.walk(package)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                info = os.stat(path)
+                stamp.update(f"{path}|{info.st_size}|{info.st_mtime_ns}\n".encode())
+    return stamp.hexdigest()[:16]
+
+
+def _numba_cache_dir() -> str | None:
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    path = os.path.join(root, "flexmech", "numba",
+                        source_stamp(os.path.dirname(os.path.abspath(__file__))))
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    return path if os.access(path, os.W_OK) else None
+
 
 for _variable, _value in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"),
                           ("NUMBA_OPT", "1")):
     os.environ.setdefault(_variable, _value)
+if "NUMBA_CACHE_DIR" not in os.environ and (_cache := _numba_cache_dir()) is not None:
+    os.environ["NUMBA_CACHE_DIR"] = _cache

@@ -15,14 +15,52 @@ workspaces built by ``compile_model`` and the loops' Python wrappers -- and retu
 and numbers. ``inline="always"`` helpers that return views are inlined into their caller's
 code and follow the caller's setting. Allocating code (the open-loop driver
 ``compiled_open_loop._run``) keeps ``njit(cache=True)``.
+
+:func:`c_view` cuts the kernels' workspace views: Numba's ``reshape`` calls a C helper
+(``numba_attempt_nocopy_reshape``) for every view, ~17 ns, and one NOC-LQG step cuts ~30
+views (~0.5 us of a 3.3 us step); the view built in place costs ~1 ns.
 """
 
 from __future__ import annotations
 
 import functools
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 #: ``@kernel`` / ``@kernel(no_cpython_wrapper=True, inline="always", ...)``: ``njit`` with
 #: ``cache=True, _nrt=False`` (module notes).
 kernel = functools.partial(njit, cache=True, _nrt=False)
+
+
+@intrinsic
+def c_view(typingctx, base, offset, shape):
+    """``base[offset:offset + prod(shape)].reshape(shape)`` for a contiguous 1-D ``base``,
+    built in place (module notes). No bounds check: the caller's layout guarantees the range
+    (``compile_model``'s workspace table). The view shares ``base``'s memory and, under the
+    Numba runtime, holds a reference to it like any view."""
+    if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C"
+            and isinstance(shape, types.UniTuple) and isinstance(shape.dtype, types.Integer)):
+        return None
+    ndim = len(shape)
+    view = types.Array(base.dtype, ndim, "C")
+
+    def codegen(context, builder, signature, args):
+        ary = make_array(base)(context, builder, args[0])
+        out = make_array(view)(context, builder)
+        dims = [builder.sext(d, ary.itemsize.type) if d.type != ary.itemsize.type else d
+                for d in cgutils.unpack_tuple(builder, args[2], ndim)]
+        strides, stride = [], ary.itemsize
+        for dim in reversed(dims):
+            strides.insert(0, stride)
+            stride = builder.mul(stride, dim)
+        populate_array(out, data=builder.gep(ary.data, [args[1]]), shape=dims, strides=strides,
+                       itemsize=ary.itemsize, meminfo=ary.meminfo, parent=ary.parent)
+        value = out._getvalue()
+        if context.enable_nrt:
+            context.nrt.incref(builder, view, value)
+        return value
+
+    return view(base, types.intp, shape), codegen

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmech._kernels import kernel
+from flexmech._kernels import c_view, kernel
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -159,13 +159,13 @@ def _w1(ws, meta, j):
 @kernel(inline="always")
 def _w2(ws, meta, j):
     o, a, b = meta[j, 0], meta[j, 1], meta[j, 2]
-    return ws[o:o + a * b].reshape((a, b))
+    return c_view(ws, o, (a, b))
 
 
 @kernel(inline="always")
 def _w3(ws, meta, j):
     o, a, b, c = meta[j, 0], meta[j, 1], meta[j, 2], meta[j, 3]
-    return ws[o:o + a * b * c].reshape((a, b, c))
+    return c_view(ws, o, (a, b, c))
 
 
 def _check(status: int, theta2: float) -> None:

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.simulation.sensors import Sensor, measure_all
@@ -70,6 +69,7 @@ Advance = Callable[[float, float, np.ndarray, np.ndarray], tuple[np.ndarray, int
 def scipy_advance(plant: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray], params: Any,
                   *, method: str = "LSODA", rtol: float = 1e-8, atol: float = 1e-10) -> Advance:
     """Integrate ``plant`` over one sample with ``scipy.integrate.solve_ivp``."""
+    from scipy.integrate import solve_ivp  # here: the compiled loops never need it (B6, 0.15 s)
 
     def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
         solution = solve_ivp(lambda tt, xx: plant(tt, xx, u, params), (t0, t1), x,

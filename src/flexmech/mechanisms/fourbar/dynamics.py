@@ -55,7 +55,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
@@ -520,6 +519,8 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
                                              np.concatenate([[w], x[ne:]]), prescribed=True)
         options["jac"] = jacobian
     t_eval = None if output_times is None else np.asarray(output_times, dtype=float)
+    import scipy.integrate  # here: the compiled paths never need it (B6 start-up, 0.15 s)
+
     sol = scipy.integrate.solve_ivp(safe_rhs, (0.0, float(duration)), x0, method=method,
                                     t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step,
                                     **options)

@@ -36,7 +36,7 @@ def test_numba_cache_follows_the_sources(tmp_path):
     assert cache_dir(dict(env, NUMBA_CACHE_DIR=str(tmp_path / "mine"))) == str(tmp_path / "mine")
 
 
-def test_source_stamp_changes_with_any_module_but_not_with_bytecode(tmp_path):
+def test_source_stamp_follows_module_content_not_bytecode_or_dates(tmp_path):
     from flexmech._environment import source_stamp
 
     (tmp_path / "sub").mkdir()
@@ -44,8 +44,28 @@ def test_source_stamp_changes_with_any_module_but_not_with_bytecode(tmp_path):
     (tmp_path / "sub" / "b.py").write_text("y = 2\n")
     first = source_stamp(str(tmp_path))
     (tmp_path / "__pycache__").mkdir()
-    (tmp_path / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"\0")
+    (tmp_path / "__pycache__" / "c.py").write_text("cached = True\n")   # pruned folder
     (tmp_path / "notes.txt").write_text("not a module")
+    os.utime(tmp_path / "a.py", (1e9, 1e9))                               # a checkout
     assert source_stamp(str(tmp_path)) == first
-    (tmp_path / "sub" / "b.py").write_text("y = 20\n")         # an edit in another folder
+    (tmp_path / "sub" / "b.py").write_text("y = 20\n")                  # an edit elsewhere
     assert source_stamp(str(tmp_path)) != first
+
+
+def test_numba_imported_first_still_gets_the_cache_folder(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    script = ("import numba, flexmech, os; from numba.core import config; "
+              "print(config.CACHE_DIR == os.environ['NUMBA_CACHE_DIR'], int(config.OPT))")
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "True 1"
+
+
+def test_a_relative_xdg_cache_home_is_ignored(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = "relative/cache"
+    out = subprocess.run([sys.executable, "-c", "import flexmech, os; "
+                          "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert os.path.isabs(out) and not (tmp_path / "relative").exists()

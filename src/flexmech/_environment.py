@@ -1,6 +1,7 @@
 """Process defaults flexmech sets unless the user chose otherwise; imported first by
-``flexmech/__init__``, so that they are in place before NumPy and Numba read them (no effect
-if either was imported first; then set the variables in the environment).
+``flexmech/__init__``, so that they are in place before NumPy and Numba read them. If NumPy
+was imported first, the BLAS threads are already fixed (set the variables in the environment);
+if Numba was, its configuration is reloaded here, before flexmech defines its kernels.
 
 ``OPENBLAS_NUM_THREADS=1`` / ``MKL_NUM_THREADS=1``: flexmech's matrices are small
 (n <= ~130): a threaded BLAS only adds synchronisation, and when the cores are shared (pytest
@@ -17,43 +18,55 @@ runs 2 s in 0.107 s at level 1 against 0.131 s at 3 (nonlinear predictor) and 0.
 0.056 s (linear), the four-bar right-hand side 2.96 against 3.28 us: the loops are scalar
 code that level 1 already optimizes. Level 0 runs 20 times slower.
 
-``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path, size
-and modification time of every module of the package: Numba checks only the file of a cached
-kernel, yet a kernel's cached machine code contains every kernel it calls, from other files too.
-Edit ``mechanisms/fourbar/compiled.py`` and the cached closed loop of
-``simulation/compiled_loop.py`` would still run the old right-hand side (it did, once, while
-measuring issue 6). With the stamp, any edit, install or upgrade starts a new cache.
-``$XDG_CACHE_HOME`` (default ``~/.cache``) holds it; it is not set if that cannot be written.
-Old stamps are not pruned: ``rm -rf ~/.cache/flexmech/numba`` clears them.
+``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path and
+content of every module of the package (~1 ms): Numba checks only the file of a cached kernel,
+yet a kernel's cached machine code contains every kernel it calls, from other files too. Edit
+``mechanisms/fourbar/compiled.py`` and the cached closed loop of ``simulation/compiled_loop.py``
+would still run the old right-hand side (it did, once, while measuring issue 6). With the
+stamp, any edit, install or upgrade starts a new cache. All modules count, not only those that
+import Numba: kernels also compile plain functions of other modules (``spinning_beam.spin_up``
+in ``simulation/integrators.py``). The folder is
+``$XDG_CACHE_HOME`` (default ``~/.cache``), else the temporary folder if that cannot be
+written. Old stamps are not pruned: ``rm -rf
+~/.cache/flexmech/numba`` clears them.
 """
 
 import hashlib
 import os
+import sys
+import tempfile
 
 
 def source_stamp(package: str) -> str:
-    """16 hex digits that change with the path, size or modification time of any ``.py`` file
-    under ``package`` (``__pycache__`` excluded)."""
+    """16 hex digits of the path (relative to ``package``) and content of every ``.py`` file
+    under ``package`` (``__pycache__`` skipped)."""
+    paths = []
+    for folder, dirs, files in os.walk(package):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        paths += [os.path.join(folder, name) for name in files if name.endswith(".py")]
     stamp = hashlib.sha256()
-    for folder, dirs, files in sorted(os.walk(package)):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        for name in sorted(files):
-            if name.endswith(".py"):
-                path = os.path.join(folder, name)
-                info = os.stat(path)
-                stamp.update(f"{path}|{info.st_size}|{info.st_mtime_ns}\n".encode())
+    for path in sorted(paths):
+        with open(path, "rb") as f:
+            stamp.update(os.path.relpath(path, package).encode() + b"\0" + f.read() + b"\0")
     return stamp.hexdigest()[:16]
 
 
 def _numba_cache_dir() -> str | None:
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    path = os.path.join(root, "flexmech", "numba",
-                        source_stamp(os.path.dirname(os.path.abspath(__file__))))
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError:
-        return None
-    return path if os.access(path, os.W_OK) else None
+    stamp = source_stamp(os.path.dirname(os.path.abspath(__file__)))
+    user = str(os.getuid()) if hasattr(os, "getuid") else "user"
+    roots = (os.environ.get("XDG_CACHE_HOME", ""), os.path.join(os.path.expanduser("~"), ".cache"),
+             os.path.join(tempfile.gettempdir(), f"flexmech-{user}"))
+    for root in roots:
+        if not os.path.isabs(root):          # unset, or relative (the XDG rule: ignore it)
+            continue
+        path = os.path.join(root, "flexmech", "numba", stamp)
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(path, os.W_OK):
+            return path
+    return None
 
 
 for _variable, _value in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"),
@@ -61,3 +74,5 @@ for _variable, _value in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"
     os.environ.setdefault(_variable, _value)
 if "NUMBA_CACHE_DIR" not in os.environ and (_cache := _numba_cache_dir()) is not None:
     os.environ["NUMBA_CACHE_DIR"] = _cache
+if "numba.core.config" in sys.modules:   # Numba was imported first: it reads the variables now
+    sys.modules["numba.core.config"].reload_config()

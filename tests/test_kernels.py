@@ -1,6 +1,7 @@
 """``flexmech._kernels.c_view`` against NumPy's own slice-and-reshape (the reference)."""
 
 import gc
+import weakref
 
 import numpy as np
 from numba import njit
@@ -43,8 +44,22 @@ def test_views_share_the_memory_of_their_base():
     assert not base[:4].any() and not base[10:].any()
 
 
-def test_a_view_returned_to_python_keeps_its_base_alive():
-    view = _view_2d(np.arange(12.0), 2, 2, 5)   # the base's only owner is the view
+def test_a_view_returned_to_python_holds_exactly_one_reference_to_its_base():
+    base = np.arange(12.0)
+    alive = weakref.ref(base)
+    view = _view_2d(base, 2, 2, 5)
+    del base
     gc.collect()
-    np.arange(1000.0)                            # reuse freed memory, if any was freed
+    assert alive() is not None                   # the view keeps its base
     np.testing.assert_array_equal(view, np.arange(2.0, 12.0).reshape(2, 5))
+    del view
+    gc.collect()
+    assert alive() is None                       # and releases it (no reference leaked)
+
+
+def test_views_keep_the_base_read_only_and_take_any_integer_type():
+    base = np.arange(8.0)
+    base.flags.writeable = False
+    view = _view_2d(base, np.int32(2), np.int32(2), np.int32(3))
+    assert not view.flags.writeable
+    np.testing.assert_array_equal(view, [[2, 3, 4], [5, 6, 7]])

@@ -42,25 +42,27 @@ def c_view(typingctx, base, offset, shape):
     (``compile_model``'s workspace table). The view shares ``base``'s memory and, under the
     Numba runtime, holds a reference to it like any view."""
     if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C"
+            and isinstance(offset, types.Integer)
             and isinstance(shape, types.UniTuple) and isinstance(shape.dtype, types.Integer)):
         return None
     ndim = len(shape)
-    view = types.Array(base.dtype, ndim, "C")
+    view = base.copy(ndim=ndim, layout="C")        # keeps dtype, readonly, aligned
 
     def codegen(context, builder, signature, args):
         ary = make_array(base)(context, builder, args[0])
         out = make_array(view)(context, builder)
-        dims = [builder.sext(d, ary.itemsize.type) if d.type != ary.itemsize.type else d
+        dims = [context.cast(builder, d, shape.dtype, types.intp)
                 for d in cgutils.unpack_tuple(builder, args[2], ndim)]
         strides, stride = [], ary.itemsize
         for dim in reversed(dims):
             strides.insert(0, stride)
             stride = builder.mul(stride, dim)
-        populate_array(out, data=builder.gep(ary.data, [args[1]]), shape=dims, strides=strides,
+        start = context.cast(builder, args[1], offset, types.intp)
+        populate_array(out, data=builder.gep(ary.data, [start]), shape=dims, strides=strides,
                        itemsize=ary.itemsize, meminfo=ary.meminfo, parent=ary.parent)
         value = out._getvalue()
         if context.enable_nrt:
             context.nrt.incref(builder, view, value)
         return value
 
-    return view(base, types.intp, shape), codegen
+    return view(base, offset, shape), codegen

@@ -115,3 +115,26 @@ def test_compiled_step_matches_the_plain_step(model, estimator, predictor):
     assert clipped > 0
     with pytest.raises(ConfigError, match="must be shaped"):      # the kernel checks no bounds
         fast.step(0.1, np.zeros(5), xhat)
+
+
+@pytest.mark.parametrize("predictor", ["rk4", "etdrk4"])
+def test_an_estimate_that_cannot_close_falls_back_alike(predictor):
+    """Flexible crank, crank curvatures of 60 1/m at theta2 = pi: the crank tip leaves the
+    reachable annulus (as in tests/mechanisms/fourbar/test_compiled.py), so both steps take
+    ``N_r`` for the NOC filter and the linear prediction instead of the nonlinear one."""
+    config = load_config(preset="cho1995-fourbar", overrides=[
+        "crank.flexible=true", "crank.nodes=3", "coupler.nodes=3", "rocker.nodes=3"])
+    model = FourBarModel(from_config(config))
+    controller = _design(model, estimator="nonlinear", predictor=predictor, schedule_points=4)
+    fast = compile_controller(controller)
+    r = model.num_dof
+    x = np.zeros(2 * r)
+    x[0], x[r] = np.pi, 2.0
+    x[1:1 + model.fourbar.num_elastic[0]] = 60.0
+    assert noc_crank_column(x[:r], fast.plant.data, np.zeros((3, 3))) != 0   # cannot close
+    y = controller.C @ x
+    u_plain, next_plain, _ = controller.step(1.0, y, x)
+    u_fast, next_fast, _ = fast.step(1.0, y, x)
+    assert u_fast[0] == pytest.approx(u_plain[0], rel=1e-10, abs=1e-12)
+    np.testing.assert_allclose(next_fast, next_plain, rtol=1e-10,
+                               atol=1e-10 * np.max(np.abs(next_plain)))

@@ -5,7 +5,9 @@ as a Numba kernel over the controller's precomputed arrays and the four-bar kern
 :mod:`flexmech.mechanisms.fourbar.compiled`:
 
 1. the reference state ``x_r`` and the rigid-motion decoupled forces ``w_r``
-   (:func:`~flexmech.mechanisms.fourbar.compiled.rigid_motion_forces`, eq. 4.46);
+   (:func:`~flexmech.mechanisms.fourbar.compiled.rigid_motion_forces`, eq. 4.46), and from
+   the same link terms ``M''`` and the rhs of eq. (4.61) at the reference (for the linear
+   predictor, and for the nonlinear one's fallback to it);
 2. the gain schedule, interpolated linearly in the reference crank angle; the interpolation is
    applied to the products (``(b K_i + a K_j) e = b K_i e + a K_j e``), which is the same
    number and never forms the blended matrices;
@@ -24,13 +26,14 @@ as a Numba kernel over the controller's precomputed arrays and the four-bar kern
 calls the kernel directly inside the compiled loop. ``tests/control/test_compiled_noc_lqg.py``
 compares every output with the plain step.
 
-What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, load ~1): the nonlinear predictor
-with RK4 is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10 substeps
-here: 40 evaluations, ~87 us in the compiled loop against ~19 ms for the NumPy step), with
-ETDRK4 four evaluations and seven ``(n, n)`` products (~12 us against ~2.3 ms); the linear one is
-the reference's elastic load (one mass-matrix assembly and Cholesky) and a handful of
-``(n, n)`` matrix-vector products (~4.7 us against ~0.64 ms). The rigid-motion forces and the
-NOC column at the estimate are common to all three.
+What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, 2026-12-13): the nonlinear
+predictor with RK4 is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10
+substeps here: 40 evaluations, ~73 us in the compiled loop against ~16 ms for the NumPy step),
+with ETDRK4 four evaluations and seven ``(n, n)`` products (~10-17 us against ~2.3 ms); the
+linear one a handful of ``(n, n)`` matrix-vector products and a Cholesky solve (~2.6-3.1 us
+against ~0.6 ms). Common to all three: one assembly at the reference (rigid-motion forces and
+``M''``; it was two until the forces and ``M''`` were taken from the same link terms, 4.6 ->
+3.3 us for the linear step) and the NOC column at the estimate.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import kernel
+from flexmech._kernels import c_view, kernel
 from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
@@ -176,10 +179,11 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     n = xhat.size
     r = n // 2
     p = y.size
-    e, innovation, w_ref, col = work[0, :n], work[1, :p], work[2, :9].reshape((3, 3)), \
-        work[3, :9].reshape((3, 3))
+    e, innovation = work[0, :n], work[1, :p]
+    w_ref, col = c_view(work[2], 0, (3, 3)), c_view(work[3], 0, (3, 3))
     # Reference state and the rigid-motion forces (eqs. 4.46, 6.22); with them, from the same
-    # link terms, M'' and the rhs of eq. (4.61) at the reference for the linear predictor.
+    # link terms, M'' and the rhs of eq. (4.61) at the reference, which the linear predictor
+    # turns into its drift (``drift[r:]`` holds that rhs until then).
     angle, rate, acc = ref[0], ref[1], ref[2]
     drift = work[4, :n]
     status, torque_ref = rigid_motion_forces(angle, rate, acc, plant, w_ref, mass, drift[r:])

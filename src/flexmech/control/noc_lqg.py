@@ -275,6 +275,11 @@ class NocLqgOptions:
         if problems:
             raise ConfigError(problems)
 
+    @property
+    def etdrk4_predictor(self) -> bool:
+        """The prediction is one ETDRK4 step (it needs design-time operators)."""
+        return self.estimator == "nonlinear" and self.predictor == "etdrk4"
+
 
 @dataclass(frozen=True)
 class NocLqgController:
@@ -331,7 +336,7 @@ class NocLqgController:
     def __post_init__(self) -> None:
         # The compiled step selects the predictor by whether the operators exist; the options
         # must say the same (a controller whose options were replaced after the design does not).
-        wants = self.options.estimator == "nonlinear" and self.options.predictor == "etdrk4"
+        wants = self.options.etdrk4_predictor
         shape = (self.angles.size, 7, 2 * self.model.num_dof, 2 * self.model.num_dof)
         if wants != (self.predictor_operators is not None) or (
                 wants and np.shape(self.predictor_operators) != shape):
@@ -356,13 +361,7 @@ class NocLqgController:
     def schedule(self, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                               np.ndarray, np.ndarray]:
         """``(A_e, E_e, B, K, H)`` interpolated linearly (periodically) at a crank angle."""
-        S = self.angles.size
-        if S == 1:
-            return self.A_e[0], self.E_e[0], self.B[0], self.K[0], self.H[0]
-        position = (angle % (2 * math.pi)) / (2 * math.pi) * S
-        i = int(position) % S
-        j = (i + 1) % S
-        a = position - int(position)
+        i, j, a = self._schedule_position(angle)
         b = 1.0 - a
         return (b * self.A_e[i] + a * self.A_e[j], b * self.E_e[i] + a * self.E_e[j],
                 b * self.B[i] + a * self.B[j], b * self.K[i] + a * self.K[j],
@@ -400,12 +399,19 @@ class NocLqgController:
 
     def nearest_schedule_index(self, angle: float) -> int:
         """The scheduling angle nearest ``angle`` (periodically)."""
+        i, j, a = self._schedule_position(angle)
+        return i if a < 0.5 else j
+
+    def _schedule_position(self, angle: float) -> tuple[int, int, float]:
+        """``(i, j, a)``: ``angle`` lies the fraction ``a`` of the way from scheduling angle
+        ``i`` to the next, ``j`` (periodically); ``(0, 0, 0.0)`` for a single angle. The
+        compiled step (``compiled_noc_lqg.noc_lqg_step``) computes the same three numbers."""
         S = self.angles.size
         if S == 1:
-            return 0
+            return 0, 0, 0.0
         position = (angle % (2 * math.pi)) / (2 * math.pi) * S
         i = int(position) % S
-        return i if position - int(position) < 0.5 else (i + 1) % S
+        return i, (i + 1) % S, position - int(position)
 
     def _propagate(self, t: float, x: np.ndarray, torque: float, nearest: int) -> np.ndarray:
         """``x(t + T)`` of the coupled equations under the held torque.
@@ -557,8 +563,7 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
     Hs = np.zeros((S, n, C.shape[0]))
     slow = []
     found = np.zeros(0)
-    nonlinear_etd = options.estimator == "nonlinear" and options.predictor == "etdrk4"
-    operators = np.zeros((S, 7, n, n)) if nonlinear_etd else None
+    operators = np.zeros((S, 7, n, n)) if options.etdrk4_predictor else None
     for s, angle in enumerate(angles):
         A, B = linear_model(model, float(angle))
         G = np.zeros((n, 1 + ne))
@@ -587,6 +592,9 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
         plant = zoh(A, np.eye(n), sample_time)
         A_e[s], E_e[s] = plant.A_e, plant.B_e
         if operators is not None:
+            # SciPy expm of the whole block matrix, not the mode-by-mode operator_table: this
+            # A is the design model's exact linearization, with whatever damping it has (the
+            # modal version assumes damping the modes diagonalize); once per design, ~5 ms.
             operators[s] = etdrk4_operators(A, sample_time)
         Bs[s], Ks[s], Hs[s] = B, K, H
     if slow:

@@ -36,6 +36,7 @@ from flexmech.simulation.integrators import (
     status_message,
 )
 from flexmech.simulation.sampled_data import (
+    OPERATOR_POINTS,
     Advance,
     Controller,
     SampledDataResult,
@@ -101,31 +102,26 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
     return advance
 
 
-def etdrk4_advance(plant: CompiledFourBar, *, substeps: int = 1,
-                   operator_points: int = exponential.OPERATOR_POINTS) -> Advance:
-    """Advance the torque-driven compiled four-bar over one sample by ``substeps`` ETDRK4 steps
-    (:mod:`flexmech.simulation.exponential`), with the operators of the crank angle nearest the
-    state's among ``operator_points`` (tabulated at the first call, again if the sample time
-    changes)."""
-    memory = {"h": 0.0, "table": None, "stats": np.zeros(2, dtype=np.int64),
-              "scratch": exponential.scratch(2 * plant.num_dof)}
+def etdrk4_advance(plant: CompiledFourBar, sample_time: float, *, substeps: int = 1,
+                   operator_points: int = OPERATOR_POINTS) -> Advance:
+    """Advance the torque-driven compiled four-bar over one sample of ``sample_time`` [s] by
+    ``substeps`` ETDRK4 steps (:mod:`flexmech.simulation.exponential`), with the operators of
+    the crank angle nearest the state's among ``operator_points``, tabulated here once."""
+    h = sample_time / substeps
+    table = exponential.operator_table(plant, h, operator_points)
+    stats = np.zeros(2, dtype=np.int64)
+    scratch = exponential.scratch(2 * plant.num_dof)
 
     def advance(t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, int]:
         x = np.array(x, dtype=float)
-        h = (t1 - t0) / substeps
-        # t0 = k T is not bit-exact from sample to sample: a new step only beyond round-off.
-        if memory["table"] is None or abs(h - memory["h"]) > 1e-9 * h:
-            memory["table"] = exponential.operator_table(plant, h, operator_points)
-            memory["h"] = h
-        table = memory["table"]
         ops = table[exponential.table_index(float(x[0]), table.shape[0])]
-        before = int(memory["stats"][0])
+        before = int(stats[0])
         status = exponential.etdrk4(None, x, t0, substeps, h, float(u[0]), plant.data, ops,
-                                    memory["scratch"], memory["stats"])
+                                    scratch, stats)
         if status != 0:
             raise SimulationError(f"the integrator failed in [{t0:.4f}, {t1:.4f}] s: "
                                   f"{status_message(status)}")
-        return x, int(memory["stats"][0]) - before
+        return x, int(stats[0]) - before
 
     return advance
 
@@ -136,7 +132,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                               seed: int = 0, state_limit: float = 1e6,
                               elastic_limit: float = np.inf, integrator: str = "dopri5",
                               substeps: int = 1,
-                              operator_points: int = exponential.OPERATOR_POINTS
+                              operator_points: int = OPERATOR_POINTS
                               ) -> SampledDataResult:
     """The whole NOC-LQG closed loop in one compiled call (module notes); the contract of
     :func:`simulate_fourbar_sampled`, with the controller compiled.

@@ -37,6 +37,7 @@ from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.simulation.sampled_data import (
+    OPERATOR_POINTS,
     SampledDataResult,
     integrator_problems,
     run_sampled_loop,
@@ -273,7 +274,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      pid_filter_cutoff_hz: float | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
                      max_curvature: float = 10.0, backend: str = "compiled",
-                     integrator: str = "dopri5", substeps: int = 1, operator_points: int = 72
+                     integrator: str = "dopri5", substeps: int = 1,
+                     operator_points: int = OPERATOR_POINTS
                      ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
@@ -446,7 +448,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
 
         compiled_plant = compile_model(model)
-        compiled = (etdrk4_advance(compiled_plant, substeps=substeps, operator_points=operator_points)
+        compiled = (etdrk4_advance(compiled_plant, sample_time, substeps=substeps,
+                                   operator_points=operator_points)
                     if integrator == "etdrk4" else dopri5_advance(compiled_plant, rtol=rtol,
                                                                   atol=atol))
 

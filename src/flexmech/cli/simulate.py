@@ -31,6 +31,7 @@ import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.errors import ConfigError, field_error
+from flexmech.simulation.sampled_data import INTEGRATORS
 
 # The model modules are imported by the handlers (open loop: run, closed loop:
 # run_closed_loop), so that each path loads only what it needs (start-up, issue 6 B6).
@@ -40,7 +41,6 @@ DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
 CONTROLLERS = ("noc-lqg", "pid")
 BACKENDS = ("plain", "compiled")
-INTEGRATORS = ("dopri5", "etdrk4")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -31,9 +31,9 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.exponential import OPERATOR_POINTS, advance, operator_table, scratch
+from flexmech.simulation.exponential import advance, operator_table, scratch
 from flexmech.simulation.integrators import SpinUpDrive, spin_up_motion, status_message
-from flexmech.simulation.sampled_data import integrator_problems
+from flexmech.simulation.sampled_data import OPERATOR_POINTS, integrator_problems
 
 
 @njit(cache=True)
@@ -118,7 +118,8 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     integrator : {"dopri5", "etdrk4"}
         ``"etdrk4"``: ``substeps`` exponential steps per output interval
         (:mod:`flexmech.simulation.exponential`; the elastic modes' linear part exactly, no error
-        control), with the operators of the crank angle nearest the interval's start among 72;
+        control), with the operators of the crank angle nearest the interval's start among
+        :data:`~flexmech.simulation.sampled_data.OPERATOR_POINTS`;
         the output times must then lie on a uniform grid starting at ``0`` or one interval.
 
     Raises

@@ -47,11 +47,7 @@ from flexmech._kernels import kernel
 from flexmech.control.sampling import modal_etdrk4_operators
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import NOT_FINITE, dopri5, rhs_call
-
-#: Crank angles of :func:`operator_table` over the turn by default: every 5 degrees, so the
-#: splitting is taken within 0.044 rad of the crank (measured above: 1.6e-5 1/m, against 2.1e-5
-#: for an earlier version that rebuilt it at every sample's state).
-OPERATOR_POINTS = 72
+from flexmech.simulation.sampled_data import OPERATOR_POINTS
 
 
 def operator_table(plant: CompiledFourBar, h: float, points: int = OPERATOR_POINTS, *,

@@ -189,7 +189,7 @@ def modal_etdrk4_operators(mass: np.ndarray, stiffness: np.ndarray, damping: np.
     t = 0.5 * h
     norm = t * max(float(np.max(np.abs(lam), initial=0.0)),
                    1.0 + float(np.max(np.abs(c), initial=0.0)))
-    s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    s = math.ceil(math.log2(norm / 0.25)) if norm > 0.25 else 0
     t /= 2.0 ** s
     X = t * B
     P = np.zeros((4, m, 2, 2))                     # E, P1, P2, P3 at t, every mode

@@ -464,8 +464,9 @@ def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray,
     """``S(x_k) = int_0^{x_k} Phi'^T Phi' dx`` at every point, (K, nq, nq)
     (:meth:`CubicSplineBeam.shortening_matrix`). ``nodal``: the thesis' eq. (4.11),
     ``S(x_k) = S(x_r)`` at the node ``x_r`` on the left of ``x_k``."""
-    left = beam.x[np.array([int(beam.interval_of(float(x))) for x in xs])]
-    return np.stack([beam.shortening_matrix(float(x)) for x in (left if nodal else xs)])
+    if nodal:
+        xs = beam.x[np.array([int(beam.interval_of(float(x))) for x in xs])]
+    return np.stack([beam.shortening_matrix(float(x)) for x in xs])
 
 
 def _sym(matrix: np.ndarray) -> np.ndarray:

@@ -133,6 +133,7 @@ def test_a_splitting_from_elsewhere_changes_the_accuracy_not_the_equations():
     scale = np.max(np.abs(reference[:, 1:r]))
     errors = [np.max(np.abs(_run(plant, steps, 2, points=points)[0][:, 1:r] - reference[:, 1:r]))
               for points in (1, 72, 720)]
+    # Deterministic (no noise): 720 angles beat 72 by 12 % here, 72 beat 1 by a factor 4.
     assert errors[2] < errors[1] < errors[0] < 1e-5 * scale, (errors, scale)
 
 
@@ -164,6 +165,8 @@ def test_closed_loop_with_etdrk4_matches_dopri5(controller):
         peak = np.max(np.abs(ref.curvatures[link]))
         assert np.max(np.abs(etd.curvatures[link] - ref.curvatures[link])) < 1e-4 * peak
     np.testing.assert_allclose(etd.states[:, 0], ref.states[:, 0], rtol=0, atol=5e-5)
+    # The controllers see the same quantized measurements, so they command the same torques
+    # (measured difference 0.0 for both); 1e-6 N m of the 5 N m limit leaves only round-off.
     np.testing.assert_allclose(etd.torque, ref.torque, rtol=0, atol=1e-6)
     assert etd.metrics["rhs_evaluations"] == 8 * etd.torque.size
 

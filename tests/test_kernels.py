@@ -1,6 +1,7 @@
 """``flexmech._kernels.c_view`` against NumPy's own slice-and-reshape (the reference)."""
 
 import gc
+import re
 import weakref
 
 import numpy as np
@@ -63,3 +64,35 @@ def test_views_keep_the_base_read_only_and_take_any_integer_type():
     view = _view_2d(base, np.int32(2), np.int32(2), np.int32(3))
     assert not view.flags.writeable
     np.testing.assert_array_equal(view, [[2, 3, 4], [5, 6, 7]])
+
+
+# One optimization per entry point (flexmech._kernels module notes). Reference: the LLVM IR
+# Numba keeps for each dispatcher. A callee's module passes are what inline its own callees;
+# without them the call instruction stays in the callee's module, and the caller's module
+# passes inline both.
+def _probe(name: str, module: str, body):
+    body.__name__ = body.__qualname__ = name
+    body.__module__ = module
+    return njit(body)
+
+
+def _calls(dispatcher, callee: str) -> bool:
+    """Whether a call instruction to ``callee`` is left in the dispatcher's final module."""
+    (ir,) = dispatcher.inspect_llvm().values()
+    return re.search(rf"\bcall\b[^\n]*{callee}", ir) is not None
+
+
+def test_a_flexmech_callee_is_optimized_by_its_caller_only():
+    from flexmech._kernels import CALLEES_OPTIMIZED_ONCE
+
+    assert CALLEES_OPTIMIZED_ONCE                 # the Numba this is installed with is supported
+    leaf = _probe("probe_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0)
+    middle = _probe("probe_middle", "flexmech.probe", lambda x: leaf(x) + 2.0)
+    top = _probe("probe_top", "flexmech.probe", lambda x: 0.5 * middle(x))
+    outside = _probe("probe_outside", "user_module", lambda x: leaf(x) - 1.0)
+    user_top = _probe("probe_user_top", "user_module", lambda x: outside(x))
+    assert top(1.0) == 3.0 and user_top(1.0) == 3.0
+    assert _calls(middle, "probe_leaf")           # compiled for `top`: no module passes
+    assert not _calls(top, "probe_middle") and not _calls(top, "probe_leaf")
+    assert not _calls(outside, "probe_leaf")      # not flexmech's: Numba's behaviour kept
+    assert middle(1.0) == 6.0                     # still callable from Python

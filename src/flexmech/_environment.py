@@ -16,7 +16,9 @@ first compilation is dominated by LLVM's optimization passes. Measured on the fi
 44.9 s at Numba's default level 3, 32.8 s at 1 (30.3 s at 0); the compiled closed loop then
 runs 2 s in 0.107 s at level 1 against 0.131 s at 3 (nonlinear predictor) and 0.061 against
 0.056 s (linear), the four-bar right-hand side 2.96 against 3.28 us: the loops are scalar
-code that level 1 already optimizes. Level 0 runs 20 times slower.
+code that level 1 already optimizes. Level 0 runs 20 times slower. Since callees skip the
+module passes (``flexmech._kernels``, "One optimization per entry point"), the same command
+takes 15.1-16.5 s at level 1, 16.1-16.3 s at 2 and 17.7-18.7 s at 3.
 
 ``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path and
 content of every module of the package (~1 ms): Numba checks only the file of a cached kernel,

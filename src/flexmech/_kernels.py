@@ -16,6 +16,23 @@ and numbers. ``inline="always"`` helpers that return views are inlined into thei
 code and follow the caller's setting. Allocating code (the open-loop driver
 ``compiled_open_loop._run``) keeps ``njit(cache=True)``.
 
+One optimization per entry point. Numba compiles a kernel's callees first, each into a module
+of its own that it optimizes with LLVM's module passes (inlining among them) and emits as
+machine code; the caller then links copies of those modules into its own and runs the module
+passes over the whole again. Each level of the call tree re-optimizes everything below it,
+and the optimized copies are thrown away: only the entry point's machine code runs. So, for a
+flexmech kernel compiled as somebody's callee, :class:`_LinkedOnceLibrary` skips the module
+passes (Numba's per-function passes still run); its caller's pass covers its code. Measured on
+the first ``flexmech simulate --controller noc-lqg --backend compiled`` (fresh cache, 2-core
+EPYC, same session): module passes 7.0 s -> 0.7 s, machine code 6.9 s -> 3.1 s (smaller
+modules), whole command 23-25 s -> 15-16.5 s; the closed loop's speed and results unchanged
+(B1 errors identical to the last digit; B1 and B4 timings within the machine's noise). The
+price: a kernel first compiled as a callee and later called from Python runs its callees as
+calls, not inlined: ``torque_rhs`` from Python 2.6-2.7 us against 2.6 us. Kernels compiled
+for Python, and other packages' functions, are optimized as Numba does.
+``CALLEES_OPTIMIZED_ONCE`` says whether it is installed (False if a future Numba builds its
+code libraries differently; then compilation is only slower).
+
 :func:`c_view` cuts the kernels' workspace views: Numba's ``reshape`` calls a C helper
 (``numba_attempt_nocopy_reshape``) for every view, ~17 ns, and one NOC-LQG step cuts ~30
 views (~0.5 us of a 3.3 us step); the view built in place costs ~1 ns.
@@ -26,13 +43,63 @@ from __future__ import annotations
 import functools
 
 from numba import njit, types
-from numba.core import cgutils
+from numba.core import cgutils, event
+from numba.core.codegen import CPUCodeLibrary, JITCodeLibrary, JITCPUCodegen
+from numba.core.registry import cpu_target
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 #: ``@kernel`` / ``@kernel(no_cpython_wrapper=True, inline="always", ...)``: ``njit`` with
 #: ``cache=True, _nrt=False`` (module notes).
 kernel = functools.partial(njit, cache=True, _nrt=False)
+
+
+class _CompileStack(event.Listener):
+    """The dispatchers Numba is compiling, innermost last: a kernel called by another one is
+    compiled while its caller's typing runs, inside the caller's ``numba:compile`` event."""
+
+    def __init__(self) -> None:
+        self.dispatchers: list = []
+
+    def on_start(self, ev) -> None:
+        self.dispatchers.append(ev.data["dispatcher"])
+
+    def on_end(self, ev) -> None:
+        self.dispatchers.pop()
+
+    def nested_flexmech(self) -> bool:
+        """True while a flexmech function is compiled for a caller that is being compiled."""
+        if len(self.dispatchers) < 2:
+            return False
+        func = getattr(self.dispatchers[-1], "py_func", None)
+        return getattr(func, "__module__", "").partition(".")[0] == "flexmech"
+
+
+_COMPILES = _CompileStack()
+
+
+class _LinkedOnceLibrary(JITCodeLibrary):
+    """Numba's code library, except that the module passes are skipped for a flexmech kernel
+    compiled as a callee (module notes, "One optimization per entry point")."""
+
+    def _optimize_final_module(self) -> None:
+        if not _COMPILES.nested_flexmech():
+            super()._optimize_final_module()
+
+
+def _optimize_callees_once() -> bool:
+    """Install :class:`_LinkedOnceLibrary` as the CPU target's library class; False (and
+    Numba left as it is) if this Numba does not build its libraries the way it is written for."""
+    codegen = cpu_target.target_context.codegen()
+    if (type(codegen) is not JITCPUCodegen or codegen._library_class is not JITCodeLibrary
+            or "_optimize_final_module" not in vars(CPUCodeLibrary)):
+        return False
+    event.register("numba:compile", _COMPILES)
+    codegen._library_class = _LinkedOnceLibrary
+    return True
+
+
+CALLEES_OPTIMIZED_ONCE = _optimize_callees_once()
 
 
 @intrinsic

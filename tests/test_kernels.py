@@ -7,7 +7,9 @@ import weakref
 import numpy as np
 from numba import njit
 
-from flexmech._kernels import c_view, kernel
+from flexmech._kernels import c_view, kernel, table_view
+
+_t1, _t2, _t3 = (table_view(ndim) for ndim in (1, 2, 3))
 
 
 @njit
@@ -64,6 +66,36 @@ def test_views_keep_the_base_read_only_and_take_any_integer_type():
     view = _view_2d(base, np.int32(2), np.int32(2), np.int32(3))
     assert not view.flags.writeable
     np.testing.assert_array_equal(view, [[2, 3, 4], [5, 6, 7]])
+
+
+@njit
+def _table_views(base, table):
+    return _t1(base, table, 0), _t2(base, table, 1), _t3(base, table, 2)
+
+
+@kernel
+def _fill_through_table_view(base, table, j):
+    view = _t2(base, table, j)
+    for i in range(view.shape[0]):
+        for k in range(view.shape[1]):
+            view[i, k] = 10 * i + k
+    return 0
+
+
+def test_table_views_are_the_views_their_rows_describe():
+    base = np.arange(60.0)
+    for dtype in (np.int64, np.int32):
+        table = np.array([[3, 5, 0, 0], [8, 3, 4, 0], [20, 2, 3, 4]], dtype=dtype)
+        one, two, three = _table_views(base, table)
+        np.testing.assert_array_equal(one, base[3:8])
+        np.testing.assert_array_equal(two, base[8:20].reshape(3, 4))
+        np.testing.assert_array_equal(three, base[20:44].reshape(2, 3, 4))
+        assert three.strides == (96, 32, 8) and all(np.shares_memory(v, base) for v in (one, two, three))
+    work = np.zeros(30)
+    table = np.array([[0, 0, 0, 0], [4, 2, 3, 0]])
+    assert _fill_through_table_view(work, table, 1) == 0          # compiled without the runtime
+    np.testing.assert_array_equal(work[4:10].reshape(2, 3), [[0, 1, 2], [10, 11, 12]])
+    assert not work[:4].any() and not work[10:].any()
 
 
 # One optimization per entry point (flexmech._kernels module notes). Reference: the LLVM IR

@@ -102,34 +102,76 @@ def _optimize_callees_once() -> bool:
 CALLEES_OPTIMIZED_ONCE = _optimize_callees_once()
 
 
+def _view(context, builder, base_type, base, start, dims, view_type):
+    """LLVM of the C-contiguous ``view_type`` array of shape ``dims`` (intp values) starting at
+    element ``start`` of the 1-D ``base``; a reference to ``base`` under the Numba runtime."""
+    ary = make_array(base_type)(context, builder, base)
+    out = make_array(view_type)(context, builder)
+    strides, stride = [], ary.itemsize
+    for dim in reversed(dims):
+        strides.insert(0, stride)
+        stride = builder.mul(stride, dim)
+    populate_array(out, data=builder.gep(ary.data, [start]), shape=dims, strides=strides,
+                   itemsize=ary.itemsize, meminfo=ary.meminfo, parent=ary.parent)
+    value = out._getvalue()
+    if context.enable_nrt:
+        context.nrt.incref(builder, view_type, value)
+    return value
+
+
+def _contiguous_1d(base) -> bool:
+    return isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C"
+
+
 @intrinsic
 def c_view(typingctx, base, offset, shape):
     """``base[offset:offset + prod(shape)].reshape(shape)`` for a contiguous 1-D ``base``,
     built in place (module notes). No bounds check: the caller's layout guarantees the range
     (``compile_model``'s workspace table). The view shares ``base``'s memory and, under the
     Numba runtime, holds a reference to it like any view."""
-    if not (isinstance(base, types.Array) and base.ndim == 1 and base.layout == "C"
-            and isinstance(offset, types.Integer)
+    if not (_contiguous_1d(base) and isinstance(offset, types.Integer)
             and isinstance(shape, types.UniTuple) and isinstance(shape.dtype, types.Integer)):
         return None
     ndim = len(shape)
     view = base.copy(ndim=ndim, layout="C")        # keeps dtype, readonly, aligned
 
     def codegen(context, builder, signature, args):
-        ary = make_array(base)(context, builder, args[0])
-        out = make_array(view)(context, builder)
         dims = [context.cast(builder, d, shape.dtype, types.intp)
                 for d in cgutils.unpack_tuple(builder, args[2], ndim)]
-        strides, stride = [], ary.itemsize
-        for dim in reversed(dims):
-            strides.insert(0, stride)
-            stride = builder.mul(stride, dim)
         start = context.cast(builder, args[1], offset, types.intp)
-        populate_array(out, data=builder.gep(ary.data, [start]), shape=dims, strides=strides,
-                       itemsize=ary.itemsize, meminfo=ary.meminfo, parent=ary.parent)
-        value = out._getvalue()
-        if context.enable_nrt:
-            context.nrt.incref(builder, view, value)
-        return value
+        return _view(context, builder, base, args[0], start, dims, view)
 
     return view(base, offset, shape), codegen
+
+
+def table_view(ndim: int):
+    """An intrinsic ``view(base, table, j)``: ``c_view(base, table[j, 0], (table[j, 1], ...,
+    table[j, ndim]))``, the ``ndim``-D view that row ``j`` of an integer table describes
+    (offset, then shape; ``compile_model``'s workspace table). The same view as
+    :func:`c_view`, without a helper function that Numba would inline at every call site
+    (a view cannot be returned from a kernel compiled without the runtime)."""
+
+    @intrinsic
+    def view(typingctx, base, table, row):
+        if not (_contiguous_1d(base) and isinstance(table, types.Array) and table.ndim == 2
+                and isinstance(table.dtype, types.Integer) and isinstance(row, types.Integer)):
+            return None
+        view_type = base.copy(ndim=ndim, layout="C")
+
+        def codegen(context, builder, signature, args):
+            tbl = make_array(table)(context, builder, args[1])
+            shape, strides = (cgutils.unpack_tuple(builder, tbl.shape),
+                              cgutils.unpack_tuple(builder, tbl.strides))
+            j = context.cast(builder, args[2], row, types.intp)
+
+            def entry(k):
+                ptr = cgutils.get_item_pointer2(context, builder, tbl.data, shape, strides,
+                                                table.layout, [j, context.get_constant(types.intp, k)])
+                return context.cast(builder, builder.load(ptr), table.dtype, types.intp)
+
+            dims = [entry(k) for k in range(1, ndim + 1)]
+            return _view(context, builder, base, args[0], entry(0), dims, view_type)
+
+        return view_type(base, table, row), codegen
+
+    return view

@@ -28,14 +28,18 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   depends on ``q``).
 
 Compile time (issue 6, B6; measured with ``bench/startup.py --compile-profile``). Numba links
-every callee's code into its caller and LLVM re-optimizes and re-emits the whole linked tree at
-each level of calls, so the cold compile of a kernel costs about (levels above the big code) x
+every callee's code into its caller and, at each level of calls, emits the whole linked tree as
+machine code again (and, but for ``flexmech._kernels``' "One optimization per entry point",
+re-optimizes it too), so the cold compile of a kernel costs about (levels above the big code) x
 (size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
-``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) and the workspace views ``_w1/_w2/_w3`` are inlined at Numba
-IR level (``inline="always"``: no level of their own, and no specialization per literal
-workspace index, of which there were 30); kernels only other kernels call have no CPython
-wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so that type
-inference does not first compile a callee for ``Literal[int](1)`` and then again for
+``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) are inlined at Numba IR level
+(``inline="always"``: no level of their own); the workspace views ``_w1/_w2/_w3`` are
+intrinsics (``flexmech._kernels.table_view``), built where they are called, with no function
+for Numba to inline at each of their ~45 call sites (as inlined functions they cost 1.2-2.8 s
+of a 15 s cold ``flexmech simulate --controller noc-lqg --backend compiled``; a specialization
+per literal workspace index, before that, made 30 kernels); kernels only other kernels call
+have no CPython wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so
+that type inference does not first compile a callee for ``Literal[int](1)`` and then again for
 ``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower:
 their code is then copied into every call site.
 
@@ -52,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexmech._kernels import c_view, kernel
+from flexmech._kernels import kernel, table_view
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -150,22 +154,8 @@ def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(offset), meta
 
 
-@kernel(inline="always")
-def _w1(ws, meta, j):
-    o = meta[j, 0]
-    return ws[o:o + meta[j, 1]]
-
-
-@kernel(inline="always")
-def _w2(ws, meta, j):
-    o, a, b = meta[j, 0], meta[j, 1], meta[j, 2]
-    return c_view(ws, o, (a, b))
-
-
-@kernel(inline="always")
-def _w3(ws, meta, j):
-    o, a, b, c = meta[j, 0], meta[j, 1], meta[j, 2], meta[j, 3]
-    return c_view(ws, o, (a, b, c))
+#: ``_wN(ws, meta, j)``: the ``N``-D workspace view of row ``j`` of :func:`_workspace`'s table.
+_w1, _w2, _w3 = (table_view(ndim) for ndim in (1, 2, 3))
 
 
 def _check(status: int, theta2: float) -> None:

@@ -5,9 +5,11 @@ import re
 import weakref
 
 import numpy as np
+import pytest
 from numba import njit
+from numba.core.errors import TypingError
 
-from flexmech._kernels import c_view, kernel, table_view
+from flexmech._kernels import _COMPILES, CALLEES_OPTIMIZED_ONCE, c_view, kernel, table_view
 
 _t1, _t2, _t3 = (table_view(ndim) for ndim in (1, 2, 3))
 
@@ -115,8 +117,6 @@ def _calls(dispatcher, callee: str) -> bool:
 
 
 def test_a_flexmech_callee_is_optimized_by_its_caller_only():
-    from flexmech._kernels import CALLEES_OPTIMIZED_ONCE
-
     assert CALLEES_OPTIMIZED_ONCE                 # the Numba this is installed with is supported
     leaf = _probe("probe_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0)
     middle = _probe("probe_middle", "flexmech.probe", lambda x: leaf(x) + 2.0)
@@ -128,3 +128,11 @@ def test_a_flexmech_callee_is_optimized_by_its_caller_only():
     assert not _calls(top, "probe_middle") and not _calls(top, "probe_leaf")
     assert not _calls(outside, "probe_leaf")      # not flexmech's: Numba's behaviour kept
     assert middle(1.0) == 6.0                     # still callable from Python
+
+
+def test_a_failed_compile_leaves_no_dispatcher_on_the_stack():
+    bad = _probe("probe_bad", "flexmech.probe", lambda x: x.no_such_attribute)
+    caller = _probe("probe_bad_caller", "flexmech.probe", lambda x: bad(x) + 1.0)
+    with pytest.raises(TypingError):
+        caller(1.0)
+    assert _COMPILES.dispatchers == []

@@ -1,4 +1,5 @@
-"""``flexmech._kernels.c_view`` against NumPy's own slice-and-reshape (the reference)."""
+"""`flexmech._kernels`: `c_view` and `table_view` against NumPy's own slice-and-reshape (the reference),
+and the callee optimization rule against the LLVM IR Numba keeps."""
 
 import gc
 import re

@@ -5,6 +5,7 @@ import gc
 import re
 import weakref
 
+import numba
 import numpy as np
 import pytest
 from numba import njit
@@ -117,6 +118,7 @@ def _calls(dispatcher, callee: str) -> bool:
     return re.search(rf"\bcall\b[^\n]*{callee}", ir) is not None
 
 
+@pytest.mark.skipif(numba.config.OPT == 0, reason="LLVM does not inline at level 0")
 def test_a_flexmech_callee_is_optimized_by_its_caller_only():
     assert CALLEES_OPTIMIZED_ONCE                 # the Numba this is installed with is supported
     leaf = _probe("probe_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0)
@@ -137,3 +139,14 @@ def test_a_failed_compile_leaves_no_dispatcher_on_the_stack():
     with pytest.raises(TypingError):
         caller(1.0)
     assert _COMPILES.dispatchers == []
+
+
+def test_functions_without_a_module_name_compile_as_numba_compiles_them():
+    # exec with globals that have no __name__ gives __module__ None (so do Numba's own
+    # structref constructors); the rule must leave such callees alone, not fail on them.
+    namespace: dict = {}
+    exec("def probe_anonymous(x):\n    return 2.0 * x\n", namespace)
+    anonymous = njit(namespace["probe_anonymous"])
+    assert anonymous.py_func.__module__ is None
+    caller = _probe("probe_anonymous_caller", "flexmech.probe", lambda x: anonymous(x) + 1.0)
+    assert caller(1.0) == 3.0 and _COMPILES.dispatchers == []

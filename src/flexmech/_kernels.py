@@ -20,18 +20,21 @@ One optimization per entry point. Numba compiles a kernel's callees first, each 
 of its own that it optimizes with LLVM's module passes (inlining among them) and emits as
 machine code; the caller then links copies of those modules into its own and runs the module
 passes over the whole again. Each level of the call tree re-optimizes everything below it,
-and the optimized copies are thrown away: only the entry point's machine code runs. So, for a
-flexmech kernel compiled as somebody's callee, :class:`_LinkedOnceLibrary` skips the module
-passes (Numba's per-function passes still run); its caller's pass covers its code. Measured on
-the first ``flexmech simulate --controller noc-lqg --backend compiled`` (fresh cache, 2-core
-EPYC, same session): module passes 7.0 s -> 0.7 s, machine code 6.9 s -> 3.1 s (smaller
-modules), whole command 23-25 s -> 15-16.5 s; the closed loop's speed and results unchanged
-(B1 errors identical to the last digit; B1 and B4 timings within the machine's noise). The
-price: a kernel first compiled as a callee and later called from Python runs its callees as
-calls, not inlined: ``torque_rhs`` from Python 2.6-2.7 us against 2.6 us. Kernels compiled
-for Python, and other packages' functions, are optimized as Numba does.
-``CALLEES_OPTIMIZED_ONCE`` says whether it is installed (False if a future Numba builds its
-code libraries differently; then compilation is only slower).
+and the optimized copies are thrown away: only the entry point's machine code runs. So the
+library of a flexmech function compiled as somebody's callee (:class:`_LinkedOnceLibrary`:
+its ``numba:compile`` event arrives while another is open, and the library is that function's
+own) skips the module passes; Numba's per-function passes still run, and its caller's module
+passes cover its code. Measurements: ``bench/README.md``, "third session" (the cold NOC-LQG
+``flexmech simulate``: module passes 7.0 -> 0.7 s, machine code 6.9 -> 3.1 s; the loop no
+slower). The price: a kernel first compiled as a callee and later called from Python runs its
+own callees as calls, not inlined; ``dopri5`` over 1 s of the four-bar from Python 13.3-13.5
+ms that way against 13.1-18.0 ms compiled for Python first, no difference to measure. Results
+are the same but for kernels compiled with ``fastmath`` reassociation (the controller's
+``_matvec_add``), whose last bits may depend on which caller compiled them first. Functions
+of other packages, and Numba's internal helpers, are optimized as Numba does.
+``CALLEES_OPTIMIZED_ONCE`` says whether the rule is installed: only on the Numba versions it
+was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling
+is only slower.
 
 :func:`c_view` cuts the kernels' workspace views: Numba's ``reshape`` calls a C helper
 (``numba_attempt_nocopy_reshape``) for every view, ~17 ns, and one NOC-LQG step cuts ~30
@@ -42,6 +45,7 @@ from __future__ import annotations
 
 import functools
 
+import numba
 from numba import njit, types
 from numba.core import cgutils, event
 from numba.core.codegen import CPUCodeLibrary, JITCodeLibrary, JITCPUCodegen
@@ -54,25 +58,36 @@ from numba.np.arrayobj import make_array, populate_array
 kernel = functools.partial(njit, cache=True, _nrt=False)
 
 
+#: Numba versions (major, minor) whose ``CPUCodeLibrary._optimize_final_module`` only
+#: optimizes (refcount pruning and LLVM passes, nothing the code needs to run) and whose
+#: ``numba:compile`` events carry the dispatcher, under the global compiler lock.
+_CHECKED_NUMBA = ((0, 68),)
+
+
 class _CompileStack(event.Listener):
     """The dispatchers Numba is compiling, innermost last: a kernel called by another one is
-    compiled while its caller's typing runs, inside the caller's ``numba:compile`` event."""
+    compiled while its caller's typing runs, inside the caller's ``numba:compile`` event (the
+    end event fires on errors too)."""
 
     def __init__(self) -> None:
         self.dispatchers: list = []
 
     def on_start(self, ev) -> None:
-        self.dispatchers.append(ev.data["dispatcher"])
+        self.dispatchers.append(ev.data.get("dispatcher"))
 
     def on_end(self, ev) -> None:
-        self.dispatchers.pop()
+        if self.dispatchers and self.dispatchers[-1] is ev.data.get("dispatcher"):
+            self.dispatchers.pop()
 
-    def nested_flexmech(self) -> bool:
-        """True while a flexmech function is compiled for a caller that is being compiled."""
+    def nested_flexmech(self, library_name: str) -> bool:
+        """True while a flexmech function is compiled, into its own library ``library_name``
+        (Numba names it after the function's qualified name), for a caller being compiled."""
         if len(self.dispatchers) < 2:
             return False
         func = getattr(self.dispatchers[-1], "py_func", None)
-        return getattr(func, "__module__", "").partition(".")[0] == "flexmech"
+        module = getattr(func, "__module__", None)
+        return (isinstance(module, str) and module.partition(".")[0] == "flexmech"
+                and getattr(func, "__qualname__", None) == library_name)
 
 
 _COMPILES = _CompileStack()
@@ -83,15 +98,20 @@ class _LinkedOnceLibrary(JITCodeLibrary):
     compiled as a callee (module notes, "One optimization per entry point")."""
 
     def _optimize_final_module(self) -> None:
-        if not _COMPILES.nested_flexmech():
+        if not _COMPILES.nested_flexmech(self.name):
             super()._optimize_final_module()
 
 
 def _optimize_callees_once() -> bool:
     """Install :class:`_LinkedOnceLibrary` as the CPU target's library class; False (and
-    Numba left as it is) if this Numba does not build its libraries the way it is written for."""
+    Numba left as it is) on a Numba not in :data:`_CHECKED_NUMBA`, or one that does not build
+    its libraries the way this is written for."""
+    version = tuple(int(part) for part in numba.__version__.split(".")[:2] if part.isdigit())
     codegen = cpu_target.target_context.codegen()
-    if (type(codegen) is not JITCPUCodegen or codegen._library_class is not JITCodeLibrary
+    if codegen._library_class.__module__ == __name__:          # installed by an earlier import
+        return True
+    if (version not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
+            or codegen._library_class is not JITCodeLibrary
             or "_optimize_final_module" not in vars(CPUCodeLibrary)):
         return False
     event.register("numba:compile", _COMPILES)
@@ -147,7 +167,8 @@ def c_view(typingctx, base, offset, shape):
 def table_view(ndim: int):
     """An intrinsic ``view(base, table, j)``: ``c_view(base, table[j, 0], (table[j, 1], ...,
     table[j, ndim]))``, the ``ndim``-D view that row ``j`` of an integer table describes
-    (offset, then shape; ``compile_model``'s workspace table). The same view as
+    (offset, then shape; ``compile_model``'s workspace table; ``j >= 0``, checked only under
+    ``NUMBA_BOUNDSCHECK``, like the range of the view). The same view as
     :func:`c_view`, without a helper function that Numba would inline at every call site
     (a view cannot be returned from a kernel compiled without the runtime)."""
 
@@ -166,7 +187,8 @@ def table_view(ndim: int):
 
             def entry(k):
                 ptr = cgutils.get_item_pointer2(context, builder, tbl.data, shape, strides,
-                                                table.layout, [j, context.get_constant(types.intp, k)])
+                                                table.layout, [j, context.get_constant(types.intp, k)],
+                                                boundscheck=context.enable_boundscheck)
                 return context.cast(builder, builder.load(ptr), table.dtype, types.intp)
 
             dims = [entry(k) for k in range(1, ndim + 1)]

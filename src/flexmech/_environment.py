@@ -10,15 +10,15 @@ workers, parameter sweeps, several runs at once) its spinning threads make small
 28x28 matrix 0.05 ms with one thread against 7.8 ms with two, ``solve_discrete_are`` 3.0 ms
 against 16.9 ms; tests/control on two pytest workers 13.4 s against 19.5 s.
 
-``NUMBA_OPT=1``: Numba re-optimizes every callee's code again in each caller, so the kernels'
-first compilation is dominated by LLVM's optimization passes. Measured on the first
-``flexmech simulate --controller noc-lqg --backend compiled`` in a fresh cache (load ~1):
-44.9 s at Numba's default level 3, 32.8 s at 1 (30.3 s at 0); the compiled closed loop then
-runs 2 s in 0.107 s at level 1 against 0.131 s at 3 (nonlinear predictor) and 0.061 against
-0.056 s (linear), the four-bar right-hand side 2.96 against 3.28 us: the loops are scalar
-code that level 1 already optimizes. Level 0 runs 20 times slower. Since callees skip the
-module passes (``flexmech._kernels``, "One optimization per entry point"), the same command
-takes 15.1-16.5 s at level 1, 16.1-16.3 s at 2 and 17.7-18.7 s at 3.
+``NUMBA_OPT=1``: the level of LLVM's per-function passes and of the entry points' module
+passes. The loops are scalar code that level 1 already optimizes, and higher levels cost
+compile time. Measured on the first ``flexmech simulate --controller noc-lqg --backend
+compiled`` in a fresh cache: before callees skipped the module passes (``flexmech._kernels``,
+"One optimization per entry point"), 44.9 s at Numba's default level 3 against 32.8 s at 1
+(30.3 s at 0), with the compiled closed loop then running 2 s in 0.107 s at level 1 against
+0.131 s at 3 (nonlinear predictor), 0.061 against 0.056 s (linear) and the four-bar right-hand
+side in 2.96 against 3.28 us; level 0 runs 20 times slower. Since then (before the workspace
+views became intrinsics), 15.1-16.5 s at level 1, 16.1-16.3 s at 2 and 17.7-18.7 s at 3.
 
 ``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path and
 content of every module of the package (~1 ms): Numba checks only the file of a cached kernel,

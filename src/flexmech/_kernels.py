@@ -21,10 +21,14 @@ of its own that it optimizes with LLVM's module passes (inlining among them) and
 machine code; the caller then links copies of those modules into its own and runs the module
 passes over the whole again. Each level of the call tree re-optimizes everything below it,
 and the optimized copies are thrown away: only the entry point's machine code runs. So the
-library of a flexmech function compiled as somebody's callee (:class:`_LinkedOnceLibrary`:
-its ``numba:compile`` event arrives while another is open, and the library is that function's
-own) skips the module passes; Numba's per-function passes still run, and its caller's module
-passes cover its code. Measurements: ``bench/README.md``, "third session" (the cold NOC-LQG
+library of a flexmech function that calls other flexmech kernels and is compiled as somebody's
+callee (:class:`_LinkedOnceLibrary`: its ``numba:compile`` event arrives while another is
+open, and the library is that function's own) skips the module passes; Numba's per-function
+passes still run, and its caller's module passes cover its code. Leaf kernels keep theirs:
+they are cheap (a module of one function), and optimized once more inside their caller they
+run faster: skipping them made the chord-shortening right-hand side at 17 nodes 80-90 us
+against 60-67 us (``_link_quadrature``'s loops), and keeping them costs no measurable compile
+time. Measurements: ``bench/README.md``, "third session" (the cold NOC-LQG
 ``flexmech simulate``: module passes 7.0 -> 0.7 s, machine code 6.9 -> 3.1 s; the loop no
 slower). The price: a kernel first compiled as a callee and later called from Python runs its
 own callees as calls, not inlined; ``dopri5`` over 1 s of the four-bar from Python 13.3-13.5
@@ -44,6 +48,7 @@ views (~0.5 us of a 3.3 us step); the view built in place costs ~1 ns.
 from __future__ import annotations
 
 import functools
+import weakref
 
 import numba
 from numba import njit, types
@@ -79,26 +84,36 @@ class _CompileStack(event.Listener):
         if self.dispatchers and self.dispatchers[-1] is ev.data.get("dispatcher"):
             self.dispatchers.pop()
 
-    def nested_flexmech(self, library_name: str) -> bool:
-        """True while a flexmech function is compiled, into its own library ``library_name``
-        (Numba names it after the function's qualified name), for a caller being compiled."""
-        if len(self.dispatchers) < 2:
-            return False
-        func = getattr(self.dispatchers[-1], "py_func", None)
+    @property
+    def nested(self) -> bool:
+        """True while the innermost compile is for a caller that is being compiled."""
+        return len(self.dispatchers) >= 2
+
+    def flexmech(self, library_name: str) -> bool:
+        """True while a flexmech function is compiled into its own library ``library_name``
+        (Numba names it after the function's qualified name)."""
+        func = getattr(self.dispatchers[-1], "py_func", None) if self.dispatchers else None
         module = getattr(func, "__module__", None)
         return (isinstance(module, str) and module.partition(".")[0] == "flexmech"
                 and getattr(func, "__qualname__", None) == library_name)
 
 
 _COMPILES = _CompileStack()
+#: The code libraries of flexmech's own functions compiled in this process.
+_FLEXMECH_LIBRARIES: weakref.WeakSet = weakref.WeakSet()
 
 
 class _LinkedOnceLibrary(JITCodeLibrary):
     """Numba's code library, except that the module passes are skipped for a flexmech kernel
-    compiled as a callee (module notes, "One optimization per entry point")."""
+    that calls other flexmech kernels and is compiled as a callee (module notes, "One
+    optimization per entry point")."""
 
     def _optimize_final_module(self) -> None:
-        if not _COMPILES.nested_flexmech(self.name):
+        own = _COMPILES.flexmech(self.name)
+        if own:
+            _FLEXMECH_LIBRARIES.add(self)
+        if not (own and _COMPILES.nested
+                and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
             super()._optimize_final_module()
 
 

@@ -182,8 +182,9 @@ def c_view(typingctx, base, offset, shape):
 def table_view(ndim: int):
     """An intrinsic ``view(base, table, j)``: ``c_view(base, table[j, 0], (table[j, 1], ...,
     table[j, ndim]))``, the ``ndim``-D view that row ``j`` of an integer table describes
-    (offset, then shape; ``compile_model``'s workspace table; ``j >= 0``, checked only under
-    ``NUMBA_BOUNDSCHECK``, like the range of the view). The same view as
+    (offset, then shape; ``compile_model``'s workspace table). ``j`` must be a row of the
+    table (checked only under ``NUMBA_BOUNDSCHECK``); the view's range is not checked, as in
+    :func:`c_view`. The same view as
     :func:`c_view`, without a helper function that Numba would inline at every call site
     (a view cannot be returned from a kernel compiled without the runtime)."""
 

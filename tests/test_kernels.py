@@ -11,7 +11,14 @@ import pytest
 from numba import njit
 from numba.core.errors import TypingError
 
-from flexmech._kernels import _COMPILES, CALLEES_OPTIMIZED_ONCE, c_view, kernel, table_view
+from flexmech._kernels import (
+    _CHECKED_NUMBA,
+    _COMPILES,
+    CALLEES_OPTIMIZED_ONCE,
+    c_view,
+    kernel,
+    table_view,
+)
 
 _t1, _t2, _t3 = (table_view(ndim) for ndim in (1, 2, 3))
 
@@ -120,7 +127,10 @@ def _calls(dispatcher, callee: str) -> bool:
 
 @pytest.mark.skipif(numba.config.OPT == 0, reason="LLVM does not inline at level 0")
 def test_a_flexmech_callee_is_optimized_by_its_caller_only():
-    assert CALLEES_OPTIMIZED_ONCE                 # the Numba this is installed with is supported
+    checked = tuple(int(v) for v in numba.__version__.split(".")[:2]) in _CHECKED_NUMBA
+    assert CALLEES_OPTIMIZED_ONCE == checked      # installed exactly on the Numba it was checked on
+    if not checked:
+        pytest.skip(f"the callee rule is not installed on Numba {numba.__version__}")
     leaf = _probe("probe_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0)
     middle = _probe("probe_middle", "flexmech.probe", lambda x: leaf(x) + 2.0)
     top = _probe("probe_top", "flexmech.probe", lambda x: 0.5 * middle(x))

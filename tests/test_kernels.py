@@ -14,6 +14,7 @@ from numba.core.errors import TypingError
 from flexmech._kernels import (
     _CHECKED_NUMBA,
     _COMPILES,
+    _NUMBA_VERSION,
     CALLEES_OPTIMIZED_ONCE,
     c_view,
     kernel,
@@ -127,7 +128,7 @@ def _calls(dispatcher, callee: str) -> bool:
 
 @pytest.mark.skipif(numba.config.OPT == 0, reason="LLVM does not inline at level 0")
 def test_a_flexmech_callee_is_optimized_by_its_caller_only():
-    checked = tuple(int(v) for v in numba.__version__.split(".")[:2]) in _CHECKED_NUMBA
+    checked = _NUMBA_VERSION in _CHECKED_NUMBA
     assert CALLEES_OPTIMIZED_ONCE == checked      # installed exactly on the Numba it was checked on
     if not checked:
         pytest.skip(f"the callee rule is not installed on Numba {numba.__version__}")

@@ -67,6 +67,8 @@ kernel = functools.partial(njit, cache=True, _nrt=False)
 #: optimizes (refcount pruning and LLVM passes, nothing the code needs to run) and whose
 #: ``numba:compile`` events carry the dispatcher, under the global compiler lock.
 _CHECKED_NUMBA = ((0, 68),)
+#: The installed Numba's (major, minor).
+_NUMBA_VERSION = tuple(int(part) for part in numba.__version__.split(".")[:2] if part.isdigit())
 
 
 class _CompileStack(event.Listener):
@@ -121,11 +123,10 @@ def _optimize_callees_once() -> bool:
     """Install :class:`_LinkedOnceLibrary` as the CPU target's library class; False (and
     Numba left as it is) on a Numba not in :data:`_CHECKED_NUMBA`, or one that does not build
     its libraries the way this is written for."""
-    version = tuple(int(part) for part in numba.__version__.split(".")[:2] if part.isdigit())
     codegen = cpu_target.target_context.codegen()
     if codegen._library_class.__module__ == __name__:          # installed by an earlier import
         return True
-    if (version not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
+    if (_NUMBA_VERSION not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
             or codegen._library_class is not JITCodeLibrary
             or "_optimize_final_module" not in vars(CPUCodeLibrary)):
         return False

@@ -8,32 +8,33 @@ import sys
 
 SCRIPT = ("import flexmech, os; print(os.environ.get('OPENBLAS_NUM_THREADS'), "
           "os.environ.get('NUMBA_OPT'))")
+CACHE_SCRIPT = "import flexmech, os; print(os.environ['NUMBA_CACHE_DIR'])"
 
 
-def _run(env):
-    return subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
+def _run(env, script=SCRIPT, cwd=None):
+    """What a fresh interpreter with environment ``env`` prints for ``script``."""
+    return subprocess.run([sys.executable, "-c", script], env=env, cwd=cwd, capture_output=True,
                           text=True, check=True).stdout.strip()
 
 
+def _environment(*unset, **values):
+    """This process's environment without the variables ``unset``, with ``values`` set."""
+    return dict({k: v for k, v in os.environ.items() if k not in unset}, **values)
+
+
 def test_import_sets_the_defaults_unless_the_user_chose():
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "NUMBA_OPT")}
+    env = _environment("OPENBLAS_NUM_THREADS", "NUMBA_OPT")
     assert _run(env) == "1 1"
     assert _run(dict(env, OPENBLAS_NUM_THREADS="3", NUMBA_OPT="3")) == "3 3"
 
 
 def test_numba_cache_follows_the_sources(tmp_path):
-    def cache_dir(env):
-        return subprocess.run([sys.executable, "-c", "import flexmech, os; "
-                               "print(os.environ['NUMBA_CACHE_DIR'])"], env=env,
-                              capture_output=True, text=True, check=True).stdout.strip()
-
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    env["XDG_CACHE_HOME"] = str(tmp_path)
-    out = cache_dir(env)
+    env = _environment("NUMBA_CACHE_DIR", XDG_CACHE_HOME=str(tmp_path))
+    out = _run(env, CACHE_SCRIPT)
     parent, stamp = os.path.split(out)
     assert parent == str(tmp_path / "flexmech" / "numba") and len(stamp) == 16
     assert os.path.isdir(out)
-    assert cache_dir(dict(env, NUMBA_CACHE_DIR=str(tmp_path / "mine"))) == str(tmp_path / "mine")
+    assert _run(dict(env, NUMBA_CACHE_DIR=str(tmp_path / "mine")), CACHE_SCRIPT) == str(tmp_path / "mine")
 
 
 def test_source_stamp_follows_module_content_not_bytecode_or_dates(tmp_path):
@@ -53,19 +54,13 @@ def test_source_stamp_follows_module_content_not_bytecode_or_dates(tmp_path):
 
 
 def test_numba_imported_first_still_gets_the_cache_folder(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    env["XDG_CACHE_HOME"] = str(tmp_path)
+    env = _environment("NUMBA_CACHE_DIR", XDG_CACHE_HOME=str(tmp_path))
     script = ("import numba, flexmech, os; from numba.core import config; "
               "print(config.CACHE_DIR == os.environ['NUMBA_CACHE_DIR'], int(config.OPT))")
-    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
-                         check=True).stdout.strip()
-    assert out == "True 1"
+    assert _run(env, script) == "True 1"
 
 
 def test_a_relative_xdg_cache_home_is_ignored(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    env["XDG_CACHE_HOME"] = "relative/cache"
-    out = subprocess.run([sys.executable, "-c", "import flexmech, os; "
-                          "print(os.environ['NUMBA_CACHE_DIR'])"], env=env, cwd=tmp_path,
-                         capture_output=True, text=True, check=True).stdout.strip()
+    env = _environment("NUMBA_CACHE_DIR", XDG_CACHE_HOME="relative/cache")
+    out = _run(env, CACHE_SCRIPT, cwd=tmp_path)
     assert os.path.isabs(out) and not (tmp_path / "relative").exists()

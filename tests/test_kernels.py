@@ -35,12 +35,17 @@ def _view_3d(base, offset, a, b, c):
 
 
 @kernel
-def _fill_through_view(base, offset, rows, cols):
-    view = c_view(base, offset, (rows, cols))
-    for i in range(rows):
-        for j in range(cols):
+def _fill(view):
+    """``view[i, j] = 10 i + j`` (the writes the memory tests look for)."""
+    for i in range(view.shape[0]):
+        for j in range(view.shape[1]):
             view[i, j] = 10 * i + j
     return 0
+
+
+@kernel
+def _fill_through_view(base, offset, rows, cols):
+    return _fill(c_view(base, offset, (rows, cols)))
 
 
 def test_views_match_numpy_slice_and_reshape():
@@ -87,11 +92,7 @@ def _table_views(base, table):
 
 @kernel
 def _fill_through_table_view(base, table, j):
-    view = _t2(base, table, j)
-    for i in range(view.shape[0]):
-        for k in range(view.shape[1]):
-            view[i, k] = 10 * i + k
-    return 0
+    return _fill(_t2(base, table, j))
 
 
 def test_table_views_are_the_views_their_rows_describe():

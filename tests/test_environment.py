@@ -64,3 +64,32 @@ def test_a_relative_xdg_cache_home_is_ignored(tmp_path):
     env = _environment("NUMBA_CACHE_DIR", XDG_CACHE_HOME="relative/cache")
     out = _run(env, CACHE_SCRIPT, cwd=tmp_path)
     assert os.path.isabs(out) and not (tmp_path / "relative").exists()
+
+
+# A kernel without a Python wrapper is cached without machine code (flexmech._kernels, "Machine
+# code on demand"); a later process loads it and links it into a new caller. Reference: the
+# closed form of _end_r (eqs. 3.9-3.10) for q = (1, 2), Upsilon and tip all ones: a - q.U.q / 2
+# = 1 - 4.5, tip . q = 3.
+DEFERRED_CACHE_SCRIPT = """
+import numpy as np
+from numba import njit
+from flexmech._kernels import CALLEES_OPTIMIZED_ONCE
+from flexmech.mechanisms.fourbar.compiled import _end_r
+
+@njit
+def caller(q):
+    out = np.zeros(2)
+    _end_r(0, q, 0, 2, True, 1.0, np.ones((1, 2, 2)), np.ones((1, 2)), out)
+    return out[0], out[1]
+
+value = caller(np.array([1.0, 2.0]))
+(result,) = _end_r.overloads.values()
+print(value, sum(_end_r.stats.cache_hits.values()),
+      getattr(result.library, "_deferred", False) == CALLEES_OPTIMIZED_ONCE)
+"""
+
+
+def test_a_kernel_cached_without_machine_code_links_into_a_new_caller(tmp_path):
+    env = _environment(NUMBA_CACHE_DIR=str(tmp_path))
+    assert _run(env, DEFERRED_CACHE_SCRIPT) == "(-3.5, 3.0) 0 True"      # compiled and cached
+    assert _run(env, DEFERRED_CACHE_SCRIPT) == "(-3.5, 3.0) 1 True"      # loaded from the cache

@@ -1,6 +1,7 @@
 """`flexmech._kernels`: `c_view` and `table_view` against NumPy's own slice-and-reshape (the reference),
 and the callee optimization rule against the LLVM IR Numba keeps."""
 
+import ctypes
 import gc
 import re
 import weakref
@@ -14,6 +15,7 @@ from numba.core.errors import TypingError
 from flexmech._kernels import (
     _CHECKED_NUMBA,
     _COMPILES,
+    _DEFERRED_ENVS,
     _NUMBA_VERSION,
     CALLEES_OPTIMIZED_ONCE,
     c_view,
@@ -115,10 +117,10 @@ def test_table_views_are_the_views_their_rows_describe():
 # Numba keeps for each dispatcher. A callee's module passes are what inline its own callees;
 # without them the call instruction stays in the callee's module, and the caller's module
 # passes inline both.
-def _probe(name: str, module: str, body):
+def _probe(name: str, module: str, body, **options):
     body.__name__ = body.__qualname__ = name
     body.__module__ = module
-    return njit(body)
+    return njit(body, **options)
 
 
 def _calls(dispatcher, callee: str) -> bool:
@@ -143,6 +145,30 @@ def test_a_flexmech_callee_is_optimized_by_its_caller_only():
     assert not _calls(top, "probe_middle") and not _calls(top, "probe_leaf")
     assert not _calls(outside, "probe_leaf")      # not flexmech's: Numba's behaviour kept
     assert middle(1.0) == 6.0                     # still callable from Python
+
+
+# Machine code on demand (module notes). Reference: the symbols Numba's execution engine has
+# machine code for, and the kernel's own C wrapper called through ctypes.
+def test_a_flexmech_kernel_without_a_python_wrapper_gets_machine_code_on_demand():
+    if not CALLEES_OPTIMIZED_ONCE:
+        pytest.skip(f"the rule is not installed on Numba {numba.__version__}")
+    leaf = _probe("probe_deferred_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0,
+                  no_cpython_wrapper=True)
+    top = _probe("probe_deferred_top", "flexmech.probe", lambda x: 0.5 * leaf(x))
+    outside = _probe("probe_user_leaf", "user_module", lambda x: x - 1.0, no_cpython_wrapper=True)
+    user_top = _probe("probe_user_caller", "user_module", lambda x: outside(x) + leaf(x))
+    assert top(1.0) == 2.0 and user_top(1.0) == 4.0
+    (deferred,), (numbas,), (wrapped,) = (f.overloads.values() for f in (leaf, outside, top))
+    engine = deferred.library.codegen._engine
+    assert deferred.library._deferred and not engine.is_symbol_defined(deferred.fndesc.mangled_name)
+    assert deferred.library._own_envs == [deferred.fndesc.env_name]
+    assert deferred.fndesc.env_name in _DEFERRED_ENVS   # set when the library gets machine code
+    assert not numbas.library._deferred and engine.is_symbol_defined(numbas.fndesc.mangled_name)
+    assert not wrapped.library._deferred                 # callable from Python: compiled now
+    address = deferred.library.get_pointer_to_function(deferred.fndesc.llvm_cfunc_wrapper_name)
+    assert address and not deferred.library._deferred
+    assert deferred.fndesc.env_name not in _DEFERRED_ENVS
+    assert ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)(address)(2.0) == 7.0
 
 
 def test_a_failed_compile_leaves_no_dispatcher_on_the_stack():

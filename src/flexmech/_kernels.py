@@ -36,7 +36,18 @@ ms that way against 13.1-18.0 ms compiled for Python first, no difference to mea
 are the same but for kernels compiled with ``fastmath`` reassociation (the controller's
 ``_matvec_add``), whose last bits may depend on which caller compiled them first. Functions
 of other packages, and Numba's internal helpers, are optimized as Numba does.
-``CALLEES_OPTIMIZED_ONCE`` says whether the rule is installed: only on the Numba versions it
+Machine code on demand. Numba also emits machine code for every library it finalizes, and
+writes that object code to its disk cache, although a kernel compiled without a CPython
+wrapper can only run inside a caller that links its IR (and emits it again, as part of its
+own). Such a flexmech kernel's library (:func:`_own_functions`) is finalized without machine
+code: the execution engine never sees it, its disk cache holds its IR (Numba's bitcode
+format; loaded, it is deferred again), and the environment Numba sets for it waits in
+:data:`_DEFERRED_ENVS`. Asking for the address of one of its functions (Numba does for a
+C wrapper, ``cfunc``-style) emits it then, as Numba would have. Measured on the cold NOC-LQG
+``flexmech simulate``: 17 of its 28 libraries deferred (``bench/README.md``). Kernels with a
+CPython wrapper (``dopri5``, ``accelerations``, the loops) are emitted as before.
+
+``CALLEES_OPTIMIZED_ONCE`` says whether the rules are installed: only on the Numba versions it
 was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling
 is only slower.
 
@@ -50,6 +61,7 @@ from __future__ import annotations
 import functools
 import weakref
 
+import llvmlite.binding as ll
 import numba
 from numba import njit, types
 from numba.core import cgutils, event
@@ -105,10 +117,46 @@ _COMPILES = _CompileStack()
 _FLEXMECH_LIBRARIES: weakref.WeakSet = weakref.WeakSet()
 
 
+#: Mangled-name prefixes (Numba's Itanium mangling, ``funcdesc``): flexmech's own functions,
+#: the CPython wrappers that make a function callable from Python, and the global that holds
+#: a function's environment (``_ZN08NumbaEnv`` followed by the function's name after ``_ZN``).
+_OWN_PREFIX, _CPYTHON_PREFIX, _ENV_PREFIX = "_ZN8flexmech", "_ZN7cpython", "_ZN08NumbaEnv"
+#: ``env_name -> Environment`` that Numba set while the function had no machine code
+#: (:class:`_LinkedOnceLibrary`); set when its library gets machine code.
+_DEFERRED_ENVS: dict = {}
+
+
+def _own_functions(module) -> list[str] | None:
+    """The flexmech functions the finalized ``module`` defines, if nothing but compiled code
+    linking its IR can call them (it has no CPython wrapper); else None."""
+    own = []
+    for fn in module.functions:
+        if fn.is_declaration:
+            continue
+        if fn.name.startswith(_CPYTHON_PREFIX):
+            return None
+        if fn.name.startswith(_OWN_PREFIX) and fn.linkage == ll.Linkage.external:
+            own.append(fn.name)
+    return own or None
+
+
+def _set_env(codegen, env_name: str, env) -> None:
+    """Numba's ``set_env``, deferred while ``env_name`` has no machine code (Numba would write
+    through a null address then)."""
+    if codegen._engine.is_symbol_defined(env_name):
+        JITCPUCodegen.set_env(codegen, env_name, env)
+    else:
+        _DEFERRED_ENVS[env_name] = env
+
+
 class _LinkedOnceLibrary(JITCodeLibrary):
     """Numba's code library, except that the module passes are skipped for a flexmech kernel
-    that calls other flexmech kernels and is compiled as a callee (module notes, "One
-    optimization per entry point")."""
+    that calls other flexmech kernels and is compiled as a callee, and that a flexmech
+    kernel without a CPython wrapper gets machine code only when something asks for it
+    (module notes, "One optimization per entry point", "Machine code on demand")."""
+
+    #: Finalized without machine code (:func:`_own_functions`).
+    _deferred = False
 
     def _optimize_final_module(self) -> None:
         own = _COMPILES.flexmech(self.name)
@@ -117,6 +165,45 @@ class _LinkedOnceLibrary(JITCodeLibrary):
         if not (own and _COMPILES.nested
                 and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
             super()._optimize_final_module()
+
+    def _finalize_final_module(self) -> None:
+        own = _own_functions(self._final_module)
+        if own is None:
+            super()._finalize_final_module()
+            return
+        # What Numba's finalization records for the cache and the linker, without handing
+        # the module to the execution engine.
+        self._finalize_dynamic_globals()
+        self._verify_declare_only_symbols()
+        self._own_envs = [_ENV_PREFIX + name[len("_ZN"):] for name in own]
+        self._deferred = self._finalized = True
+
+    def _emit(self) -> None:
+        """The machine code Numba would have emitted at finalization."""
+        if self._deferred:
+            self._deferred = False
+            self._dynamic_globals = []        # recorded again by Numba's finalization
+            super()._finalize_final_module()
+            for name in self._own_envs:
+                if name in _DEFERRED_ENVS:
+                    _set_env(self._codegen, name, _DEFERRED_ENVS.pop(name))
+
+    def get_pointer_to_function(self, name: str) -> int:
+        if self._deferred and name in {fn.name for fn in self._final_module.functions
+                                       if not fn.is_declaration}:
+            self._emit()
+        return super().get_pointer_to_function(name)
+
+    def _get_compiled_object(self):
+        self._emit()
+        return super()._get_compiled_object()
+
+    def serialize_using_object_code(self):
+        # The disk cache of a deferred library holds its IR, which is all that its callers
+        # link; loaded, it is deferred again (``_unserialize`` finalizes it).
+        if self._deferred:
+            return self.serialize_using_bitcode()
+        return super().serialize_using_object_code()
 
 
 def _optimize_callees_once() -> bool:
@@ -128,10 +215,11 @@ def _optimize_callees_once() -> bool:
         return True
     if (_NUMBA_VERSION not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
             or codegen._library_class is not JITCodeLibrary
-            or "_optimize_final_module" not in vars(CPUCodeLibrary)):
+            or not {"_optimize_final_module", "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()):
         return False
     event.register("numba:compile", _COMPILES)
     codegen._library_class = _LinkedOnceLibrary
+    codegen.set_env = functools.partial(_set_env, codegen)
     return True
 
 

@@ -56,7 +56,7 @@ from flexmech.mechanisms.fourbar.compiled import (
     rigid_motion_forces,
     torque_rhs,
 )
-from flexmech.simulation.exponential import etdrk4
+from flexmech.simulation.exponential import etdrk4_kernel
 from flexmech.simulation.exponential import scratch as exponential_scratch
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
@@ -270,7 +270,7 @@ def _nonlinear_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out)
 def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     for a in range(x0.size):
         out[a] = x0[a]
-    return etdrk4(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest], ctrl[11],
+    return etdrk4_kernel(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest], ctrl[11],
                   ctrl[12])
 
 

@@ -46,7 +46,7 @@ from numba.extending import overload
 from flexmech._kernels import kernel
 from flexmech.control.sampling import modal_etdrk4_operators
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
-from flexmech.simulation.integrators import NOT_FINITE, dopri5, rhs_call
+from flexmech.simulation.integrators import NOT_FINITE, dopri5_kernel, rhs_call
 from flexmech.simulation.sampled_data import OPERATOR_POINTS
 
 
@@ -111,6 +111,13 @@ def _matvec_add(M, v, out, scale, accumulate):
 
 @kernel
 def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
+    """:func:`etdrk4_kernel` from Python: the same arguments and result (compiled code calls
+    ``etdrk4_kernel``, as :func:`~flexmech.simulation.integrators.dopri5` says)."""
+    return etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats)
+
+
+@kernel(no_cpython_wrapper=True)
+def etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     """``steps`` ETDRK4 steps of size ``h`` (the step ``ops`` was made for,
     :func:`operator_table`) from time ``t``, in place on ``x``. ``rhs`` as for
     :func:`~flexmech.simulation.integrators.dopri5`: ``None``, the four-bar under the held crank
@@ -178,7 +185,7 @@ def _advance_etdrk4(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd,
                     etd_scratch, stats):
     steps = int(round((t1 - t) / h_etd))
     ops = table[table_index(angle, table.shape[0])]
-    return etdrk4(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
+    return etdrk4_kernel(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
 
 
 @overload(advance)
@@ -186,5 +193,5 @@ def _advance_overload(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_et
                       etd_scratch, stats):
     if isinstance(table, types.NoneType):
         return lambda table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work, \
-            etd_scratch, stats: dopri5(rhs, x, t, t1, u, plant, rtol, atol, h, work, stats)
+            etd_scratch, stats: dopri5_kernel(rhs, x, t, t1, u, plant, rtol, atol, h, work, stats)
     return _advance_etdrk4

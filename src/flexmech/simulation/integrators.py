@@ -127,6 +127,14 @@ def _rhs_call_overload(rhs, t, x, u, data, out):
 
 @kernel
 def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000):
+    """:func:`dopri5_kernel` from Python: the same arguments and result. Compiled code calls
+    ``dopri5_kernel`` itself, which has no CPython wrapper and so no machine code of its own
+    (:mod:`flexmech._kernels`, "Machine code on demand")."""
+    return dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps)
+
+
+@kernel(no_cpython_wrapper=True)
+def dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000):
     """Integrate ``x_dot = rhs(x, u, data)`` from ``t0`` to ``t1`` in place.
 
     Parameters

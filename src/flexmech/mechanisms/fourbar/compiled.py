@@ -849,7 +849,7 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
         out[e] = acc
 
 
-@kernel
+@kernel(no_cpython_wrapper=True)
 def accelerations(phi, v, torque, data, out):
     """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status."""
     ints = data[0]

@@ -42,7 +42,7 @@ import numpy as np
 import scipy.integrate
 from numba import njit
 
-from flexmech.control.compiled_noc_lqg import noc_lqg_step
+from flexmech.control.compiled_noc_lqg import noc_lqg_step, reference_rows
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -486,8 +486,11 @@ def b4(repeats: int) -> dict:
     n = 2 * model.num_dof
     C = np.array([np.eye(n)[0], curvature_row(model, "coupler", 2), curvature_row(model, "rocker", 2)])
     std = np.array([2 * math.pi / 4096 / math.sqrt(12), 2e-4, 2e-4])
-    out = {"what": "one step at t = 0.1 s: reference forces, schedule, NOC filter, LQ law, "
-                   "Kalman predictor"}
+    out = {"what": "one step at t = 0.1 s: schedule, NOC filter, LQ law, Kalman predictor, on "
+                   "a reference row whose terms (rigid forces, torque, reference accelerations: "
+                   "they depend on the reference alone) were computed before the step; "
+                   "reference_row_us is their cost per sample, in one compiled call for 2000 "
+                   "samples, as the loop computes them before it starts"}
     for name, estimator, predictor in (("nonlinear", "nonlinear", "rk4"),
                                        ("nonlinear-etdrk4", "nonlinear", "etdrk4"),
                                        ("linear", "linear", "rk4")):
@@ -514,10 +517,13 @@ def b4(repeats: int) -> dict:
                         repeats)[0] / (reps // 10)
         inner = timed(lambda: _steps_in_compiled_loop(refs, y, xhat, fast.data, fast.plant.data,
                                                       nxt, reps), repeats)[0] / reps
+        rows = fast.references(0.1 + SAMPLE * np.arange(reps))
+        row = timed(lambda: reference_rows(rows, fast.data, fast.plant.data), repeats)[0] / reps
         out[name] = {"plain_step_from_python_us": 1e6 * plain,
                           "compiled_kernel_from_python_us": 1e6 * kernel,
                           "compiled_wrapper_from_python_us": 1e6 * wrapper,
                           "compiled_step_in_compiled_loop_us": 1e6 * inner,
+                          "reference_row_us": 1e6 * row,
                           "speedup_plain_over_compiled_loop": plain / inner,
                           "predictor_substeps": ctrl.predictor_substeps, "design_s": design}
     return out
@@ -612,12 +618,13 @@ def table(result: dict) -> str:
             + f"; exponent {w['closed_loop_wall_exponent_vs_nodes']:.2f}")
     if "B4" in result:
         lines += ["", "B4  NOC-LQG step [us]: plain from Python / compiled from Python / compiled in a "
-                      "compiled loop"]
+                      "compiled loop / its reference row, computed before the run"]
         for est in ("nonlinear", "nonlinear-etdrk4", "linear"):
             b = result["B4"][est]
             lines.append(f"  {est:16s} {b['plain_step_from_python_us']:9.0f} "
                          f"{b['compiled_kernel_from_python_us']:9.1f} "
-                         f"{b['compiled_step_in_compiled_loop_us']:9.2f}   "
+                         f"{b['compiled_step_in_compiled_loop_us']:9.2f} "
+                         f"{b['reference_row_us']:9.2f}   "
                          f"({b['speedup_plain_over_compiled_loop']:.0f}x)")
     if "B6" in result:
         from startup import table as startup_table

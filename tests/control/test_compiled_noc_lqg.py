@@ -13,7 +13,16 @@ import warnings
 import numpy as np
 import pytest
 
-from flexmech.control.compiled_noc_lqg import compile_controller
+from flexmech.control.compiled_noc_lqg import (
+    REFERENCE_CANNOT_CLOSE,
+    ROW_ACCEL,
+    ROW_FORCES,
+    ROW_STATUS,
+    ROW_TORQUE,
+    compile_controller,
+    noc_lqg_step,
+    reference_rows,
+)
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
 from flexmech.errors import ConfigError
@@ -70,6 +79,51 @@ def test_rigid_motion_forces_give_the_rigid_inverse_dynamics(model):
         starts = np.cumsum([0] + [3 + link.num_elastic for link in model.links])[:3]
         for i, start in enumerate(starts):
             np.testing.assert_allclose(w[i], w_plain[start:start + 3], rtol=1e-10, atol=1e-12)
+
+
+def test_reference_rows_hold_the_terms_of_the_reference_alone(model):
+    """The rows' terms against independent formulations: the rigid torque against the rigid
+    four-bar's inverse dynamics, the reference accelerations against the plain model's
+    coupled equations (eq. 4.61) solved by NumPy, ``w_r`` against the plain decoupled forces."""
+    controller = _design(model)
+    fast = compile_controller(controller)
+    rigid = RigidFourBar.from_fourbar(model.fourbar)
+    r = model.num_dof
+    times = np.array([0.0, 0.2, 0.37, 1.3])
+    rows = fast.references(times)
+    assert rows.shape == (4, ROW_ACCEL + r)
+    starts = np.cumsum([0] + [3 + link.num_elastic for link in model.links])[:3]
+    for t, row in zip(times, rows, strict=True):
+        angle, rate, acc = controller.reference(t)
+        np.testing.assert_allclose(row[:6], [angle, rate, acc, *controller.reference(t + T)])
+        assert row[ROW_STATUS] == 0
+        assert row[ROW_TORQUE] == pytest.approx(rigid.inverse_dynamics(angle, rate, acc), rel=1e-9)
+        phi, v = np.zeros(r), np.zeros(r)
+        phi[0], v[0] = angle, rate
+        terms = model.coupled(phi, v)
+        forcing = terms.rhs + row[ROW_TORQUE] * np.eye(r)[0]
+        np.testing.assert_allclose(row[ROW_ACCEL:], np.linalg.solve(terms.mass, forcing),
+                                   rtol=1e-9, atol=1e-9 * np.max(np.abs(row[ROW_ACCEL:])))
+        x_ref = np.zeros(2 * r)
+        x_ref[0], x_ref[r] = angle, rate
+        w_plain, _, _ = controller.reference_terms(x_ref, acc)
+        for i, start in enumerate(starts):
+            np.testing.assert_allclose(row[ROW_FORCES + 3 * i:ROW_FORCES + 3 * i + 3],
+                                       w_plain[start:start + 3], rtol=1e-10, atol=1e-12)
+    assert np.all(fast.references(times, terms=False)[:, ROW_STATUS:] == 0.0)
+
+
+def test_a_reference_that_cannot_close_is_flagged_and_stops_the_step(model):
+    controller = _design(model, schedule_points=1)
+    fast = compile_controller(controller)
+    rows = fast.references(np.array([0.0]), terms=False)
+    rows[0, 0] = np.nan                              # no configuration closes at a nan angle
+    reference_rows(rows, fast.data, fast.plant.data)
+    assert rows[0, ROW_STATUS] == REFERENCE_CANNOT_CLOSE
+    xhat = controller.reset(np.zeros(2 * model.num_dof))
+    status, u = noc_lqg_step(rows[0], controller.C @ xhat, xhat, fast.data, fast.plant.data,
+                             np.empty_like(xhat))
+    assert status == REFERENCE_CANNOT_CLOSE and math.isnan(u)
 
 
 def test_crank_column_of_the_noc(model):

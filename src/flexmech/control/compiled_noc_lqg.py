@@ -4,10 +4,14 @@
 as a Numba kernel over the controller's precomputed arrays and the four-bar kernels of
 :mod:`flexmech.mechanisms.fourbar.compiled`:
 
-1. the reference state ``x_r`` and the rigid-motion decoupled forces ``w_r``
+1. the reference state ``x_r``, the rigid-motion decoupled forces ``w_r``
    (:func:`~flexmech.mechanisms.fourbar.compiled.rigid_motion_forces`, eq. 4.46), and from
-   the same link terms ``M''`` and the rhs of eq. (4.61) at the reference (for the linear
-   predictor, and for the nonlinear one's fallback to it);
+   the same link terms ``M''`` and the rhs of eq. (4.61) at the reference, solved for the
+   reference accelerations of eq. (4.61) (for the linear predictor, and for the nonlinear
+   one's fallback to it). These depend on the reference alone, not on the measurements, so
+   they come with the reference row (:func:`reference_rows`, :meth:`CompiledNocLqg.references`):
+   a loop computes them for all its samples before it starts, and a real-time controller
+   would compute them before the sample's measurements arrive;
 2. the gain schedule, interpolated linearly in the reference crank angle; the interpolation is
    applied to the products (``(b K_i + a K_j) e = b K_i e + a K_j e``), which is the same
    number and never forms the blended matrices;
@@ -62,6 +66,10 @@ from flexmech.simulation.exponential import scratch as exponential_scratch
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).
 REFERENCE_CANNOT_CLOSE = 1
+#: Columns of a reference row after the six of the reference (:func:`reference_rows`): its
+#: status, the rigid torque, the decoupled forces ``w_r`` (3 x 3, row-major), the reference
+#: accelerations (r).
+ROW_STATUS, ROW_TORQUE, ROW_FORCES, ROW_ACCEL = 6, 7, 8, 17
 
 
 @dataclass(frozen=True)
@@ -83,14 +91,19 @@ class CompiledNocLqg:
     def reset(self, x0: np.ndarray) -> np.ndarray:
         return self.controller.reset(x0)
 
-    def references(self, times: np.ndarray) -> np.ndarray:
-        """``(K, 6)`` rows ``[angle, rate, acc]`` at ``t`` and at ``t + T`` for every ``t``."""
+    def references(self, times: np.ndarray, *, terms: bool = True) -> np.ndarray:
+        """The reference rows of :func:`noc_lqg_step` for every ``t`` in ``times``: ``(K, 17 +
+        r)``, ``[angle, rate, acc]`` at ``t`` and at ``t + T``, then the terms of the step that
+        depend on the reference alone (:func:`reference_rows`; zeros with ``terms=False``, for
+        compiled code that computes them itself)."""
         T = self.controller.sample_time
         reference = self.controller.reference
-        out = np.empty((np.size(times), 6))
+        out = np.zeros((np.size(times), ROW_ACCEL + self.plant.num_dof))
         for k, t in enumerate(np.ravel(times)):
             out[k, :3] = reference(float(t))
-            out[k, 3:] = reference(float(t) + T)
+            out[k, 3:6] = reference(float(t) + T)
+        if terms:
+            reference_rows(out, self.data, self.plant.data)
         return out
 
     def step(self, t: float, y: np.ndarray, xhat: np.ndarray
@@ -153,6 +166,34 @@ def _matvec_add(A, x, scale, out):
         out[a] += scale * acc
 
 
+@kernel
+def reference_rows(rows, ctrl, plant):
+    """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
+    :func:`~flexmech.simulation.integrators.dopri5` says)."""
+    reference_rows_kernel(rows, ctrl, plant)
+
+
+@kernel(no_cpython_wrapper=True)
+def reference_rows_kernel(rows, ctrl, plant):
+    """Item 1 of the module notes for every row of ``rows`` (the references' ``[angle, rate,
+    acc]`` in its first three columns), into its columns from :data:`ROW_STATUS` on: status
+    (0, or :data:`REFERENCE_CANNOT_CLOSE`), the rigid torque ``p^T N^T w_r``, ``w_r`` and the
+    reference accelerations ``M''^-1 (rhs + tau_r e_0)`` of eq. (4.61)."""
+    work, mass = ctrl[8], ctrl[9]
+    r = mass.shape[0]
+    w_ref, rhs = c_view(work[2], 0, (3, 3)), work[4, :r]
+    for k in range(rows.shape[0]):
+        row = rows[k]
+        status, torque_ref = rigid_motion_forces(row[0], row[1], row[2], plant, w_ref, mass, rhs)
+        row[ROW_STATUS] = REFERENCE_CANNOT_CLOSE if status != 0 else 0
+        row[ROW_TORQUE] = torque_ref
+        for a in range(3):
+            for b in range(3):
+                row[ROW_FORCES + 3 * a + b] = w_ref[a, b]
+        rhs[0] += torque_ref
+        cholesky_solve(mass, rhs, r, row[ROW_ACCEL:ROW_ACCEL + r])
+
+
 @kernel(inline="always")
 def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
@@ -160,8 +201,9 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
 
     Parameters
     ----------
-    ref : (6,) array
-        Reference ``[angle, rate, acc]`` at ``t`` and at ``t + T``.
+    ref : (17 + r,) array
+        Reference row (:meth:`CompiledNocLqg.references`): ``[angle, rate, acc]`` at ``t`` and
+        at ``t + T`` and the terms that depend on them alone (:func:`reference_rows`).
     y : (p,) array
         Measurements.
     xhat : (n,) array
@@ -172,23 +214,21 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         :attr:`CompiledFourBar.data` of the design model.
     """
     ints, floats = ctrl[0], ctrl[1]
-    A_e, E_e, B, K, H, C, work, mass = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6], ctrl[7], \
-        ctrl[8], ctrl[9]
+    A_e, E_e, B, K, H, C, work = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6], ctrl[7], ctrl[8]
     S, substeps, linear = ints[0], ints[1], ints[2] == 1
     T, limit = floats[0], floats[1]
     n = xhat.size
     r = n // 2
     p = y.size
     e, innovation = work[0, :n], work[1, :p]
-    w_ref, col = c_view(work[2], 0, (3, 3)), c_view(work[3], 0, (3, 3))
-    # Reference state and the rigid-motion forces (eqs. 4.46, 6.22); with them, from the same
-    # link terms, M'' and the rhs of eq. (4.61) at the reference, which the linear predictor
-    # turns into its drift (``drift[r:]`` holds that rhs until then).
+    col = c_view(work[3], 0, (3, 3))
+    # Reference state and the rigid-motion forces (eqs. 4.46, 6.22), from the reference row.
     angle, rate, acc = ref[0], ref[1], ref[2]
-    drift = work[4, :n]
-    status, torque_ref = rigid_motion_forces(angle, rate, acc, plant, w_ref, mass, drift[r:])
-    if status != 0:
+    if ref[ROW_STATUS] != 0:
         return REFERENCE_CANNOT_CLOSE, math.nan
+    torque_ref = ref[ROW_TORQUE]
+    w_ref = c_view(ref, ROW_FORCES, (3, 3))
+    drift = work[4, :n]
     for a in range(n):
         e[a] = xhat[a]
     e[0] -= angle
@@ -228,14 +268,11 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
         _matvec_add(H[i], innovation, T * wi, xhat_next)
         _matvec_add(H[j], innovation, T * wj, xhat_next)
         return 0, u
-    # Linear predictor (eq. 6.10): e + T (A_e e + E_e (B (u - tau_r) + c) + H (y - C xhat)).
+    # Linear predictor (eq. 6.10): e + T (A_e e + E_e (B (u - tau_r) + c) + H (y - C xhat)),
+    # the drift c from the reference accelerations.
     for a in range(r):
         drift[a] = 0.0
-    drift[r] += torque_ref
-    accel = work[5, :r]
-    cholesky_solve(mass, drift[r:], r, accel)
-    for a in range(r):
-        drift[r + a] = accel[a]
+        drift[r + a] = ref[ROW_ACCEL + a]
     drift[r] -= acc
     du = applied - torque_ref
     for a in range(n):

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from flexmech._kernels import kernel
-from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step
+from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step, reference_rows_kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation import exponential
@@ -208,14 +208,16 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     x = np.array(x0, dtype=float)
     xhat = np.array(controller.reset(x), dtype=float)
     start = _time.perf_counter()
-    refs = controller.references(np.arange(steps) * sample_time)
+    # The reference rows' terms are the loop's first work (reference_rows_kernel).
+    refs = controller.references(np.arange(steps) * sample_time, terms=False)
     states = np.empty((steps + 1, n))
     measurements = np.empty((steps, p))
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n))
     stats = np.zeros(4, dtype=np.int64)
     status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
-                              controller.data, plant.data, float(sample_time), float(input_limit),
+                              controller.data, controller.plant.data, plant.data,
+                              float(sample_time), float(input_limit),
                               float(rtol), float(atol), float(state_limit), float(elastic_limit),
                               states, measurements, inputs, estimates,
                               np.zeros((8, n)), np.zeros((2, max(n, p))), stats,
@@ -248,18 +250,21 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
 
 
 @kernel
-def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, plant, T, limit,
+def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, design, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
                   estimates, work, scratch, stats, substeps, table, etd_scratch):
     """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
-    state where it stopped. ``stats``: ``[rhs evaluations, accepted, rejected steps,
-    saturated samples]``. ``table``: the ETDRK4 operators
+    state where it stopped. ``refs``: :meth:`CompiledNocLqg.references` without their terms,
+    which this computes first; ``design``, ``plant``: the controller's model's data and the
+    simulated one's. ``stats``: ``[rhs evaluations, accepted, rejected steps, saturated
+    samples]``. ``table``: the ETDRK4 operators
     (:func:`~flexmech.simulation.exponential.operator_table`), or None for DOPRI5."""
     n = x.size
     r = n // 2
     p = rows.shape[0]
     y, xnext = scratch[0, :p], scratch[1, :n]
     h = 0.0
+    reference_rows_kernel(refs, ctrl, design)
     for a in range(n):
         states[0, a] = x[a]
     for k in range(inputs.size):
@@ -273,7 +278,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, pl
                 value = resolution[j] * math.floor(value / resolution[j])
             y[j] = value
             measurements[k, j] = value
-        status, u = noc_lqg_step(refs[k], y, xhat, ctrl, plant, xnext)
+        status, u = noc_lqg_step(refs[k], y, xhat, ctrl, design, xnext)
         if status != 0:
             return REFERENCE_FAILED, k
         if not math.isfinite(u):

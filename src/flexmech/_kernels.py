@@ -36,6 +36,7 @@ ms that way against 13.1-18.0 ms compiled for Python first, no difference to mea
 are the same but for kernels compiled with ``fastmath`` reassociation (the controller's
 ``_matvec_add``), whose last bits may depend on which caller compiled them first. Functions
 of other packages, and Numba's internal helpers, are optimized as Numba does.
+
 Machine code on demand. Numba also emits machine code for every library it finalizes, and
 writes that object code to its disk cache, although a kernel compiled without a CPython
 wrapper can only run inside a caller that links its IR (and emits it again, as part of its
@@ -43,9 +44,12 @@ own). Such a flexmech kernel's library (:func:`_own_functions`) is finalized wit
 code: the execution engine never sees it, its disk cache holds its IR (Numba's bitcode
 format; loaded, it is deferred again), and the environment Numba sets for it waits in
 :data:`_DEFERRED_ENVS`. Asking for the address of one of its functions (Numba does for a
-C wrapper, ``cfunc``-style) emits it then, as Numba would have. Measured on the cold NOC-LQG
-``flexmech simulate``: 17 of its 28 libraries deferred (``bench/README.md``). Kernels with a
-CPython wrapper (``dopri5``, ``accelerations``, the loops) are emitted as before.
+C wrapper, ``cfunc``-style) emits it then, as Numba would have. A kernel with a CPython wrapper
+is emitted as before, so the integrators Python calls (``dopri5``, ``etdrk4``) are thin
+wrappers of ``dopri5_kernel`` and ``etdrk4_kernel``, which compiled code calls. Measured on the
+cold NOC-LQG ``flexmech simulate``: 20 of its 30 libraries deferred (the ten emitted: the loop,
+``cholesky_solve``, Numba's own helpers); "Finalize object" 4.9 -> 1.6 s; the command
+17.3-19.2 -> 12.7-14.9 s (medians, interleaved; ``bench/README.md``).
 
 ``CALLEES_OPTIMIZED_ONCE`` says whether the rules are installed: only on the Numba versions it
 was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling

@@ -32,12 +32,13 @@ compares every output with the plain step.
 
 What a step costs (``bench/run.py``, B4; 5-node links, 200 Hz, 2026-12-13): the nonlinear
 predictor with RK4 is ``4 x substeps`` right-hand-side evaluations of the plant model itself (10
-substeps here: 40 evaluations, ~73 us in the compiled loop against ~16 ms for the NumPy step),
-with ETDRK4 four evaluations and seven ``(n, n)`` products (~10-17 us against ~2.3 ms); the
-linear one a handful of ``(n, n)`` matrix-vector products and a Cholesky solve (~2.6-3.1 us
-against ~0.6 ms). Common to all three: one assembly at the reference (rigid-motion forces and
-``M''``; it was two until the forces and ``M''`` were taken from the same link terms, 4.6 ->
-3.3 us for the linear step) and the NOC column at the estimate.
+substeps here: 40 evaluations, ~65 us in the compiled loop against ~16 ms for the NumPy step),
+with ETDRK4 four evaluations and seven ``(n, n)`` products (~8-10 us against ~2.3 ms); the
+linear one a handful of ``(n, n)`` matrix-vector products (0.9-1.0 us against ~0.6 ms). Common
+to all three: the NOC column at the estimate (~0.5 us). The reference row costs one assembly
+at the reference (rigid-motion forces and ``M''`` from the same link terms) and a Cholesky
+solve, ~1.6 us a sample, before the step: in the step, the linear predictor took 2.6 us
+(interleaved runs, 2.58-2.62 -> 0.91-0.97 us).
 """
 
 from __future__ import annotations

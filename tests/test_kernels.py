@@ -4,6 +4,9 @@ and the callee optimization rule against the LLVM IR Numba keeps."""
 import ctypes
 import gc
 import re
+import sys
+import threading
+import types as types_module
 import weakref
 
 import numba
@@ -148,10 +151,14 @@ def test_a_flexmech_callee_is_optimized_by_its_caller_only():
 
 
 # Machine code on demand (module notes). Reference: the symbols Numba's execution engine has
-# machine code for, and the kernel's own C wrapper called through ctypes.
-def test_a_flexmech_kernel_without_a_python_wrapper_gets_machine_code_on_demand():
+# machine code for, the kernel's own C wrapper called through ctypes, and plain Numba's results.
+def _skip_unless_installed():
     if not CALLEES_OPTIMIZED_ONCE:
-        pytest.skip(f"the rule is not installed on Numba {numba.__version__}")
+        pytest.skip(f"the rules are not installed on Numba {numba.__version__}")
+
+
+def test_a_flexmech_kernel_without_a_python_wrapper_gets_machine_code_on_demand():
+    _skip_unless_installed()
     leaf = _probe("probe_deferred_leaf", "flexmech.probe", lambda x: 3.0 * x + 1.0,
                   no_cpython_wrapper=True)
     top = _probe("probe_deferred_top", "flexmech.probe", lambda x: 0.5 * leaf(x))
@@ -160,15 +167,78 @@ def test_a_flexmech_kernel_without_a_python_wrapper_gets_machine_code_on_demand(
     assert top(1.0) == 2.0 and user_top(1.0) == 4.0
     (deferred,), (numbas,), (wrapped,) = (f.overloads.values() for f in (leaf, outside, top))
     engine = deferred.library.codegen._engine
-    assert deferred.library._deferred and not engine.is_symbol_defined(deferred.fndesc.mangled_name)
-    assert deferred.library._own_envs == [deferred.fndesc.env_name]
-    assert deferred.fndesc.env_name in _DEFERRED_ENVS   # set when the library gets machine code
+    assert deferred.library._deferred
+    if numba.config.OPT > 0:        # at level 0 the callers keep linked copies of the leaf
+        assert not engine.is_symbol_defined(deferred.fndesc.mangled_name)
     assert not numbas.library._deferred and engine.is_symbol_defined(numbas.fndesc.mangled_name)
     assert not wrapped.library._deferred                 # callable from Python: compiled now
     address = deferred.library.get_pointer_to_function(deferred.fndesc.llvm_cfunc_wrapper_name)
     assert address and not deferred.library._deferred
-    assert deferred.fndesc.env_name not in _DEFERRED_ENVS
     assert ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)(address)(2.0) == 7.0
+
+
+def test_a_deferred_kernel_finds_its_environment_in_its_caller(capfd):
+    # print() goes through the kernel's environment (Numba: "missing Environment" without it).
+    _skip_unless_installed()
+    namespace: dict = {}
+    exec("def probe_printing_leaf(x):\n    print('leaf', x)\n    return 3.0 * x\n", namespace)
+    body = namespace["probe_printing_leaf"]
+    leaf = _probe("probe_printing_leaf", "flexmech.probe", body, no_cpython_wrapper=True)
+    top = _probe("probe_printing_top", "user_module", lambda x: leaf(x) + 1.0)
+    assert top(2.0) == 7.0
+    assert "leaf 2.0" in capfd.readouterr().out
+    (deferred,) = leaf.overloads.values()
+    assert deferred.library._deferred and deferred.fndesc.env_name not in _DEFERRED_ENVS
+
+
+def test_mutually_recursive_kernels_are_emitted_as_numba_emits_them(monkeypatch):
+    # Numba resolves the recursive calls at run time (RuntimeLinker): such kernels keep
+    # their machine code. Reference: the parity of n.
+    _skip_unless_installed()
+    module = types_module.ModuleType("flexmech.probe_recursion")
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    exec("from numba import njit\n"
+         "@njit(no_cpython_wrapper=True)\n"
+         "def even(n):\n    return 1 if n == 0 else odd(n - 1)\n"
+         "@njit(no_cpython_wrapper=True)\n"
+         "def odd(n):\n    return 0 if n == 0 else even(n - 1)\n", module.__dict__)
+    caller = _probe("probe_parity", "user_module", lambda n: module.even(n) + 0)
+    assert (caller(7), caller(8)) == (0, 1)
+
+
+def test_first_calls_from_threads_all_get_the_address_of_a_deferred_kernel():
+    # A first-class function's address is asked for at call time, outside Numba's compile
+    # lock; two threads at a time race for the emission of each of 16 deferred leaves.
+    _skip_unless_installed()
+    def shifted(i):
+        return lambda x: x + i
+
+    leaves = [_probe(f"probe_threaded_leaf_{i}", "flexmech.probe", shifted(i),
+                     no_cpython_wrapper=True) for i in range(16)]
+    signature = numba.types.float64(numba.types.float64)
+    apply = njit(numba.types.float64(numba.types.FunctionType(signature), numba.types.float64))(
+        lambda f, x: f(x))
+    for leaf in leaves:
+        leaf.compile(signature)
+        assert next(iter(leaf.overloads.values())).library._deferred
+    results, errors, barrier = {}, [], threading.Barrier(8)
+
+    def first_call(i):
+        barrier.wait()
+        try:
+            results[threading.get_ident()] = (i, apply(leaves[i], 3.0))
+        except Exception as error:                      # reported below
+            errors.append(repr(error))
+
+    for round_ in range(2):
+        threads = [threading.Thread(target=first_call, args=(8 * round_ + j // 2,))
+                   for j in range(8)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    assert errors == []
+    assert all(value == 3.0 + i for i, value in results.values())
 
 
 def test_a_failed_compile_leaves_no_dispatcher_on_the_stack():

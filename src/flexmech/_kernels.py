@@ -40,11 +40,15 @@ of other packages, and Numba's internal helpers, are optimized as Numba does.
 Machine code on demand. Numba also emits machine code for every library it finalizes, and
 writes that object code to its disk cache, although a kernel compiled without a CPython
 wrapper can only run inside a caller that links its IR (and emits it again, as part of its
-own). Such a flexmech kernel's library (:func:`_own_functions`) is finalized without machine
-code: the execution engine never sees it, its disk cache holds its IR (Numba's bitcode
-format; loaded, it is deferred again), and the environment Numba sets for it waits in
-:data:`_DEFERRED_ENVS`. Asking for the address of one of its functions (Numba does for a
-C wrapper, ``cfunc``-style) emits it then, as Numba would have. A kernel with a CPython wrapper
+own). Such a flexmech kernel's library (:func:`_own_functions`; not one with recursive calls,
+which Numba resolves at run time) is finalized without machine code: the execution engine
+never sees it, its disk cache holds its IR (Numba's bitcode format; loaded, it is deferred
+again), and the environment Numba sets for it waits in :data:`_DEFERRED_ENVS` until a module
+defining its global (its first caller, which carries a copy) is emitted. Asking for the
+address of one of its functions (Numba does for a C wrapper, and for a first-class function
+at call time, from any thread) emits it then, under Numba's compiler lock, as Numba would
+have. ``NUMBA_DUMP_OPTIMIZED`` and ``NUMBA_DUMP_ASSEMBLY`` skip a library until it is
+emitted. A kernel with a CPython wrapper
 is emitted as before, so the integrators Python calls (``dopri5``, ``etdrk4``) are thin
 wrappers of ``dopri5_kernel`` and ``etdrk4_kernel``, which compiled code calls. Measured on the
 cold NOC-LQG ``flexmech simulate``: 20 of its 30 libraries deferred (the ten emitted: the loop,
@@ -69,7 +73,8 @@ import llvmlite.binding as ll
 import numba
 from numba import njit, types
 from numba.core import cgutils, event
-from numba.core.codegen import CPUCodeLibrary, JITCodeLibrary, JITCPUCodegen
+from numba.core.codegen import CPUCodeLibrary, JITCodeLibrary, JITCPUCodegen, RuntimeLinker
+from numba.core.compiler_lock import global_compiler_lock
 from numba.core.registry import cpu_target
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
@@ -122,17 +127,19 @@ _FLEXMECH_LIBRARIES: weakref.WeakSet = weakref.WeakSet()
 
 
 #: Mangled-name prefixes (Numba's Itanium mangling, ``funcdesc``): flexmech's own functions,
-#: the CPython wrappers that make a function callable from Python, and the global that holds
-#: a function's environment (``_ZN08NumbaEnv`` followed by the function's name after ``_ZN``).
-_OWN_PREFIX, _CPYTHON_PREFIX, _ENV_PREFIX = "_ZN8flexmech", "_ZN7cpython", "_ZN08NumbaEnv"
-#: ``env_name -> Environment`` that Numba set while the function had no machine code
-#: (:class:`_LinkedOnceLibrary`); set when its library gets machine code.
+#: and the CPython wrappers that make a function callable from Python.
+_OWN_PREFIX, _CPYTHON_PREFIX = "_ZN8flexmech", "_ZN7cpython"
+#: ``env_name -> Environment`` that Numba set while its global had no machine code
+#: (:class:`_LinkedOnceLibrary`); set when a module defining it is emitted.
 _DEFERRED_ENVS: dict = {}
 
 
 def _own_functions(module) -> list[str] | None:
     """The flexmech functions the finalized ``module`` defines, if nothing but compiled code
-    linking its IR can call them (it has no CPython wrapper); else None."""
+    linking its IR can call them (it has no CPython wrapper) and it needs no symbol fixed at
+    run time (Numba's placeholders for recursive calls, ``RuntimeLinker.PREFIX``); else None."""
+    if any(gv.name.startswith(RuntimeLinker.PREFIX) for gv in module.global_variables):
+        return None
     own = []
     for fn in module.functions:
         if fn.is_declaration:
@@ -153,6 +160,15 @@ def _set_env(codegen, env_name: str, env) -> None:
         _DEFERRED_ENVS[env_name] = env
 
 
+def _set_deferred_envs(codegen) -> None:
+    """Set the deferred environments whose globals now have machine code: a deferred kernel's
+    callers carry copies of its environment global, and the engine binds the kernel, and
+    every later copy, to the first definition it loads (as it did when Numba emitted the
+    kernel first)."""
+    for name in [name for name in _DEFERRED_ENVS if codegen._engine.is_symbol_defined(name)]:
+        JITCPUCodegen.set_env(codegen, name, _DEFERRED_ENVS.pop(name))
+
+
 class _LinkedOnceLibrary(JITCodeLibrary):
     """Numba's code library, except that the module passes are skipped for a flexmech kernel
     that calls other flexmech kernels and is compiled as a callee, and that a flexmech
@@ -171,26 +187,26 @@ class _LinkedOnceLibrary(JITCodeLibrary):
             super()._optimize_final_module()
 
     def _finalize_final_module(self) -> None:
-        own = _own_functions(self._final_module)
-        if own is None:
+        if _own_functions(self._final_module) is None:
             super()._finalize_final_module()
+            _set_deferred_envs(self._codegen)
             return
         # What Numba's finalization records for the cache and the linker, without handing
         # the module to the execution engine.
         self._finalize_dynamic_globals()
         self._verify_declare_only_symbols()
-        self._own_envs = [_ENV_PREFIX + name[len("_ZN"):] for name in own]
         self._deferred = self._finalized = True
 
     def _emit(self) -> None:
-        """The machine code Numba would have emitted at finalization."""
-        if self._deferred:
-            self._deferred = False
-            self._dynamic_globals = []        # recorded again by Numba's finalization
-            super()._finalize_final_module()
-            for name in self._own_envs:
-                if name in _DEFERRED_ENVS:
-                    _set_env(self._codegen, name, _DEFERRED_ENVS.pop(name))
+        """The machine code Numba would have emitted at finalization (under Numba's compiler
+        lock: the address of a first-class function is asked for at call time, from any
+        thread)."""
+        with global_compiler_lock:
+            if self._deferred:
+                self._dynamic_globals = []        # recorded again by Numba's finalization
+                super()._finalize_final_module()
+                self._deferred = False
+                _set_deferred_envs(self._codegen)
 
     def get_pointer_to_function(self, name: str) -> int:
         if self._deferred and name in {fn.name for fn in self._final_module.functions

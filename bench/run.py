@@ -42,7 +42,7 @@ import numpy as np
 import scipy.integrate
 from numba import njit
 
-from flexmech.control.compiled_noc_lqg import noc_lqg_step, reference_rows
+from flexmech.control.compiled_noc_lqg import noc_lqg_step, noc_lqg_step_kernel, reference_rows
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -468,7 +468,7 @@ def _steps_in_compiled_loop(refs, y, xhat, ctrl, plant, out, reps):
     invariant), from the same estimate and measurements."""
     total = 0.0
     for k in range(reps):
-        status, u = noc_lqg_step(refs[k % refs.shape[0]], y, xhat, ctrl, plant, out)
+        status, u = noc_lqg_step_kernel(refs[k % refs.shape[0]], y, xhat, ctrl, plant, out)
         total += u + out[0]
     return total
 

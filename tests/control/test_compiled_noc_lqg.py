@@ -124,6 +124,11 @@ def test_a_reference_that_cannot_close_is_flagged_and_stops_the_step(model):
     status, u = noc_lqg_step(rows[0], controller.C @ xhat, xhat, fast.data, fast.plant.data,
                              np.empty_like(xhat))
     assert status == REFERENCE_CANNOT_CLOSE and math.isnan(u)
+    with pytest.raises(ValueError, match="17 \\+ r"):          # the rows of the third session
+        noc_lqg_step(rows[0, :6], controller.C @ xhat, xhat, fast.data, fast.plant.data,
+                     np.empty_like(xhat))
+    with pytest.raises(ValueError, match="17 \\+ r"):
+        reference_rows(rows[:, :6].copy(), fast.data, fast.plant.data)
 
 
 def test_crank_column_of_the_noc(model):

@@ -1,8 +1,8 @@
 """The NOC-LQG controller step in compiled code (Fig. 6.1; issue 6, B4).
 
-:func:`noc_lqg_step` is one sample of :meth:`flexmech.control.noc_lqg.NocLqgController.step`
-as a Numba kernel over the controller's precomputed arrays and the four-bar kernels of
-:mod:`flexmech.mechanisms.fourbar.compiled`:
+:func:`noc_lqg_step_kernel` (from Python: :func:`noc_lqg_step`) is one sample of
+:meth:`flexmech.control.noc_lqg.NocLqgController.step` as a Numba kernel over the controller's
+precomputed arrays and the four-bar kernels of :mod:`flexmech.mechanisms.fourbar.compiled`:
 
 1. the reference state ``x_r``, the rigid-motion decoupled forces ``w_r``
    (:func:`~flexmech.mechanisms.fourbar.compiled.rigid_motion_forces`, eq. 4.46), and from
@@ -170,7 +170,10 @@ def _matvec_add(A, x, scale, out):
 @kernel
 def reference_rows(rows, ctrl, plant):
     """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
-    :func:`~flexmech.simulation.integrators.dopri5` says)."""
+    :func:`~flexmech.simulation.integrators.dopri5` says); refuses rows too short for the
+    terms (the kernel checks no bounds)."""
+    if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + ctrl[9].shape[0]:
+        raise ValueError("rows must be (K, 17 + r), as CompiledNocLqg.references makes them")
     reference_rows_kernel(rows, ctrl, plant)
 
 
@@ -195,8 +198,18 @@ def reference_rows_kernel(rows, ctrl, plant):
         cholesky_solve(mass, rhs, r, row[ROW_ACCEL:ROW_ACCEL + r])
 
 
-@kernel(inline="always")
+@kernel
 def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
+    """:func:`noc_lqg_step_kernel` from Python; refuses a reference row too short for the terms
+    (the kernel checks no bounds; a check in the kernel itself cost 0.14 us a step in the
+    compiled loop)."""
+    if ref.size < ROW_ACCEL + xhat.size // 2:
+        raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r entries)")
+    return noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next)
+
+
+@kernel(inline="always")
+def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
     receives the predicted estimate.
 

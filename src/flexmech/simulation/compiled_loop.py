@@ -9,7 +9,7 @@ the controller step remain in Python; the noise is drawn from the same generator
 order, so a run with the same seed sees the same noise samples as the reference loop.
 
 :func:`simulate_noc_lqg_compiled` goes further for the NOC-LQG controller: sensors, controller
-step (:func:`flexmech.control.compiled_noc_lqg.noc_lqg_step`), saturation, hold and plant all
+step (:func:`flexmech.control.compiled_noc_lqg.noc_lqg_step_kernel`), saturation, hold and plant all
 run in one compiled call for the whole run. The sensor noise is drawn beforehand from the same
 generator in the same order (one standard normal per noisy channel per sample, channel order),
 so the run sees the same noise as the reference loop.
@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from flexmech._kernels import kernel
-from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step, reference_rows_kernel
+from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step_kernel, reference_rows_kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation import exponential
@@ -278,7 +278,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
                 value = resolution[j] * math.floor(value / resolution[j])
             y[j] = value
             measurements[k, j] = value
-        status, u = noc_lqg_step(refs[k], y, xhat, ctrl, design, xnext)
+        status, u = noc_lqg_step_kernel(refs[k], y, xhat, ctrl, design, xnext)
         if status != 0:
             return REFERENCE_FAILED, k
         if not math.isfinite(u):

@@ -37,8 +37,8 @@ with ETDRK4 four evaluations and seven ``(n, n)`` products (~8-10 us against ~2.
 linear one a handful of ``(n, n)`` matrix-vector products (0.9-1.0 us against ~0.6 ms). Common
 to all three: the NOC column at the estimate (~0.5 us). The reference row costs one assembly
 at the reference (rigid-motion forces and ``M''`` from the same link terms) and a Cholesky
-solve, ~1.6 us a sample, before the step: in the step, the linear predictor took 2.6 us
-(interleaved runs, 2.58-2.62 -> 0.91-0.97 us).
+solve, ~1.4-1.9 us a sample, before the step; with them in the step, the linear step took
+2.6 us (interleaved runs: 2.58-2.62 us then, 0.91-0.97 us now).
 """
 
 from __future__ import annotations
@@ -321,8 +321,8 @@ def _nonlinear_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out)
 def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     for a in range(x0.size):
         out[a] = x0[a]
-    return etdrk4_kernel(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest], ctrl[11],
-                  ctrl[12])
+    return etdrk4_kernel(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest],
+                         ctrl[11], ctrl[12])
 
 
 @overload(_nonlinear_predictor)

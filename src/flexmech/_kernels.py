@@ -48,10 +48,10 @@ defining its global (its first caller, which carries a copy) is emitted. Asking 
 address of one of its functions (Numba does for a C wrapper, and for a first-class function
 at call time, from any thread) emits it then, under Numba's compiler lock, as Numba would
 have. ``NUMBA_DUMP_OPTIMIZED`` and ``NUMBA_DUMP_ASSEMBLY`` skip a library until it is
-emitted. A kernel with a CPython wrapper
-is emitted as before, so the integrators Python calls (``dopri5``, ``etdrk4``) are thin
-wrappers of ``dopri5_kernel`` and ``etdrk4_kernel``, which compiled code calls. Measured on the
-cold NOC-LQG ``flexmech simulate``: 20 of its 30 libraries deferred (the ten emitted: the loop,
+emitted. A kernel with a CPython wrapper is emitted as before, so the kernels Python calls
+(``dopri5``, ``etdrk4``, ``noc_lqg_step``, ``reference_rows``) are thin wrappers of the
+``*_kernel`` functions that compiled code calls. Measured on the cold NOC-LQG
+``flexmech simulate``: 20 of its 30 libraries deferred (the ten emitted: the loop,
 ``cholesky_solve``, Numba's own helpers); "Finalize object" 4.9 -> 1.6 s; the command
 17.3-19.2 -> 12.7-14.9 s (medians, interleaved; ``bench/README.md``).
 

@@ -1,5 +1,6 @@
 """`flexmech._kernels`: `c_view` and `table_view` against NumPy's own slice-and-reshape (the reference),
-and the callee optimization rule against the LLVM IR Numba keeps."""
+the callee optimization rule against the LLVM IR Numba keeps, and machine code on demand against
+the execution engine's symbols and plain Numba's results."""
 
 import ctypes
 import gc

@@ -120,6 +120,25 @@ def test_compiled_noc_lqg_loop_matches_the_python_controller(estimator, predicto
     assert fast.saturated_fraction == plain.saturated_fraction > 0
 
 
+def test_the_compiled_controller_runs_on_its_own_model_not_the_simulated_plant():
+    """A plant heavier than the controller's design model (coupler joint mass 0.0613 ->
+    0.1 kg): the plain controller evaluates its NOC filter and predictor on its own model, and
+    so must the compiled one. Reference and tolerance as in the test above."""
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.simulation.compiled_loop import simulate_noc_lqg_compiled
+
+    model, sensors, controller, x0 = _noc_lqg_setup()
+    heavier = load_config(preset="cho1995-fourbar", overrides=[
+        "coupler.nodes=3", "rocker.nodes=3", "coupler.distal_mass=0.1"])
+    plant = compile_model(FourBarModel(from_config(heavier)))
+    common = dict(sample_time=0.005, duration=0.3, input_limit=0.4, rtol=1e-8, atol=1e-11, seed=3)
+    plain = simulate_fourbar_sampled(plant, x0, controller, sensors, **common)
+    fast = simulate_noc_lqg_compiled(plant, x0, compile_controller(controller), sensors, **common)
+    scale = np.max(np.abs(plain.states), axis=0)
+    assert np.all(np.abs(fast.states - plain.states) <= 1e-8 * scale + 1e-13)
+    np.testing.assert_allclose(fast.inputs, plain.inputs, rtol=1e-8, atol=1e-12)
+
+
 def test_compiled_noc_lqg_loop_refuses_and_reports():
     from flexmech.control.compiled_noc_lqg import compile_controller
     from flexmech.errors import ConfigError

@@ -32,7 +32,8 @@ time. Measurements: ``bench/README.md``, "third session" (the cold NOC-LQG
 ``flexmech simulate``: module passes 7.0 -> 0.7 s, machine code 6.9 -> 3.1 s; the loop no
 slower). The price: a kernel first compiled as a callee and later called from Python runs its
 own callees as calls, not inlined; ``dopri5`` over 1 s of the four-bar from Python 13.3-13.5
-ms that way against 13.1-18.0 ms compiled for Python first, no difference to measure. Results
+ms that way against 13.1-18.0 ms compiled for Python first, no difference to measure (third
+session, before ``dopri5`` became a thin Python entry, below). Results
 are the same but for kernels compiled with ``fastmath`` reassociation (the controller's
 ``_matvec_add``), whose last bits may depend on which caller compiled them first. Functions
 of other packages, and Numba's internal helpers, are optimized as Numba does.
@@ -60,8 +61,8 @@ was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, 
 is only slower.
 
 :func:`c_view` cuts the kernels' workspace views: Numba's ``reshape`` calls a C helper
-(``numba_attempt_nocopy_reshape``) for every view, ~17 ns, and one NOC-LQG step cuts ~30
-views (~0.5 us of a 3.3 us step); the view built in place costs ~1 ns.
+(``numba_attempt_nocopy_reshape``) for every view, ~17 ns, and one NOC-LQG step cut ~30
+views (~0.5 us of the second session's 3.3 us step); the view built in place costs ~1 ns.
 """
 
 from __future__ import annotations

@@ -142,6 +142,9 @@ def compile_controller(controller: NocLqgController,
     ints = np.array([controller.angles.size, controller.predictor_substeps,
                      ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
+    # Rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column,
+    # 4 the drift, 6-10 the RK4 stages; 5 is free since the reference accelerations moved into
+    # the rows.
     work = np.zeros((11, max(n, p, 9)))
     mass = np.zeros((n // 2, n // 2))
     # The ETDRK4 predictor's operators, or None for RK4 (typed, so RK4 never compiles ETDRK4).

@@ -28,10 +28,11 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   depends on ``q``).
 
 Compile time (issue 6, B6; measured with ``bench/startup.py --compile-profile``). Numba links
-every callee's code into its caller and, at each level of calls, emits the whole linked tree as
-machine code again (and, but for ``flexmech._kernels``' "One optimization per entry point",
-re-optimizes it too), so the cold compile of a kernel costs about (levels above the big code) x
-(size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
+every callee's code into its caller and, at each level of calls, re-optimizes the whole linked
+tree and emits it as machine code again (but for ``flexmech._kernels``' "One optimization per
+entry point" and "Machine code on demand", which leave both to the entry point for kernels
+without a CPython wrapper), so the cold compile of a kernel cost about (levels above the big
+code) x (size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
 ``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) are inlined at Numba IR level
 (``inline="always"``: no level of their own); the workspace views ``_w1/_w2/_w3`` are
 intrinsics (``flexmech._kernels.table_view``), built where they are called, with no function

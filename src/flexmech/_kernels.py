@@ -56,6 +56,13 @@ emitted. A kernel with a CPython wrapper is emitted as before, so the kernels Py
 ``cholesky_solve``, Numba's own helpers); "Finalize object" 4.9 -> 1.6 s; the command
 17.3-19.2 -> 12.7-14.9 s (medians, interleaved; ``bench/README.md``).
 
+No C wrappers (``no_cfunc_wrapper=True``). Numba also lowers, for every function it
+compiles, a C-callable wrapper that only a first-class function value (a ``FunctionType``
+argument) calls; flexmech passes its kernels to each other as dispatchers, whose calls are
+resolved at compile time. Without the wrappers the cold NOC-LQG ``flexmech simulate``
+executes 3.1 % fewer instructions (cachegrind, 64.83 -> 62.82 G; wall time too noisy for
+it, ``bench/README.md``). A kernel cannot be a first-class function value.
+
 ``CALLEES_OPTIMIZED_ONCE`` says whether the rules are installed: only on the Numba versions it
 was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling
 is only slower.
@@ -81,8 +88,8 @@ from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 #: ``@kernel`` / ``@kernel(no_cpython_wrapper=True, inline="always", ...)``: ``njit`` with
-#: ``cache=True, _nrt=False`` (module notes).
-kernel = functools.partial(njit, cache=True, _nrt=False)
+#: ``cache=True, _nrt=False, no_cfunc_wrapper=True`` (module notes).
+kernel = functools.partial(njit, cache=True, _nrt=False, no_cfunc_wrapper=True)
 
 
 #: Numba versions (major, minor) whose ``CPUCodeLibrary._optimize_final_module`` only

@@ -42,7 +42,11 @@ per literal workspace index, before that, made 30 kernels); kernels only other k
 have no CPython wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so
 that type inference does not first compile a callee for ``Literal[int](1)`` and then again for
 ``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower:
-their code is then copied into every call site.
+their code is then copied into every call site. The dense Cholesky or the Woodbury solve is
+chosen by type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no
+Woodbury code, and the cold NOC-LQG command executes 9.8 % fewer instructions (cachegrind,
+62.82 -> 56.65 G). The price: a process that uses both kinds compiles the kernels twice,
+once for each type of ``data``.
 
 Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
 close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
@@ -56,6 +60,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from flexmech._kernels import kernel, table_view
 from flexmech.errors import ModelError
@@ -188,7 +194,8 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     ``quad_w (3, K)``, ``Phi (3, K, nq)``, ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``,
     ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
     ``tip (3, nq)`` of the link ends); the inverse of the constant ``G`` of the Woodbury solve
-    (``(r, r)``, zeros when unused); the workspace and its layout; ``x_Phi (3, nq)`` =
+    (``(r, r)``; None in a dense model, whose kernels are then compiled without the Woodbury
+    solve); the workspace and its layout; ``x_Phi (3, nq)`` =
     ``sum w x Phi``.
     """
     fourbar = model.fourbar
@@ -232,8 +239,9 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     elif structured and not can_structure:
         raise ModelError("structured=True needs constant M_qq: no flexible link may shorten "
                          "(crank_shortening with a flexible crank, or chord_shortening)")
-    Ginv = np.zeros((r, r))
+    Ginv = None
     if structured:
+        Ginv = np.zeros((r, r))
         # G = diag(g0, Gamma_2, Gamma_3, Gamma_4); g0 is any positive number (it is subtracted
         # again in the rank-one column of L), chosen at the scale of the crank inertia.
         g0 = sum(link.mass for link in links) * fourbar.crank.length ** 2
@@ -852,21 +860,24 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
 
 @kernel(no_cpython_wrapper=True)
 def accelerations(phi, v, torque, data, out):
-    """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status."""
-    ints = data[0]
-    r = ints[0]
+    """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status.
+
+    The Woodbury solve or the dense Cholesky, chosen when the kernel is typed: ``data[12]``
+    (``G^-1``) is None in a dense model (:func:`compile_model`), so a dense model's code has
+    no Woodbury solve in it (B6, ``bench/README.md``)."""
+    return _solve_accelerations(data[12], phi, v, torque, data, out)
+
+
+def _solve_accelerations(Ginv, phi, v, torque, data, out):
+    """:func:`accelerations` by the dense Cholesky if ``Ginv`` is None, else by the Woodbury
+    solve (typed at compile time by the overload below)."""
+    raise NotImplementedError("only callable from compiled code")
+
+
+def _dense_accelerations(Ginv, phi, v, torque, data, out):
+    r = data[0][0]
     ws, meta = data[13], data[14]
-    rhs = _w1(ws, meta, 23)
-    if ints[11] == 1:
-        Lcols, Mdd = _w2(ws, meta, 24), _w2(ws, meta, 25)
-        empty = _w2(ws, meta, 26)
-        status = _assemble(phi, v, data, empty, rhs, Lcols, Mdd, 0.0, empty)
-        if status != 0:
-            return status
-        rhs[0] += torque
-        _structured_solve(data, Lcols, Mdd, rhs, out)
-        return 0
-    mass, empty = _w2(ws, meta, 27), _w2(ws, meta, 26)
+    rhs, mass, empty = _w1(ws, meta, 23), _w2(ws, meta, 27), _w2(ws, meta, 26)
     status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
         return status
@@ -874,6 +885,25 @@ def accelerations(phi, v, torque, data, out):
     if not cholesky_solve(mass, rhs, r, out):
         return SINGULAR
     return 0
+
+
+def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
+    ws, meta = data[13], data[14]
+    rhs, Lcols, Mdd = _w1(ws, meta, 23), _w2(ws, meta, 24), _w2(ws, meta, 25)
+    empty = _w2(ws, meta, 26)
+    status = _assemble(phi, v, data, empty, rhs, Lcols, Mdd, 0.0, empty)
+    if status != 0:
+        return status
+    rhs[0] += torque
+    _structured_solve(data, Lcols, Mdd, rhs, out)
+    return 0
+
+
+@overload(_solve_accelerations, inline="always")
+def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
+    if isinstance(Ginv, types.NoneType):
+        return _dense_accelerations
+    return _woodbury_accelerations
 
 
 @kernel(inline="always")

@@ -1,6 +1,7 @@
 """`flexmech._kernels`: `c_view` and `table_view` against NumPy's own slice-and-reshape (the reference),
-the callee optimization rule against the LLVM IR Numba keeps, and machine code on demand against
-the execution engine's symbols and plain Numba's results."""
+the callee optimization rule against the LLVM IR Numba keeps, machine code on demand against
+the execution engine's symbols and plain Numba's results, and the remembered call resolutions
+against Numba's own."""
 
 import ctypes
 import gc
@@ -15,12 +16,14 @@ import numpy as np
 import pytest
 from numba import njit
 from numba.core.errors import TypingError
+from numba.core.targetconfig import ConfigStack
 
 from flexmech._kernels import (
     _CHECKED_NUMBA,
     _COMPILES,
     _DEFERRED_ENVS,
     _NUMBA_VERSION,
+    _RESOLVED,
     CALLEES_OPTIMIZED_ONCE,
     c_view,
     kernel,
@@ -259,3 +262,43 @@ def test_functions_without_a_module_name_compile_as_numba_compiles_them():
     assert anonymous.py_func.__module__ is None
     caller = _probe("probe_anonymous_caller", "flexmech.probe", lambda x: anonymous(x) + 1.0)
     assert caller(1.0) == 3.0 and _COMPILES.dispatchers == []
+
+
+# Resolved once (module notes). Reference: Numba's own resolution of the same call, made again
+# by the method the memo wraps, and NumPy's arithmetic.
+def _resolutions_of(operator_name: str) -> dict:
+    return {key: value for key, value in _RESOLVED.items()
+            if getattr(key[0].typing_key, "__name__", None) == operator_name}
+
+
+def test_resolutions_made_for_flexmech_code_are_numbas_and_are_given_back():
+    _skip_unless_installed()
+    a = np.linspace(0.5, 2.0, 7).astype(np.float32)            # a type nothing else uses
+    probe = _probe("probe_resolved", "flexmech.probe",
+                   lambda a, i: a[i] * np.float32(2.0) + a[i + 1] * a[i + 2])
+    assert probe(a, 1) == pytest.approx(a[1] * 2.0 + a[2] * a[3], rel=1e-6)
+    float32_getitems = {key: value for key, value in _resolutions_of("getitem").items()
+                        if key[2][0] == numba.types.float32[::1]}
+    assert float32_getitems
+    for (fnty, context, args, kws, flags, _target), (sig, impl_key) in float32_getitems.items():
+        with ConfigStack().enter(flags):
+            reference = numba.types.BaseFunction.get_call_type(fnty, context, args, dict(kws))
+        assert reference == sig and fnty._impl_keys[reference.args] == impl_key
+    # Given back: the same signature object, and the implementation key restored for lowering.
+    key, (sig, impl_key) = next(iter(float32_getitems.items()))
+    fnty, context, args, kws, flags, _target = key
+    key[0]._impl_keys[sig.args] = None
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_COMPILES, "dispatchers", [probe])
+        with ConfigStack().enter(flags):
+            assert fnty.get_call_type(context, args, dict(kws)) is sig
+    assert fnty._impl_keys[sig.args] == impl_key
+
+
+def test_other_packages_code_is_typed_as_numba_types_it():
+    _skip_unless_installed()
+    before = dict(_RESOLVED)
+    user = _probe("probe_user_resolution", "user_module",
+                  lambda a, i: a[i] * np.int16(3) + a[i + 1])
+    assert user(np.arange(5, dtype=np.int16), 1) == 5
+    assert _RESOLVED == before

@@ -63,6 +63,19 @@ resolved at compile time. Without the wrappers the cold NOC-LQG ``flexmech simul
 executes 3.1 % fewer instructions (cachegrind, 64.83 -> 62.82 G; wall time too noisy for
 it, ``bench/README.md``). A kernel cannot be a first-class function value.
 
+Resolved once. Numba types every ``a[i]``, ``a[i] = x`` and ``x * y`` by trying the templates
+registered for the operator in turn, with and without literal argument types (~10 tries a
+resolution in the cold NOC-LQG command, each hashing the 22 compiler flags), at every call
+site and again at lowering, although the answer depends only on the
+function type, the typing context, the argument types, the flags and the target. While a
+flexmech function is typed, :func:`_memoized_get_call_type` keeps that answer, with the
+implementation key the resolution records for lowering, and gives it back (4,425 of 4,737
+resolutions of the cold NOC-LQG command). Only ``types.Function`` (built-in functions and
+operators) is memoized, never a failed resolution; a template added later makes a new
+function type (Numba's ``augment``), so it is never hidden. Measured: the cold NOC-LQG
+``flexmech simulate`` 62.82 -> 55.65 G instructions (cachegrind, -11.4 %). Other packages'
+code is typed as Numba types it.
+
 ``CALLEES_OPTIMIZED_ONCE`` says whether the rules are installed: only on the Numba versions it
 was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling
 is only slower.
@@ -84,6 +97,8 @@ from numba.core import cgutils, event
 from numba.core.codegen import CPUCodeLibrary, JITCodeLibrary, JITCPUCodegen, RuntimeLinker
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.registry import cpu_target
+from numba.core.target_extension import get_local_target
+from numba.core.targetconfig import ConfigStack
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
@@ -120,13 +135,21 @@ class _CompileStack(event.Listener):
         """True while the innermost compile is for a caller that is being compiled."""
         return len(self.dispatchers) >= 2
 
+    def _innermost(self):
+        """The Python function of the innermost compile, if it is one of flexmech's."""
+        func = getattr(self.dispatchers[-1], "py_func", None) if self.dispatchers else None
+        module = getattr(func, "__module__", None)
+        return func if isinstance(module, str) and module.partition(".")[0] == "flexmech" else None
+
+    @property
+    def in_flexmech(self) -> bool:
+        """True while a flexmech function is compiled (its own code, not a callee's)."""
+        return self._innermost() is not None
+
     def flexmech(self, library_name: str) -> bool:
         """True while a flexmech function is compiled into its own library ``library_name``
         (Numba names it after the function's qualified name)."""
-        func = getattr(self.dispatchers[-1], "py_func", None) if self.dispatchers else None
-        module = getattr(func, "__module__", None)
-        return (isinstance(module, str) and module.partition(".")[0] == "flexmech"
-                and getattr(func, "__qualname__", None) == library_name)
+        return getattr(self._innermost(), "__qualname__", None) == library_name
 
 
 _COMPILES = _CompileStack()
@@ -234,20 +257,53 @@ class _LinkedOnceLibrary(JITCodeLibrary):
         return super().serialize_using_object_code()
 
 
+#: ``(function type, typing context, argument types, keywords, flags, target) -> (signature,
+#: implementation key)``: Numba's resolutions of calls of built-in functions and operators
+#: made while flexmech code was typed (:func:`_memoized_get_call_type`).
+_RESOLVED: dict = {}
+
+
+def _memoized_get_call_type(get_call_type):
+    """``types.Function.get_call_type`` remembering its answers for flexmech's code (module
+    notes, "Resolved once")."""
+
+    @functools.wraps(get_call_type)
+    def resolve(self, context, args, kws):
+        if type(self) is not types.Function or not _COMPILES.in_flexmech:
+            return get_call_type(self, context, args, kws)
+        try:
+            key = (self, context, tuple(args), tuple(kws.items()), ConfigStack.top_or_none(),
+                   get_local_target(context))
+            sig, impl_key = _RESOLVED[key]
+        except KeyError:
+            sig = get_call_type(self, context, args, kws)
+            _RESOLVED[key] = sig, self._impl_keys[sig.args]
+            return sig
+        except TypeError:                      # an argument type that cannot be hashed
+            return get_call_type(self, context, args, kws)
+        # What the resolution leaves behind: the implementation that lowering looks up.
+        self._impl_keys[sig.args] = impl_key
+        return sig
+
+    return resolve
+
+
 def _optimize_callees_once() -> bool:
-    """Install :class:`_LinkedOnceLibrary` as the CPU target's library class; False (and
-    Numba left as it is) on a Numba not in :data:`_CHECKED_NUMBA`, or one that does not build
-    its libraries the way this is written for."""
+    """Install :class:`_LinkedOnceLibrary` as the CPU target's library class and the memoized
+    call resolution; False (and Numba left as it is) on a Numba not in :data:`_CHECKED_NUMBA`,
+    or one that does not build its libraries or resolve calls the way this is written for."""
     codegen = cpu_target.target_context.codegen()
     if codegen._library_class.__module__ == __name__:          # installed by an earlier import
         return True
     if (_NUMBA_VERSION not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
             or codegen._library_class is not JITCodeLibrary
-            or not {"_optimize_final_module", "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()):
+            or not {"_optimize_final_module", "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()
+            or "get_call_type" in vars(types.Function)):
         return False
     event.register("numba:compile", _COMPILES)
     codegen._library_class = _LinkedOnceLibrary
     codegen.set_env = functools.partial(_set_env, codegen)
+    types.Function.get_call_type = _memoized_get_call_type(types.BaseFunction.get_call_type)
     return True
 
 

@@ -5,6 +5,7 @@ Usage::
     python bench/startup.py                 # all cases, medians of 3, table + JSON
     python bench/startup.py --repeats 1 --cases noc-lqg-compiled --json-only
     python bench/startup.py --compile-profile noc-lqg-compiled   # per-kernel Numba compile times
+    python bench/startup.py --instructions noc-lqg-compiled      # instructions of a cold run
 
 Every timing is the wall time of a fresh process running the command as a user would
 (``python -m flexmech simulate ... --out TMP --json``, the same entry point as the ``flexmech``
@@ -14,7 +15,8 @@ with the cache that the cold run left. Python's own bytecode cache is warm in bo
 writes it). Also reported: ``python -X importtime`` top offenders of the warm command (what
 the import of the command costs before any work) and, with ``--compile-profile``, which kernels
 Numba compiles for one command and how long each takes (``numba.core.event`` ``numba:compile``
-events, inclusive and self time).
+events, inclusive and self time); with ``--instructions``, the instructions one cold command
+executes under valgrind's cachegrind, a count that does not drift with the machine's speed.
 
 ``b6()`` returns the same dictionary for ``bench/run.py``.
 """
@@ -24,6 +26,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -154,6 +158,29 @@ def compile_profile(name: str) -> dict:
             "kernels": sorted(records, key=lambda r: -r["self_s"])}
 
 
+def instructions(name: str) -> dict:
+    """The instructions one cold run of ``name`` executes (``valgrind --tool=cachegrind``):
+    unlike its wall time, the count does not drift with the machine's speed, so two versions
+    of the code can be compared in one run each. Under valgrind the command runs ~30x slower
+    (5-7 minutes here) and compiles for the CPU valgrind reports, with an empty cache."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        raise SystemExit("--instructions needs valgrind on PATH (e.g. apt install valgrind)")
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        command = [valgrind, "--tool=cachegrind", "--cache-sim=no",
+                   f"--cachegrind-out-file={os.path.join(out, 'cachegrind.out')}",
+                   sys.executable, "-m", "flexmech", *CASES[name], "--out", out, "--json"]
+        start = time.perf_counter()
+        proc = subprocess.run(command, env=env, capture_output=True, text=True)
+        elapsed = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"{name} under valgrind failed: {proc.stderr[-2000:]}")
+    match = re.search(r"I\s+refs:\s+([\d,]+)", proc.stderr)
+    return {"case": name, "instructions": int(match.group(1).replace(",", "")),
+            "wall_under_valgrind_s": elapsed}
+
+
 def machine() -> dict:
     import numba
     return {"python": sys.version.split()[0], "numba": numba.__version__,
@@ -193,7 +220,17 @@ def main(argv=None) -> int:
     parser.add_argument("--json-only", action="store_true")
     parser.add_argument("--compile-profile", choices=list(CASES),
                         help="only list the kernels one cold run of this case compiles")
+    parser.add_argument("--instructions", choices=list(CASES),
+                        help="only count the instructions of one cold run of this case "
+                             "(valgrind's cachegrind: independent of the machine's speed)")
     args = parser.parse_args(argv)
+    if args.instructions:
+        count = instructions(args.instructions)
+        if not args.json_only:
+            print(f"{args.instructions}: {count['instructions'] / 1e9:.2f} G instructions, cold "
+                  f"({count['wall_under_valgrind_s']:.0f} s under valgrind)")
+        print(json.dumps(count, indent=1))
+        return 0
     if args.compile_profile:
         profile = compile_profile(args.compile_profile)
         if not args.json_only:

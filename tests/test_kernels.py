@@ -284,14 +284,16 @@ def test_resolutions_made_for_flexmech_code_are_numbas_and_are_given_back():
         with ConfigStack().enter(flags):
             reference = numba.types.BaseFunction.get_call_type(fnty, context, args, dict(kws))
         assert reference == sig and fnty._impl_keys[reference.args] == impl_key
-    # Given back: the same signature object, and the implementation key restored for lowering.
+    # Given back: a copy of the signature (Numba's parfors set the return type of the one they
+    # get), and the implementation key restored for lowering.
     key, (sig, impl_key) = next(iter(float32_getitems.items()))
     fnty, context, args, kws, flags, _target = key
     key[0]._impl_keys[sig.args] = None
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(_COMPILES, "dispatchers", [probe])
         with ConfigStack().enter(flags):
-            assert fnty.get_call_type(context, args, dict(kws)) is sig
+            given = fnty.get_call_type(context, args, dict(kws))
+    assert given == sig and given is not sig
     assert fnty._impl_keys[sig.args] == impl_key
 
 

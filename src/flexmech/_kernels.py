@@ -69,12 +69,18 @@ resolution in the cold NOC-LQG command, each hashing the 22 compiler flags), at 
 site and again at lowering, although the answer depends only on the
 function type, the typing context, the argument types, the flags and the target. While a
 flexmech function is typed, :func:`_memoized_get_call_type` keeps that answer, with the
-implementation key the resolution records for lowering, and gives it back (4,425 of 4,737
-resolutions of the cold NOC-LQG command). Only ``types.Function`` (built-in functions and
-operators) is memoized, never a failed resolution; a template added later makes a new
-function type (Numba's ``augment``), so it is never hidden. Measured: the cold NOC-LQG
-``flexmech simulate`` 62.82 -> 55.65 G instructions (cachegrind, -11.4 %). Other packages'
-code is typed as Numba types it.
+implementation key the resolution records for lowering, and gives back a copy (4,425 of
+4,737 resolutions of the cold NOC-LQG command). Only ``types.Function`` (built-in functions
+and operators) is memoized, never a failed resolution. A template registered later for the
+same function makes a new function type (Numba's ``augment``), so it is never hidden; but
+the few templates that answer by resolving another function (Numba's ``bool`` through
+``operator.truth``, ``np.ravel`` through the array method) keep their first answer if only
+that other function gains an overload later in the process (none of them is in flexmech's
+kernels). Measured: the cold NOC-LQG ``flexmech simulate`` 56.65 -> 49.78 G instructions
+(cachegrind, -12.1 %; 62.82 -> 55.65 G before the solve was chosen by type). A function
+compiled for another package is typed as Numba types it; what flexmech's own compile types
+in place (its ``inline="always"`` callees and overloads, Numba's helpers compiled while it
+is lowered) goes through the memo too.
 
 ``CALLEES_OPTIMIZED_ONCE`` says whether the rules are installed: only on the Numba versions it
 was checked against (:data:`_CHECKED_NUMBA`); elsewhere Numba is left as it is, and compiling
@@ -105,6 +111,10 @@ from numba.np.arrayobj import make_array, populate_array
 #: ``@kernel`` / ``@kernel(no_cpython_wrapper=True, inline="always", ...)``: ``njit`` with
 #: ``cache=True, _nrt=False, no_cfunc_wrapper=True`` (module notes).
 kernel = functools.partial(njit, cache=True, _nrt=False, no_cfunc_wrapper=True)
+#: ``@overload(..., jit_options=OVERLOAD_OPTIONS)``: an implementation chosen by type compiles
+#: like a kernel, without reference counting or a C wrapper (Numba's defaults for overloads
+#: have both; not cached on disk, as Numba caches no overload on its own).
+OVERLOAD_OPTIONS = {"_nrt": False, "no_cfunc_wrapper": True}
 
 
 #: Numba versions (major, minor) whose ``CPUCodeLibrary._optimize_final_module`` only
@@ -277,13 +287,15 @@ def _memoized_get_call_type(get_call_type):
             sig, impl_key = _RESOLVED[key]
         except KeyError:
             sig = get_call_type(self, context, args, kws)
-            _RESOLVED[key] = sig, self._impl_keys[sig.args]
+            _RESOLVED[key] = sig.replace(), self._impl_keys[sig.args]
             return sig
         except TypeError:                      # an argument type that cannot be hashed
             return get_call_type(self, context, args, kws)
-        # What the resolution leaves behind: the implementation that lowering looks up.
+        # What the resolution leaves behind: the implementation that lowering looks up. A copy
+        # of the signature, as a resolution makes a new one (Numba's parfors set the return
+        # type of the one they get).
         self._impl_keys[sig.args] = impl_key
-        return sig
+        return sig.replace()
 
     return resolve
 

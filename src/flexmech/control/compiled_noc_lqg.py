@@ -50,7 +50,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import c_view, kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, c_view, kernel
 from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.mechanisms.fourbar.compiled import (
@@ -328,7 +328,7 @@ def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
                          ctrl[11], ctrl[12])
 
 
-@overload(_nonlinear_predictor)
+@overload(_nonlinear_predictor, jit_options=OVERLOAD_OPTIONS)
 def _nonlinear_predictor_overload(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     if isinstance(table, types.NoneType):
         return lambda table, x0, torque, T, steps, plant, ctrl, nearest, out: \

@@ -43,7 +43,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, kernel
 from flexmech.control.sampling import modal_etdrk4_operators
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 from flexmech.simulation.integrators import NOT_FINITE, dopri5_kernel, rhs_call
@@ -188,7 +188,7 @@ def _advance_etdrk4(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd,
     return etdrk4_kernel(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
 
 
-@overload(advance)
+@overload(advance, jit_options=OVERLOAD_OPTIONS)
 def _advance_overload(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work,
                       etd_scratch, stats):
     if isinstance(table, types.NoneType):

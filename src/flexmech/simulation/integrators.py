@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from flexmech._kernels import kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, kernel
 from flexmech.mechanisms.fourbar.compiled import prescribed_rhs, torque_rhs
 from flexmech.mechanisms.spinning_beam import spin_up
 
@@ -116,7 +116,7 @@ def _spin_up_rhs(rhs, t, x, u, data, out):
     return status
 
 
-@overload(rhs_call)
+@overload(rhs_call, jit_options=OVERLOAD_OPTIONS)
 def _rhs_call_overload(rhs, t, x, u, data, out):
     if isinstance(rhs, types.NoneType):
         return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)

@@ -63,7 +63,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import kernel, table_view
+from flexmech._kernels import OVERLOAD_OPTIONS, kernel, table_view
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -189,7 +189,8 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     Notes
     -----
     ``data`` holds, in order: ``ints = [r, branch, nq0, nq1, nq2, K0, K1, K2, short0, short1,
-    short2, structured]``; ``floats = [a1, a2, a3, a4, mass0, mass1, mass2, sum w x (3),
+    short2, structured]`` (``structured`` for the reader: the kernels choose the solve by the
+    type of ``G^-1``, below); ``floats = [a1, a2, a3, a4, mass0, mass1, mass2, sum w x (3),
     sum w x^2 (3)]``; per-link arrays padded to the largest link (``quad_x (3, K)``,
     ``quad_w (3, K)``, ``Phi (3, K, nq)``, ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``,
     ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
@@ -899,7 +900,7 @@ def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
     return 0
 
 
-@overload(_solve_accelerations, inline="always")
+@overload(_solve_accelerations, inline="always", jit_options=OVERLOAD_OPTIONS)
 def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
     if isinstance(Ginv, types.NoneType):
         return _dense_accelerations

@@ -41,7 +41,7 @@ of other packages, and Numba's internal helpers, are optimized as Numba does.
 Machine code on demand. Numba also emits machine code for every library it finalizes, and
 writes that object code to its disk cache, although a kernel compiled without a CPython
 wrapper can only run inside a caller that links its IR (and emits it again, as part of its
-own). Such a flexmech kernel's library (:func:`_own_functions`; not one with recursive calls,
+own). Such a flexmech kernel's library (:func:`_deferrable`; not one with recursive calls,
 which Numba resolves at run time) is finalized without machine code: the execution engine
 never sees it, its disk cache holds its IR (Numba's bitcode format; loaded, it is deferred
 again), and the environment Numba sets for it waits in :data:`_DEFERRED_ENVS` until a module
@@ -175,21 +175,20 @@ _OWN_PREFIX, _CPYTHON_PREFIX = "_ZN8flexmech", "_ZN7cpython"
 _DEFERRED_ENVS: dict = {}
 
 
-def _own_functions(module) -> list[str] | None:
-    """The flexmech functions the finalized ``module`` defines, if nothing but compiled code
-    linking its IR can call them (it has no CPython wrapper) and it needs no symbol fixed at
-    run time (Numba's placeholders for recursive calls, ``RuntimeLinker.PREFIX``); else None."""
+def _deferrable(module) -> bool:
+    """Whether the finalized ``module`` defines flexmech functions that nothing but compiled
+    code linking its IR can call (it has no CPython wrapper) and needs no symbol fixed at run
+    time (Numba's placeholders for recursive calls, ``RuntimeLinker.PREFIX``)."""
     if any(gv.name.startswith(RuntimeLinker.PREFIX) for gv in module.global_variables):
-        return None
-    own = []
+        return False
+    own = False
     for fn in module.functions:
         if fn.is_declaration:
             continue
         if fn.name.startswith(_CPYTHON_PREFIX):
-            return None
-        if fn.name.startswith(_OWN_PREFIX) and fn.linkage == ll.Linkage.external:
-            own.append(fn.name)
-    return own or None
+            return False
+        own = own or (fn.name.startswith(_OWN_PREFIX) and fn.linkage == ll.Linkage.external)
+    return own
 
 
 def _set_env(codegen, env_name: str, env) -> None:
@@ -216,7 +215,7 @@ class _LinkedOnceLibrary(JITCodeLibrary):
     kernel without a CPython wrapper gets machine code only when something asks for it
     (module notes, "One optimization per entry point", "Machine code on demand")."""
 
-    #: Finalized without machine code (:func:`_own_functions`).
+    #: Finalized without machine code (:func:`_deferrable`).
     _deferred = False
 
     def _optimize_final_module(self) -> None:
@@ -228,7 +227,7 @@ class _LinkedOnceLibrary(JITCodeLibrary):
             super()._optimize_final_module()
 
     def _finalize_final_module(self) -> None:
-        if _own_functions(self._final_module) is None:
+        if not _deferrable(self._final_module):
             super()._finalize_final_module()
             _set_deferred_envs(self._codegen)
             return

@@ -143,9 +143,8 @@ def compile_controller(controller: NocLqgController,
                      ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
     # Rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column,
-    # 4 the drift, 6-10 the RK4 stages; 5 is free since the reference accelerations moved into
-    # the rows.
-    work = np.zeros((11, max(n, p, 9)))
+    # 4 the drift, 5-8 the RK4 stages k1..k4, 9 the RK4 stage state.
+    work = np.zeros((10, max(n, p, 9)))
     mass = np.zeros((n // 2, n // 2))
     # The ETDRK4 predictor's operators, or None for RK4 (typed, so RK4 never compiles ETDRK4).
     operators = controller.predictor_operators
@@ -341,13 +340,13 @@ def _rk4(x0, torque, T, steps, plant, work, out):
     """``x(T)`` of the coupled equations under a held torque by classical RK4 (the plain
     ``NocLqgController._propagate``) into ``out``; the RHS status (non-zero: cannot close).
 
-    The four stages share one call of the RHS (``work`` rows 6-9 hold ``k1..k4``, row 10 the
+    The four stages share one call of the RHS (``work`` rows 5-8 hold ``k1..k4``, row 9 the
     stage state): each call site of the inlined RHS is typed and lowered again, and one site
     instead of four made the cold NOC-LQG command execute 2.4 % fewer instructions (B6,
     cachegrind: 66.41 -> 64.83 G). The stage states and the update are the textbook
     expressions, evaluated in the same order, so the result is unchanged to the last bit."""
     n = x0.size
-    xs = work[10, :n]
+    xs = work[9, :n]
     h = T / steps
     for a in range(n):
         out[a] = x0[a]
@@ -359,13 +358,13 @@ def _rk4(x0, torque, T, steps, plant, work, out):
                     xs[a] = out[a]
             else:
                 c = 1.0 if s == 3 else 0.5
-                k_prev = work[5 + s, :n]
+                k_prev = work[4 + s, :n]
                 for a in range(n):
                     xs[a] = out[a] + c * h * k_prev[a]
-            status |= torque_rhs(xs, torque, plant, work[6 + s, :n])
+            status |= torque_rhs(xs, torque, plant, work[5 + s, :n])
         if status != 0:
             return status
-        k1, k2, k3, k4 = work[6, :n], work[7, :n], work[8, :n], work[9, :n]
+        k1, k2, k3, k4 = work[5, :n], work[6, :n], work[7, :n], work[8, :n]
         for a in range(n):
             out[a] += h / 6.0 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a])
     return 0

@@ -84,7 +84,12 @@ def test_rigid_motion_forces_give_the_rigid_inverse_dynamics(model):
 def test_reference_rows_hold_the_terms_of_the_reference_alone(model):
     """The rows' terms against independent formulations: the rigid torque against the rigid
     four-bar's inverse dynamics, the reference accelerations against the plain model's
-    coupled equations (eq. 4.61) solved by NumPy, ``w_r`` against the plain decoupled forces."""
+    coupled equations (eq. 4.61) solved by NumPy, ``w_r`` against the plain decoupled forces.
+
+    Tolerances: the torque and ``w_r`` as in the rigid-forces test above (sums of the same
+    products in another order); the accelerations are a solve with ``M''``, whose condition
+    number at the undeformed reference is 1.8e4-3.8e5 (crank angles 0-4.5 rad, measured), so
+    machine precision times it is <= 1e-10, and 1e-9 leaves a factor of ten."""
     controller = _design(model)
     fast = compile_controller(controller)
     rigid = RigidFourBar.from_fourbar(model.fourbar)

@@ -209,8 +209,6 @@ def _summary(model, response, columns, config, drive_name) -> dict:
 
 
 def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
-    import xarray as xr
-
     from flexmech.io.results import write_csv, write_json, write_netcdf
 
     time = columns["time"]
@@ -229,11 +227,10 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
         if beam is not None:
             coords[f"{link}_node"] = (f"{link}_node", beam.x,
                                       {"units": "m", "long_name": f"{link} node abscissa"})
-    dataset = xr.Dataset(variables, coords=coords,
-                         attrs={"title": "flexmech simulate: flexible four-bar",
-                                "drive": drive_name, "preset": summary["preset"]})
-    paths = [write_netcdf(out / "fourbar.nc", dataset), write_csv(out / "fourbar.csv", columns,
-                                                                  units)]
+    attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive_name,
+             "preset": summary["preset"]}
+    paths = [write_netcdf(out / "fourbar.nc", variables, coords, attrs),
+             write_csv(out / "fourbar.csv", columns, units)]
     files = [p.name for p in paths] + ["summary.json"]
     write_json(out / "summary.json", {**summary, "files": files})
     return files
@@ -284,8 +281,6 @@ def run_closed_loop(args: argparse.Namespace):
 def _write_loop(out: Path, result, summary: dict) -> list[str]:
     """NetCDF, CSV and summary JSON, all or nothing: each is written to a temporary file and
     the three are renamed into place only once all three are complete."""
-    import xarray as xr
-
     from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
 
     columns, units = result.columns()
@@ -300,12 +295,11 @@ def _write_loop(out: Path, result, summary: dict) -> list[str]:
         coords[f"{link}_node"] = (f"{link}_node", np.arange(values.shape[1]))
     attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
              "controller": result.controller, "preset": summary["preset"]}
-    dataset = xr.Dataset(variables, coords=coords, attrs=attrs)
     names = ["fourbar.nc", "fourbar.csv", "summary.json"]
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
             atomic_path(out / names[2]) as js:
-        write_netcdf(nc, dataset)
+        write_netcdf(nc, variables, coords, attrs)
         write_csv(csv, columns, units)
         write_json(js, {**summary, "files": names})
     return names

@@ -97,8 +97,47 @@ def write_figure(path: str | Path, figure, *, dpi: int = 120) -> Path:
     return Path(path)
 
 
-def write_netcdf(path: str | Path, dataset) -> Path:
-    """An ``xarray.Dataset`` to NetCDF4 (h5netcdf engine), atomically."""
+def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
+                 coords: Mapping[str, tuple] | None = None,
+                 attrs: Mapping[str, Any] | None = None) -> Path:
+    """Variables and coordinates in xarray's tuple form, ``{name: (dims, values, attrs)}``, to
+    NetCDF4 through h5netcdf, atomically.
+
+    The file is what ``xarray.Dataset(variables, coords=coords, attrs=attrs).to_netcdf(path,
+    engine="h5netcdf")`` writes (``tests/io/test_results.py`` compares the two): the same
+    dimensions in the same order, the variables in xarray's order (data, then coordinates),
+    ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Written without
+    importing xarray and pandas: their import was 0.34 s of a 1.5 s warm ``flexmech simulate``
+    (issue 6, B6). Read it with ``xarray.open_dataset(path, engine="h5netcdf")``.
+    """
+    import h5netcdf
+
+    entries = [(name, *_as_variable(name, spec)) for name, spec in variables.items()]
+    entries += [(name, *_as_variable(name, spec)) for name, spec in (coords or {}).items()]
+    sizes: dict[str, int] = {}
+    for name, dims, values, _ in entries:
+        for dim, size in zip(dims, values.shape, strict=True):
+            if sizes.setdefault(dim, size) != size:
+                raise ValueError(f"NetCDF variable {name!r}: dimension {dim!r} has size {size}, "
+                                 f"another variable gives it {sizes[dim]}")
     with atomic_path(path) as tmp:
-        dataset.to_netcdf(tmp, engine="h5netcdf")
+        with h5netcdf.File(tmp, "w") as f:
+            f.dimensions = sizes
+            for key, value in (attrs or {}).items():
+                f.attrs[key] = value
+            for name, dims, values, var_attrs in entries:
+                floating = np.issubdtype(values.dtype, np.floating)
+                var = f.create_variable(name, dims, values.dtype, data=values,
+                                        fillvalue=values.dtype.type(np.nan) if floating else None)
+                for key, value in var_attrs.items():
+                    var.attrs[key] = value
     return Path(path)
+
+
+def _as_variable(name: str, spec: tuple) -> tuple[tuple[str, ...], np.ndarray, Mapping]:
+    dims, values, *rest = spec
+    dims = (dims,) if isinstance(dims, str) else tuple(dims)
+    values = np.asarray(values)
+    if values.ndim != len(dims):
+        raise ValueError(f"NetCDF variable {name!r}: {values.ndim}-d values for dimensions {dims}")
+    return dims, values, (rest[0] if rest else {})

@@ -113,3 +113,34 @@ def test_cannot_close_raises_model_error():
         model.torque_dynamics(0.0, x, 0.0)
     with pytest.raises(ModelError, match="cannot close|singular"):
         fast.torque_dynamics(0.0, x, 0.0)
+
+
+@pytest.mark.parametrize("profile", ["exact", "nodal"])
+def test_shortening_polynomials_reproduce_the_plain_matrices(profile):
+    """The compiled chord shortening applies ``S(x_k)`` through the slope polynomials of each
+    spline interval. Reference: the plain path's ``S(x_k)`` (``beam.shortening_matrix``, Gauss
+    quadrature of ``Phi'^T Phi'``), which ``_shortening_polynomials`` matches point by point or
+    refuses; here each point's offset into its interval is checked too: ``x_k - x_e`` for the
+    exact profile, 0 for the thesis' nodal one (eq. 4.11) but at the distal joint mass (``S(L) =
+    Upsilon`` in both)."""
+    import dataclasses
+
+    from flexmech.mechanisms.fourbar.compiled import _shortening_polynomials
+
+    fourbar = table_7_1(chord_shortening=True, nodes=(4, 6, 3))      # unequal intervals
+    link = dataclasses.replace(FourBarModel(fourbar).links[1], shortening_profile=profile)
+    beam, quad = link.beam, link._quad
+    slopes, t_powers, h_powers, interval = _shortening_polynomials(beam, quad)
+    assert slopes.shape == (beam.num_nodes - 1, 3, link.num_elastic)
+    np.testing.assert_allclose(h_powers[:, 0], np.diff(beam.x), rtol=1e-15)
+    np.testing.assert_allclose(t_powers[:, 1:], t_powers[:, :1] ** np.arange(2, 6), rtol=1e-12)
+    offset = quad.x - beam.x[interval]
+    distal = quad.x == link.length
+    if profile == "exact":
+        np.testing.assert_allclose(t_powers[:, 0], offset, atol=1e-15)
+    else:
+        assert np.all(t_powers[~distal, 0] == 0.0)
+        np.testing.assert_allclose(t_powers[distal, 0], offset[distal], atol=1e-15)
+    wrong = dataclasses.replace(quad, S=quad.S * (1.0 + 1e-6))
+    with pytest.raises(ModelError, match="is not the spline's integral"):
+        _shortening_polynomials(beam, wrong)

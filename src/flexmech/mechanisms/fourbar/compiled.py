@@ -18,6 +18,17 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   ``(N, N)`` block-diagonal ``M`` or the ``(N, r)`` ``N``.
 * **``N_dot v`` without ``N_dot``.** The right-hand side needs only ``N_dot v``; with
   ``J N_theta + G = 0`` it is ``-J^-1 (J_dot [theta3_dot, theta4_dot] + G_dot v)`` in ``O(r)``.
+* **Shortening in ``O(K nq)`` a link, plus one rank-4 update a spline interval**
+  (:func:`_link_quadrature`). On interval ``e`` the slope is ``Phi'(x_e + t) = alpha_e +
+  beta_e t + gamma_e t^2`` (the spline's own coefficients), so with ``g = Phi' q = a + b t +
+  c t^2`` the shortening matrix of eq. (4.10) at a point of the interval applies as
+  ``S(x) q = S(x_e) q + alpha_e F0(t) + beta_e F1(t) + gamma_e F2(t)``, ``F_j(t) = int_0^t s^j
+  g ds``, and ``q^T S(x) q = q^T S(x_e) q + int_0^t g^2 ds``: polynomials in ``t`` whose
+  coefficients are computed once an interval. Every ``S(x_k) q`` of the interval lies in the
+  span of ``V_e = [S(x_e) q, alpha_e, beta_e, gamma_e]``, so the quadrature's
+  ``sum_k w_k (S_k q)(S_k q)^T`` is ``V_e G_e V_e^T`` with ``G_e (4, 4)``. This replaces the
+  ``3 K nq^2`` of applying each ``(nq, nq)`` matrix ``S(x_k)`` (17 nodes: ``K = 97``), and
+  ``compile_model`` checks the polynomials against the plain path's ``S(x_k)``.
 * **A rank-11 mass matrix update** (:func:`_structured_solve`). Without shortening of a
   flexible link its ``M_qq = Gamma`` is constant (Table 4.2), so
   ``M'' = G + L C L^T`` with ``G = diag(g0, Gamma_2, Gamma_3, Gamma_4)`` constant and inverted
@@ -140,7 +151,7 @@ class CompiledFourBar:
         return N
 
 
-def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
+def _workspace(r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
     allocates nothing): one flat array and the ``(offset, shape)`` of each view into it. One
     flat array instead of a tuple of arrays keeps the compiled signatures small (compile time)
@@ -150,7 +161,8 @@ def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
               (3, 3), (3, 2), (3, 2), (3, 3), (nz, nz), (nz,), (3, r), (nq_max,),
               (r, k), (r, k), (r,), (r,), (r,), (k, k), (k, 1),
               (r,), (r, 10), (5, 5), (0, 0), (r, r), (r,), (r,), (r,),
-              (ne,), (ne, ne), (ne,), (ne,)]
+              (ne,), (ne, ne), (ne,), (ne,),
+              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4)]
     meta = np.zeros((len(shapes), 4), dtype=np.int64)
     offset = 0
     for j, shape in enumerate(shapes):
@@ -159,6 +171,52 @@ def _workspace(r: int, nq_max: int) -> tuple[np.ndarray, np.ndarray]:
         meta[j, 1:1 + len(shape)] = shape
         offset += size
     return np.zeros(offset), meta
+
+
+def _shortening_polynomials(beam, quad) -> tuple[np.ndarray, ...]:
+    """The shortening matrices ``S(x_k)`` of a link's integration points as polynomials of the
+    spline's slope (module notes): ``slopes (E, 3, nq)`` = ``alpha, beta, gamma`` of ``Phi'`` on
+    each of the ``E`` intervals, and for each point its interval ``e_k`` and the powers
+    ``t^1..t^5`` of its offset ``t_k`` into it (``t_powers (K, 5)``; ``h_powers (E, 5)`` for whole
+    intervals), such that ``S(x_k) = S(x_e) + int_0^t Phi'^T Phi' ds``.
+
+    Each point's ``(e_k, t_k)`` is the interval holding ``x_k`` and the offset into it (the exact
+    profile of eq. 4.10, and the distal joint mass at ``x = L``), or that interval's left node
+    (the thesis' nodal profile, eq. 4.11); the one whose matrix equals the plain path's
+    ``quad.S[k]`` to round-off is kept, and a point that matches neither is an error.
+    """
+    D = beam.Delta                       # Phi on interval e: (xi^3, xi^2, xi, 1) @ D[e]
+    slopes = np.stack([D[:, 2], 2.0 * D[:, 1], 3.0 * D[:, 0]], axis=1)
+    h = np.diff(beam.x)
+
+    def powers(t: float) -> np.ndarray:
+        return t ** np.arange(1, 6)
+
+    def partial(e: int, t: float) -> np.ndarray:
+        """int_0^t Phi'^T Phi' ds on interval e: sum over (j, l) of the t^(j+l+1) moments."""
+        p = powers(t)
+        out = np.zeros((slopes.shape[2],) * 2)
+        for j in range(3):
+            for m in range(3):
+                out += np.outer(slopes[e, j], slopes[e, m]) * p[j + m] / (j + m + 1)
+        return out
+
+    prefix = [np.zeros((slopes.shape[2],) * 2)]
+    for e in range(h.size - 1):
+        prefix.append(prefix[-1] + partial(e, h[e]))
+    scale = max(float(np.max(np.abs(quad.S))), 1e-300)
+    K = quad.x.size
+    t_powers, interval = np.zeros((K, 5)), np.zeros(K, dtype=np.int64)
+    for k, x in enumerate(quad.x):
+        e = int(beam.interval_of(float(x)))
+        for t in (float(x) - beam.x[e], 0.0):
+            if np.max(np.abs(prefix[e] + partial(e, t) - quad.S[k])) <= 1e-10 * scale:
+                t_powers[k], interval[k] = powers(t), e
+                break
+        else:
+            raise ModelError(f"the shortening matrix at x = {x:.6g} m is not the spline's "
+                             "integral of Phi'^T Phi' (eq. 4.10); this is a bug, please report it")
+    return slopes, t_powers, np.array([powers(t) for t in h]), interval
 
 
 #: ``_wN(ws, meta, j)``: the ``N``-D workspace view of row ``j`` of :func:`_workspace`'s table.
@@ -189,10 +247,13 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     Notes
     -----
     ``data`` holds, in order: ``ints = [r, branch, nq0, nq1, nq2, K0, K1, K2, short0, short1,
-    short2, structured]`` (``structured`` for the reader: the kernels choose the solve by the
+    short2, structured, E0, E1, E2]`` (``E``: spline intervals of a link that shortens;
+    ``structured`` for the reader: the kernels choose the solve by the
     type of ``G^-1``, below); ``floats = [a1, a2, a3, a4, mass0, mass1, mass2, sum w x (3),
     sum w x^2 (3)]``; per-link arrays padded to the largest link (``quad_x (3, K)``,
-    ``quad_w (3, K)``, ``Phi (3, K, nq)``, ``S (3, K, nq, nq)``, ``Gamma (3, nq, nq)``,
+    ``quad_w (3, K)``, ``Phi (3, K, nq)``, the shortening polynomials (``slopes (3, E, 3,
+    nq)``, ``t_powers (3, K, 5)``, ``h_powers (3, E, 5)``, ``interval (3, K)``;
+    :func:`_shortening_polynomials`), ``Gamma (3, nq, nq)``,
     ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
     ``tip (3, nq)`` of the link ends); the inverse of the constant ``G`` of the Woodbury solve
     (``(r, r)``; None in a dense model, whose kernels are then compiled without the Woodbury
@@ -209,7 +270,6 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     quad_x = np.zeros((3, K_max))
     quad_w = np.zeros((3, K_max))
     Phi = np.zeros((3, K_max, nq_max))
-    S = np.zeros((3, K_max, nq_max, nq_max))
     Gamma = np.zeros((3, nq_max, nq_max))
     int_Phi = np.zeros((3, nq_max))
     Omega = np.zeros((3, nq_max, nq_max))
@@ -217,12 +277,22 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     Ups = np.zeros((3, nq_max, nq_max))
     tip = np.zeros((3, nq_max))
     short = [bool(link.axial_shortening) for link in links]
+    polynomials = [_shortening_polynomials(link.beam, quad) if short[i] and nq[i] else None
+                   for i, (link, quad) in enumerate(zip(links, quads, strict=True))]
+    E = [0 if poly is None else poly[0].shape[0] for poly in polynomials]
+    E_max = max(max(E), 1)
+    slopes = np.zeros((3, E_max, 3, nq_max))
+    t_powers = np.zeros((3, K_max, 5))
+    h_powers = np.zeros((3, E_max, 5))
+    interval = np.zeros((3, K_max), dtype=np.int64)
     for i, (link, quad, end) in enumerate(zip(links, quads, ends, strict=True)):
         n, k = nq[i], K[i]
         quad_x[i, :k] = quad.x
         quad_w[i, :k] = quad.w
         Phi[i, :k, :n] = quad.Phi
-        S[i, :k, :n, :n] = quad.S
+        if polynomials[i] is not None:
+            slopes[i, :E[i], :, :n], t_powers[i, :k], h_powers[i, :E[i]], interval[i, :k] = \
+                polynomials[i]
         Gamma[i, :n, :n] = quad.Gamma
         int_Phi[i, :n] = quad.int_Phi
         Omega[i, :n, :n] = link.stiffness
@@ -253,7 +323,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
             if n:
                 Ginv[start:start + n, start:start + n] = np.linalg.inv(quads[i].Gamma)
             start += n
-    ints = np.array([r, fourbar.branch, *nq, *K, *(int(s) for s in short), int(structured)],
+    ints = np.array([r, fourbar.branch, *nq, *K, *(int(s) for s in short), int(structured), *E],
                     dtype=np.int64)
     floats = np.array([fourbar.ground_length, *(spec.length for spec in fourbar.links),
                        *(q.mass for q in quads), *(q.w @ q.x for q in quads),
@@ -261,8 +331,8 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     x_Phi = np.zeros((3, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    data = (ints, floats, quad_x, quad_w, Phi, S, Gamma, int_Phi, Omega, Lambda, Ups, tip, Ginv,
-            *_workspace(r, nq_max), x_Phi)
+    data = (ints, floats, quad_x, quad_w, Phi, (slopes, t_powers, h_powers, interval), Gamma,
+            int_Phi, Omega, Lambda, Ups, tip, Ginv, *_workspace(r, nq_max, E_max), x_Phi)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -472,13 +542,74 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
 
 
 @kernel(no_cpython_wrapper=True)
+def _product_integral(a, b, c, d, e, f, p):
+    """``int_0^t (a + b s + c s^2)(d + e s + f s^2) ds`` from ``p = [t, t^2, .., t^5]``."""
+    return (a * d * p[0] + (a * e + b * d) * p[1] / 2.0 + (a * f + b * e + c * d) * p[2] / 3.0
+            + (b * f + c * e) * p[3] / 4.0 + c * f * p[4] / 5.0)
+
+
+@kernel(no_cpython_wrapper=True)
+def _add_point(Z, G, j, yj, wu, wg1, w, y1, y2, y3):
+    """Column ``j`` of one point's ``[wu, -wg1, -w] y^T`` and ``w y y^T`` (``y_j = yj``)."""
+    Z[0, j] += wu * yj
+    Z[1, j] -= wg1 * yj
+    Z[2, j] -= w * yj
+    G[j, 0] += w * yj
+    G[j, 1] += w * yj * y1
+    G[j, 2] += w * yj * y2
+    G[j, 3] += w * yj * y3
+
+
+@kernel(no_cpython_wrapper=True)
 def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     """The state-dependent sums of :func:`_link_terms` for a link that shortens (``s = q^T S(x)
     q / 2``, which needs the link's quadrature): fills ``Mi[2, 3:]``, ``hi[3:]``, ``Mi[0, 3:]``
     (unrotated) and the ``S q`` part of ``Mi[3:, 3:]``; returns ``(sum w u, sum w x_s,
-    sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``."""
-    X, W, Phi, S = data[2], data[3], data[4], data[5]
-    Kp = data[0][5 + i]
+    sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``.
+
+    ``S(x_k) q`` by the slope polynomials of the point's spline interval (module notes, from
+    :func:`_shortening_polynomials`), which makes every sum over the points ``O(1)`` or ``O(nq)``
+    a point; the ``(S_k q)(S_k q)^T`` of ``M_qq`` is summed as ``V_e G_e V_e^T`` an interval."""
+    X, W, Phi = data[2], data[3], data[4]
+    slopes, t_powers, h_powers, interval = data[5]
+    ints = data[0]
+    Kp, E = ints[5 + i], ints[12 + i]
+    ws, meta = data[13], data[14]
+    coef, Pq, Ps = _w2(ws, meta, 35), _w2(ws, meta, 36), _w2(ws, meta, 37)
+    G, Z, U = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40)
+    # Each interval: g = Phi' q = a + b t + c t^2 and gd = Phi' q_dot (coef), the prefixes
+    # S(x_e) q (Pq) and q^T S(x_e) q, q_dot^T S(x_e) q, q_dot^T S(x_e) q_dot (Ps).
+    for a in range(n):
+        Pq[0, a] = 0.0
+    Ps[0, 0] = 0.0
+    Ps[0, 1] = 0.0
+    Ps[0, 2] = 0.0
+    for e in range(E):
+        for j in range(6):
+            coef[e, j] = 0.0
+        for a in range(n):
+            qa, qda = q[off + a], qd[off + a]
+            for j in range(3):
+                coef[e, j] += slopes[i, e, j, a] * qa
+                coef[e, 3 + j] += slopes[i, e, j, a] * qda
+        for j in range(4):
+            for m in range(4):
+                G[e, j, m] = 0.0
+            for m in range(3):
+                Z[e, m, j] = 0.0
+        if e + 1 < E:
+            ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3],
+                                      coef[e, 4], coef[e, 5])
+            p = h_powers[i, e]
+            F0 = _product_integral(ga, gb, gc, 1.0, 0.0, 0.0, p)
+            F1 = _product_integral(ga, gb, gc, 0.0, 1.0, 0.0, p)
+            F2 = _product_integral(ga, gb, gc, 0.0, 0.0, 1.0, p)
+            for a in range(n):
+                Pq[e + 1, a] = (Pq[e, a] + slopes[i, e, 0, a] * F0 + slopes[i, e, 1, a] * F1
+                                + slopes[i, e, 2, a] * F2)
+            Ps[e + 1, 0] = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)
+            Ps[e + 1, 1] = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)
+            Ps[e + 1, 2] = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)
     sum_wu = 0.0
     sum_wxs = 0.0
     m22 = 0.0
@@ -486,27 +617,23 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     sg2 = 0.0
     h2 = 0.0
     om2 = omega * omega
-    Sq = _w1(data[13], data[14], 15)
     for k in range(Kp):
         w = W[i, k]
+        e = interval[i, k]
+        p = t_powers[i, k]
+        ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3], coef[e, 4],
+                                  coef[e, 5])
+        F0 = _product_integral(ga, gb, gc, 1.0, 0.0, 0.0, p)   # S_k q = V_e [1, F0, F1, F2]
+        F1 = _product_integral(ga, gb, gc, 0.0, 1.0, 0.0, p)
+        F2 = _product_integral(ga, gb, gc, 0.0, 0.0, 1.0, p)
+        sq = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)      # q^T S_k q
+        sdot = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)    # q_dot^T S_k q
+        sqd = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)     # q_dot^T S_k q_dot
         u = 0.0
         ud = 0.0
         for a in range(n):
             u += Phi[i, k, a] * q[off + a]
             ud += Phi[i, k, a] * qd[off + a]
-        sq = 0.0
-        sdot = 0.0
-        sqd = 0.0
-        for a in range(n):
-            acc = 0.0
-            accd = 0.0
-            for b in range(n):
-                acc += S[i, k, a, b] * q[off + b]
-                accd += S[i, k, a, b] * qd[off + b]
-            Sq[a] = acc
-            sq += q[off + a] * acc
-            sdot += acc * qd[off + a]
-            sqd += qd[off + a] * accd
         xs = X[i, k] - 0.5 * sq
         g1 = -om2 * xs - 2.0 * omega * ud - sqd
         g2 = -om2 * u - 2.0 * omega * sdot
@@ -519,11 +646,30 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
         sg2 += wg2
         h2 += wg2 * xs - wg1 * u
         for a in range(n):
-            Mi[2, 3 + a] += wxs * Phi[i, k, a] + wu * Sq[a]
-            hi[3 + a] += wg2 * Phi[i, k, a] - wg1 * Sq[a]
-            Mi[0, 3 + a] -= w * Sq[a]          # first row of int m B, rotated by the caller
-            for b in range(n):
-                Mi[3 + a, 3 + b] += w * Sq[a] * Sq[b]
+            Mi[2, 3 + a] += wxs * Phi[i, k, a]
+            hi[3 + a] += wg2 * Phi[i, k, a]
+        # The S_k q parts: Mi[2, 3:] += wu S_k q, hi[3:] -= wg1 S_k q, Mi[0, 3:] -= w S_k q
+        # (first row of int m B, rotated by the caller), M_qq += w (S_k q)(S_k q)^T.
+        # With y = [1, F0, F1, F2]: Z[e] += [wu, -wg1, -w] y^T, G[e] += w y y^T.
+        _add_point(Z[e], G[e], 0, 1.0, wu, wg1, w, F0, F1, F2)
+        _add_point(Z[e], G[e], 1, F0, wu, wg1, w, F0, F1, F2)
+        _add_point(Z[e], G[e], 2, F1, wu, wg1, w, F0, F1, F2)
+        _add_point(Z[e], G[e], 3, F2, wu, wg1, w, F0, F1, F2)
+    for e in range(E):                         # V_e = [S(x_e) q, alpha_e, beta_e, gamma_e]
+        for a in range(n):
+            v0, v1, v2, v3 = Pq[e, a], slopes[i, e, 0, a], slopes[i, e, 1, a], slopes[i, e, 2, a]
+            Mi[2, 3 + a] += Z[e, 0, 0] * v0 + Z[e, 0, 1] * v1 + Z[e, 0, 2] * v2 + Z[e, 0, 3] * v3
+            hi[3 + a] += Z[e, 1, 0] * v0 + Z[e, 1, 1] * v1 + Z[e, 1, 2] * v2 + Z[e, 1, 3] * v3
+            Mi[0, 3 + a] += Z[e, 2, 0] * v0 + Z[e, 2, 1] * v1 + Z[e, 2, 2] * v2 + Z[e, 2, 3] * v3
+            for m in range(4):
+                U[a, m] = v0 * G[e, 0, m] + v1 * G[e, 1, m] + v2 * G[e, 2, m] + v3 * G[e, 3, m]
+        for a in range(n):
+            for b in range(a, n):
+                acc = (U[a, 0] * Pq[e, b] + U[a, 1] * slopes[i, e, 0, b]
+                       + U[a, 2] * slopes[i, e, 1, b] + U[a, 3] * slopes[i, e, 2, b])
+                Mi[3 + a, 3 + b] += acc
+                if b != a:
+                    Mi[3 + b, 3 + a] += acc
     return sum_wu, sum_wxs, m22, sg1, sg2, h2
 
 

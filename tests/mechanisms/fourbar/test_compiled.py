@@ -144,3 +144,17 @@ def test_shortening_polynomials_reproduce_the_plain_matrices(profile):
     wrong = dataclasses.replace(quad, S=quad.S * (1.0 + 1e-6))
     with pytest.raises(ModelError, match="is not the spline's integral"):
         _shortening_polynomials(beam, wrong)
+
+
+def test_a_model_without_shortening_compiles_no_quadrature():
+    """The shortening quadrature is chosen by the type of the model data, like the solve:
+    reference, the LLVM IR that Numba keeps for ``accelerations`` of each kind."""
+    calls = {}
+    for chord in (False, True):
+        fast = compile_model(FourBarModel(table_7_1(chord_shortening=chord)))
+        assert (fast.data[5] is None) is not chord
+        vector = np.zeros(fast.num_dof)
+        signature = tuple(numba.typeof(a) for a in (vector, vector, 0.1, fast.data, vector))
+        accelerations.compile(signature)
+        calls[chord] = "_link_quadrature" in accelerations.overloads[signature].library.get_llvm_str()
+    assert calls == {False: False, True: True}

@@ -56,8 +56,9 @@ that type inference does not first compile a callee for ``Literal[int](1)`` and 
 their code is then copied into every call site. The dense Cholesky or the Woodbury solve is
 chosen by type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no
 Woodbury code, and the cold NOC-LQG command executes 9.8 % fewer instructions (cachegrind,
-62.82 -> 56.65 G). The price: a process that uses both kinds compiles the kernels twice,
-once for each type of ``data``.
+62.82 -> 56.65 G). So is the shortening quadrature (``data[5]`` is None when no flexible
+link shortens, as in the preset): 48.38 -> 46.32 G. The price: a process that uses both
+kinds compiles the kernels twice, once for each type of ``data``.
 
 Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
 close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
@@ -162,7 +163,8 @@ def _workspace(r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]
               (r, k), (r, k), (r,), (r,), (r,), (k, k), (k, 1),
               (r,), (r, 10), (5, 5), (0, 0), (r, r), (r,), (r,), (r,),
               (ne,), (ne, ne), (ne,), (ne,),
-              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4)]
+              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4),
+              (4,)]
     meta = np.zeros((len(shapes), 4), dtype=np.int64)
     offset = 0
     for j, shape in enumerate(shapes):
@@ -253,7 +255,8 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     sum w x^2 (3)]``; per-link arrays padded to the largest link (``quad_x (3, K)``,
     ``quad_w (3, K)``, ``Phi (3, K, nq)``, the shortening polynomials (``slopes (3, E, 3,
     nq)``, ``t_powers (3, K, 5)``, ``h_powers (3, E, 5)``, ``interval (3, K)``;
-    :func:`_shortening_polynomials`), ``Gamma (3, nq, nq)``,
+    :func:`_shortening_polynomials`; None when no flexible link shortens), ``Gamma (3, nq,
+    nq)``,
     ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
     ``tip (3, nq)`` of the link ends); the inverse of the constant ``G`` of the Woodbury solve
     (``(r, r)``; None in a dense model, whose kernels are then compiled without the Woodbury
@@ -331,8 +334,11 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     x_Phi = np.zeros((3, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    data = (ints, floats, quad_x, quad_w, Phi, (slopes, t_powers, h_powers, interval), Gamma,
-            int_Phi, Omega, Lambda, Ups, tip, Ginv, *_workspace(r, nq_max, E_max), x_Phi)
+    # None when no link shortens: its kernels are then compiled without the quadrature.
+    shortening = (None if all(poly is None for poly in polynomials)
+                  else (slopes, t_powers, h_powers, interval))
+    data = (ints, floats, quad_x, quad_w, Phi, shortening, Gamma, int_Phi, Omega, Lambda, Ups,
+            tip, Ginv, *_workspace(r, nq_max, E_max), x_Phi)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -506,12 +512,8 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         hi[a] = 0.0
         for b in range(nz):
             Mi[a, b] = 0.0
-    if ints[8 + i] == 1:
-        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
-                                                              Mi, hi)
-    else:
-        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_moments(i, n, omega, q, qd, off, data,
-                                                           Mi, hi)
+    sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_sums(data[5], i, n, omega, q, qd, off, data,
+                                                    Mi, hi)
     Mi[0, 0] = mass
     Mi[1, 1] = mass
     Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
@@ -541,6 +543,31 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         hi[3 + a] += acc
 
 
+def _link_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
+    """:func:`_link_quadrature` for a link that shortens, else :func:`_link_moments`; chosen
+    when the kernel is typed if no link shortens (``data[5]``, the shortening polynomials, is
+    then None and the code has no quadrature in it; module notes, "Compile time")."""
+    raise NotImplementedError("only callable from compiled code")
+
+
+def _moments_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
+    return _link_moments(i, n, omega, q, qd, off, data, Mi, hi)
+
+
+def _shortening_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
+    ints = data[0]
+    if ints[8 + i] == 1 and ints[12 + i] > 0:
+        return _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi)
+    return _link_moments(i, n, omega, q, qd, off, data, Mi, hi)
+
+
+@overload(_link_sums, inline="always", jit_options=OVERLOAD_OPTIONS)
+def _link_sums_overload(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
+    if isinstance(polynomials, types.NoneType):
+        return _moments_sums
+    return _shortening_sums
+
+
 @kernel(no_cpython_wrapper=True)
 def _product_integral(a, b, c, d, e, f, p):
     """``int_0^t (a + b s + c s^2)(d + e s + f s^2) ds`` from ``p = [t, t^2, .., t^5]``."""
@@ -549,15 +576,12 @@ def _product_integral(a, b, c, d, e, f, p):
 
 
 @kernel(no_cpython_wrapper=True)
-def _add_point(Z, G, j, yj, wu, wg1, w, y1, y2, y3):
-    """Column ``j`` of one point's ``[wu, -wg1, -w] y^T`` and ``w y y^T`` (``y_j = yj``)."""
-    Z[0, j] += wu * yj
-    Z[1, j] -= wg1 * yj
-    Z[2, j] -= w * yj
-    G[j, 0] += w * yj
-    G[j, 1] += w * yj * y1
-    G[j, 2] += w * yj * y2
-    G[j, 3] += w * yj * y3
+def _primitives(a, b, c, p, y):
+    """``y = [1, F0, F1, F2]`` with ``F_j = int_0^t s^j (a + b s + c s^2) ds``."""
+    y[0] = 1.0
+    y[1] = a * p[0] + b * p[1] / 2.0 + c * p[2] / 3.0
+    y[2] = a * p[1] / 2.0 + b * p[2] / 3.0 + c * p[3] / 4.0
+    y[3] = a * p[2] / 3.0 + b * p[3] / 4.0 + c * p[4] / 5.0
 
 
 @kernel(no_cpython_wrapper=True)
@@ -576,7 +600,7 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     Kp, E = ints[5 + i], ints[12 + i]
     ws, meta = data[13], data[14]
     coef, Pq, Ps = _w2(ws, meta, 35), _w2(ws, meta, 36), _w2(ws, meta, 37)
-    G, Z, U = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40)
+    G, Z, U, y = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40), _w1(ws, meta, 41)
     # Each interval: g = Phi' q = a + b t + c t^2 and gd = Phi' q_dot (coef), the prefixes
     # S(x_e) q (Pq) and q^T S(x_e) q, q_dot^T S(x_e) q, q_dot^T S(x_e) q_dot (Ps).
     for a in range(n):
@@ -601,12 +625,10 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
             ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3],
                                       coef[e, 4], coef[e, 5])
             p = h_powers[i, e]
-            F0 = _product_integral(ga, gb, gc, 1.0, 0.0, 0.0, p)
-            F1 = _product_integral(ga, gb, gc, 0.0, 1.0, 0.0, p)
-            F2 = _product_integral(ga, gb, gc, 0.0, 0.0, 1.0, p)
+            _primitives(ga, gb, gc, p, y)
             for a in range(n):
-                Pq[e + 1, a] = (Pq[e, a] + slopes[i, e, 0, a] * F0 + slopes[i, e, 1, a] * F1
-                                + slopes[i, e, 2, a] * F2)
+                Pq[e + 1, a] = (Pq[e, a] + slopes[i, e, 0, a] * y[1] + slopes[i, e, 1, a] * y[2]
+                                + slopes[i, e, 2, a] * y[3])
             Ps[e + 1, 0] = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)
             Ps[e + 1, 1] = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)
             Ps[e + 1, 2] = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)
@@ -623,9 +645,7 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
         p = t_powers[i, k]
         ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3], coef[e, 4],
                                   coef[e, 5])
-        F0 = _product_integral(ga, gb, gc, 1.0, 0.0, 0.0, p)   # S_k q = V_e [1, F0, F1, F2]
-        F1 = _product_integral(ga, gb, gc, 0.0, 1.0, 0.0, p)
-        F2 = _product_integral(ga, gb, gc, 0.0, 0.0, 1.0, p)
+        _primitives(ga, gb, gc, p, y)                          # S_k q = V_e y
         sq = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)      # q^T S_k q
         sdot = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)    # q_dot^T S_k q
         sqd = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)     # q_dot^T S_k q_dot
@@ -650,11 +670,12 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
             hi[3 + a] += wg2 * Phi[i, k, a]
         # The S_k q parts: Mi[2, 3:] += wu S_k q, hi[3:] -= wg1 S_k q, Mi[0, 3:] -= w S_k q
         # (first row of int m B, rotated by the caller), M_qq += w (S_k q)(S_k q)^T.
-        # With y = [1, F0, F1, F2]: Z[e] += [wu, -wg1, -w] y^T, G[e] += w y y^T.
-        _add_point(Z[e], G[e], 0, 1.0, wu, wg1, w, F0, F1, F2)
-        _add_point(Z[e], G[e], 1, F0, wu, wg1, w, F0, F1, F2)
-        _add_point(Z[e], G[e], 2, F1, wu, wg1, w, F0, F1, F2)
-        _add_point(Z[e], G[e], 3, F2, wu, wg1, w, F0, F1, F2)
+        for j in range(4):
+            Z[e, 0, j] += wu * y[j]
+            Z[e, 1, j] -= wg1 * y[j]
+            Z[e, 2, j] -= w * y[j]
+            for m in range(4):
+                G[e, j, m] += w * y[j] * y[m]
     for e in range(E):                         # V_e = [S(x_e) q, alpha_e, beta_e, gamma_e]
         for a in range(n):
             v0, v1, v2, v3 = Pq[e, a], slopes[i, e, 0, a], slopes[i, e, 1, a], slopes[i, e, 2, a]

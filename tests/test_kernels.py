@@ -154,6 +154,43 @@ def test_a_flexmech_callee_is_optimized_by_its_caller_only():
     assert middle(1.0) == 6.0                     # still callable from Python
 
 
+def _remainder_loops(dispatcher) -> int:
+    """Blocks of the remainder loops LLVM's runtime unrolling leaves (``*.epil*``, ``*.prol*``)."""
+    (ir,) = dispatcher.inspect_llvm().values()
+    return len(re.findall(r"^[\w.]*(?:epil|prol)[\w.]*:", ir, flags=re.MULTILINE))
+
+
+def _forward_substitution(A, b, n, out):
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= A[i, k] * out[k]
+        out[i] = acc / A[i, i]
+    return 0
+
+
+@pytest.mark.skipif(numba.config.OPT == 0, reason="LLVM does not unroll at level 0")
+def test_flexmech_modules_are_optimized_without_runtime_unrolling(monkeypatch):
+    """Module notes, "No runtime unrolling". Reference: the LLVM IR Numba keeps (the remainder
+    loops of runtime unrolling are named ``*.epil*`` / ``*.prol*`` by LLVM), and the LLVM options
+    set around the compile, which end with runtime unrolling allowed again."""
+    _skip_unless_installed()
+    import flexmech._kernels as kernels_module
+
+    options = []
+    real = kernels_module.ll.set_option
+    monkeypatch.setattr(kernels_module.ll, "set_option",
+                        lambda name, option: (options.append(option), real(name, option)))
+    args = (np.eye(4), np.ones(4), 4, np.empty(4))
+    own = _probe("probe_unrolled", "flexmech.probe", _forward_substitution)
+    assert own(*args) == 0 and _remainder_loops(own) == 0
+    assert options[-2:] == ["-unroll-runtime=false", "-unroll-runtime=true"]
+    assert options.count("-unroll-runtime=false") == options.count("-unroll-runtime=true")
+    options.clear()
+    user = _probe("probe_user_unrolled", "user_module", _forward_substitution)
+    assert user(*args) == 0 and options == []     # other code: LLVM's options untouched
+
+
 # Machine code on demand (module notes). Reference: the symbols Numba's execution engine has
 # machine code for, the kernel's own C wrapper called through ctypes, and plain Numba's results.
 def _skip_unless_installed():

@@ -38,6 +38,21 @@ are the same but for kernels compiled with ``fastmath`` reassociation (the contr
 ``_matvec_add``), whose last bits may depend on which caller compiled them first. Functions
 of other packages, and Numba's internal helpers, are optimized as Numba does.
 
+No runtime unrolling. LLVM's loop unroller also unrolls loops whose trip count is known only at
+run time, by 2-8 with a remainder loop behind (``*.epil``, ``*.prol``), when the CPU's cost
+model allows it (it does for the x86-64 CPUs Numba compiles for). flexmech's loops run over a
+link's 3-31 coordinates or a 3 x 3 block, where the remainder often does all the work, and the
+copies are machine code to emit. Without it (``-unroll-runtime=false``, set only while
+flexmech's own modules are optimized, :func:`_without_runtime_unrolling`; loops of constant
+trip count are still unrolled in full) the cold NOC-LQG ``flexmech simulate`` executes 5.7 %
+fewer instructions (cachegrind, 46.32 -> 43.70 G), and the code is faster: the closed loop of
+B1 over 10 s 19.0 against 22.2-22.7 ms (linear predictor, ETDRK4) and 30.2-30.8 against
+36.2-37.5 ms (ETDRK4 predictor), the RK4 predictor's step 46-57 against 58-65 us, the
+right-hand side from 3 to 33 nodes equal or faster (``bench/README.md``, sixth session).
+LLVM's options are global to the process and cannot be unset, so after flexmech's modules
+runtime unrolling is allowed again (``-unroll-runtime=true``): on those x86-64 CPUs, LLVM's
+default.
+
 Machine code on demand. Numba also emits machine code for every library it finalizes, and
 writes that object code to its disk cache, although a kernel compiled without a CPython
 wrapper can only run inside a caller that links its IR (and emits it again, as part of its
@@ -93,6 +108,7 @@ views (~0.5 us of the second session's 3.3 us step); the view built in place cos
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import weakref
 
@@ -209,22 +225,45 @@ def _set_deferred_envs(codegen) -> None:
         JITCPUCodegen.set_env(codegen, name, _DEFERRED_ENVS.pop(name))
 
 
+@contextlib.contextmanager
+def _without_runtime_unrolling():
+    """LLVM's loop unroller without runtime trip counts while flexmech's own modules are
+    optimized (module notes, "No runtime unrolling"). LLVM's options are global to the
+    process and cannot be unset, so afterwards runtime unrolling is allowed again, which is
+    the default of LLVM's x86-64 cost model for the CPUs Numba compiles for."""
+    ll.set_option("", "-unroll-runtime=false")
+    try:
+        yield
+    finally:
+        ll.set_option("", "-unroll-runtime=true")
+
+
 class _LinkedOnceLibrary(JITCodeLibrary):
     """Numba's code library, except that the module passes are skipped for a flexmech kernel
-    that calls other flexmech kernels and is compiled as a callee, and that a flexmech
-    kernel without a CPython wrapper gets machine code only when something asks for it
-    (module notes, "One optimization per entry point", "Machine code on demand")."""
+    that calls other flexmech kernels and is compiled as a callee, that flexmech's own
+    modules are optimized without runtime unrolling, and that a flexmech kernel without a
+    CPython wrapper gets machine code only when something asks for it (module notes, "One
+    optimization per entry point", "No runtime unrolling", "Machine code on demand")."""
 
     #: Finalized without machine code (:func:`_deferrable`).
     _deferred = False
+
+    def _optimize_functions(self, ll_module) -> None:
+        if not _COMPILES.flexmech(self.name):
+            return super()._optimize_functions(ll_module)
+        with _without_runtime_unrolling():
+            super()._optimize_functions(ll_module)
 
     def _optimize_final_module(self) -> None:
         own = _COMPILES.flexmech(self.name)
         if own:
             _FLEXMECH_LIBRARIES.add(self)
-        if not (own and _COMPILES.nested
-                and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
+        if not own:
             super()._optimize_final_module()
+        elif not (_COMPILES.nested
+                  and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
+            with _without_runtime_unrolling():
+                super()._optimize_final_module()
 
     def _finalize_final_module(self) -> None:
         if not _deferrable(self._final_module):
@@ -308,7 +347,8 @@ def _optimize_callees_once() -> bool:
         return True
     if (_NUMBA_VERSION not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
             or codegen._library_class is not JITCodeLibrary
-            or not {"_optimize_final_module", "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()
+            or not {"_optimize_functions", "_optimize_final_module",
+                    "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()
             or "get_call_type" in vars(types.Function)):
         return False
     event.register("numba:compile", _COMPILES)

@@ -210,10 +210,16 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     return noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next)
 
 
-@kernel(inline="always")
+@kernel(no_cpython_wrapper=True)
 def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
     receives the predicted estimate.
+
+    A kernel of its own, not inlined into the compiled loop at Numba IR level: inlined, its
+    IR was copied and typed again in the loop, and the cold NOC-LQG ``flexmech simulate``
+    executed 7 % more instructions (cachegrind, 43.70 against 40.81 G). Called, the B1 loop
+    over 10 s is 1-3 % slower (19.2-19.6 against 18.9-19.2 ms with the linear predictor);
+    the step in B4's compiled loop 0.57-0.68 against 0.81-0.83 us.
 
     Parameters
     ----------

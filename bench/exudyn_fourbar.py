@@ -54,7 +54,7 @@ import math
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -332,12 +332,16 @@ def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: flo
 
 
 def warm_up_compiled(fourbar: FourBar, crank: CrankTrajectory) -> float:
-    """Compile (or load from the Numba cache) the compiled prescribed-crank kernels: one short
-    run, whose wall time is returned. The kernels' types do not depend on the node count."""
+    """Compile (or load from the Numba cache) the compiled prescribed-crank kernels: short
+    runs, whose wall time is returned. The kernels' types do not depend on the node count, but
+    on whether a link shortens (``compile_model``): both variants are compiled."""
     start = time.perf_counter()
-    for integrator in ("dopri5", "etdrk4"):
-        simulate(FourBarModel(fourbar), drive="prescribed", duration=1e-3, crank=crank,
-                 output_times=np.array([0.0, 1e-3]), backend="compiled", integrator=integrator)
+    for chord in (False, True):
+        model = FourBarModel(replace(fourbar, chord_shortening=chord))
+        for integrator in ("dopri5", "etdrk4"):
+            simulate(model, drive="prescribed", duration=1e-3, crank=crank,
+                     output_times=np.array([0.0, 1e-3]), backend="compiled",
+                     integrator=integrator)
     return time.perf_counter() - start
 
 

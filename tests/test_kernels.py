@@ -170,25 +170,33 @@ def _forward_substitution(A, b, n, out):
 
 
 @pytest.mark.skipif(numba.config.OPT == 0, reason="LLVM does not unroll at level 0")
-def test_flexmech_modules_are_optimized_without_runtime_unrolling(monkeypatch):
-    """Module notes, "No runtime unrolling". Reference: the LLVM IR Numba keeps (the remainder
-    loops of runtime unrolling are named ``*.epil*`` / ``*.prol*`` by LLVM), and the LLVM options
-    set around the compile, which end with runtime unrolling allowed again."""
+def test_flexmech_loops_are_not_unrolled_by_runtime_trip_counts():
+    """Module notes, "No runtime unrolling". Reference: the LLVM IR Numba keeps, where LLVM
+    names the remainder loops of runtime unrolling ``*.epil*`` / ``*.prol*``: none in
+    flexmech's function, and the same function of another package keeps its marks-free IR."""
     _skip_unless_installed()
-    import flexmech._kernels as kernels_module
-
-    options = []
-    real = kernels_module.ll.set_option
-    monkeypatch.setattr(kernels_module.ll, "set_option",
-                        lambda name, option: (options.append(option), real(name, option)))
     args = (np.eye(4), np.ones(4), 4, np.empty(4))
-    own = _probe("probe_unrolled", "flexmech.probe", _forward_substitution)
-    assert own(*args) == 0 and _remainder_loops(own) == 0
-    assert options[-2:] == ["-unroll-runtime=false", "-unroll-runtime=true"]
-    assert options.count("-unroll-runtime=false") == options.count("-unroll-runtime=true")
-    options.clear()
-    user = _probe("probe_user_unrolled", "user_module", _forward_substitution)
-    assert user(*args) == 0 and options == []     # other code: LLVM's options untouched
+    own, user = (_probe(name, module, types_module.FunctionType(
+        _forward_substitution.__code__, globals())) for name, module in (
+            ("probe_unrolled", "flexmech.probe"), ("probe_user_unrolled", "user_module")))
+    assert own(*args) == 0 and user(*args) == 0
+    assert _remainder_loops(own) == 0
+    ((own_ir,), (user_ir,)) = (d.inspect_llvm().values() for d in (own, user))
+    assert "llvm.loop.unroll.runtime.disable" in own_ir
+    assert "llvm.loop.unroll.runtime.disable" not in user_ir
+
+
+def test_backward_branches_are_marked_and_nothing_else():
+    from flexmech._kernels import _without_runtime_unrolling
+
+    ir = "\n".join(['define void @f() {', 'entry:', '  br label %"B0"', 'B0:',
+                    '  br i1 %".1", label %"B2", label %"B0", !prof !0', 'B2:',
+                    '  br label %"B4"', 'B4:', '  ret void', '}', '!0 = !{}'])
+    marked = _without_runtime_unrolling(ir).splitlines()
+    assert marked[4] == '  br i1 %".1", label %"B2", label %"B0", !prof !0, !llvm.loop !1048577'
+    assert [line for line in marked if "llvm.loop !" in line] == [marked[4]]
+    assert marked[-2:] == ['!1048576 = !{!"llvm.loop.unroll.runtime.disable"}',
+                           '!1048577 = distinct !{!1048577, !1048576}']
 
 
 # Machine code on demand (module notes). Reference: the symbols Numba's execution engine has

@@ -40,18 +40,20 @@ of other packages, and Numba's internal helpers, are optimized as Numba does.
 
 No runtime unrolling. LLVM's loop unroller also unrolls loops whose trip count is known only at
 run time, by 2-8 with a remainder loop behind (``*.epil``, ``*.prol``), when the CPU's cost
-model allows it (it does for the x86-64 CPUs Numba compiles for). flexmech's loops run over a
-link's 3-31 coordinates or a 3 x 3 block, where the remainder often does all the work, and the
-copies are machine code to emit. Without it (``-unroll-runtime=false``, set only while
-flexmech's own modules are optimized, :func:`_without_runtime_unrolling`; loops of constant
-trip count are still unrolled in full) the cold NOC-LQG ``flexmech simulate`` executes 5.7 %
-fewer instructions (cachegrind, 46.32 -> 43.70 G), and the code is faster: the closed loop of
-B1 over 10 s 19.0 against 22.2-22.7 ms (linear predictor, ETDRK4) and 30.2-30.8 against
-36.2-37.5 ms (ETDRK4 predictor), the RK4 predictor's step 46-57 against 58-65 us, the
-right-hand side from 3 to 33 nodes equal or faster (``bench/README.md``, sixth session).
-LLVM's options are global to the process and cannot be unset, so after flexmech's modules
-runtime unrolling is allowed again (``-unroll-runtime=true``): on those x86-64 CPUs, LLVM's
-default.
+model allows it (it does on this machine's x86-64 CPU). flexmech's loops run over a link's
+3-31 coordinates or a 3 x 3 block, where the remainder often does all the work, and the
+copies are machine code to emit. So every loop of a flexmech function carries LLVM's
+``llvm.loop.unroll.runtime.disable`` (:func:`_without_runtime_unrolling` marks its backward
+branches in the IR text Numba parses; loops of constant trip count are still unrolled in
+full), wherever its code is linked; other code is optimized as LLVM decides. Measured with
+the process-wide option ``-unroll-runtime=false`` set around flexmech's modules, which the
+marks replaced after review (the option cannot be unset, and left runtime unrolling forced
+on for later code): the cold NOC-LQG ``flexmech simulate`` executed 5.7 % fewer instructions
+(cachegrind, 46.32 -> 43.70 G; the marks instead of the option +1.0 %), and the code is
+faster: the closed loop of B1 over 10 s 19.0 against 22.2-22.7 ms (linear predictor, ETDRK4)
+and 30.2-30.8 against 36.2-37.5 ms (ETDRK4 predictor), the RK4 predictor's step 46-57 against
+58-65 us, the right-hand side from 3 to 33 nodes equal or faster (``bench/README.md``, sixth
+session); with the marks, 19.0-19.3 and 30.7-31.7 ms.
 
 Machine code on demand. Numba also emits machine code for every library it finalizes, and
 writes that object code to its disk cache, although a kernel compiled without a CPython
@@ -108,8 +110,8 @@ views (~0.5 us of the second session's 3.3 us step); the view built in place cos
 
 from __future__ import annotations
 
-import contextlib
 import functools
+import re
 import weakref
 
 import llvmlite.binding as ll
@@ -225,45 +227,66 @@ def _set_deferred_envs(codegen) -> None:
         JITCPUCodegen.set_env(codegen, name, _DEFERRED_ENVS.pop(name))
 
 
-@contextlib.contextmanager
-def _without_runtime_unrolling():
-    """LLVM's loop unroller without runtime trip counts while flexmech's own modules are
-    optimized (module notes, "No runtime unrolling"). LLVM's options are global to the
-    process and cannot be unset, so afterwards runtime unrolling is allowed again, which is
-    the default of LLVM's x86-64 cost model for the CPUs Numba compiles for."""
-    ll.set_option("", "-unroll-runtime=false")
-    try:
-        yield
-    finally:
-        ll.set_option("", "-unroll-runtime=true")
+#: LLVM IR text: a block label at the start of a line, and the targets of a branch.
+_LABEL = re.compile(r'^"?([-\w$.]+)"?:')
+_TARGET = re.compile(r'label %"?([-\w$.]+)"?')
+#: First metadata number of the loop IDs added by :func:`_without_runtime_unrolling` (far above
+#: the few that Numba numbers itself).
+_LOOP_MD = 1 << 20
+
+
+def _without_runtime_unrolling(ir: str) -> str:
+    """The LLVM IR text ``ir`` with every backward branch (a branch to a block above it in its
+    function: Numba lays out a loop's body after its header) marked with a loop ID carrying
+    ``llvm.loop.unroll.runtime.disable`` (module notes, "No runtime unrolling"). LLVM ignores
+    the mark on a branch that is not a loop's latch."""
+    lines, loops = [], []
+    seen: set = set()
+    for line in ir.splitlines():
+        if line.startswith("define "):
+            seen = set()
+        label = _LABEL.match(line)
+        if label:
+            seen.add(label.group(1))
+        elif line.lstrip().startswith("br ") and any(t in seen for t in _TARGET.findall(line)):
+            loop = _LOOP_MD + 1 + len(loops)
+            line += f", !llvm.loop !{loop}"
+            loops.append(f"!{loop} = distinct !{{!{loop}, !{_LOOP_MD}}}")
+        lines.append(line)
+    if loops:
+        lines += [f'!{_LOOP_MD} = !{{!"llvm.loop.unroll.runtime.disable"}}', *loops]
+    return "\n".join(lines) + "\n"
 
 
 class _LinkedOnceLibrary(JITCodeLibrary):
-    """Numba's code library, except that the module passes are skipped for a flexmech kernel
-    that calls other flexmech kernels and is compiled as a callee, that flexmech's own
-    modules are optimized without runtime unrolling, and that a flexmech kernel without a
-    CPython wrapper gets machine code only when something asks for it (module notes, "One
-    optimization per entry point", "No runtime unrolling", "Machine code on demand")."""
+    """Numba's code library, except that the loops of flexmech's own functions are not
+    unrolled by run-time trip counts, that the module passes are skipped for a flexmech
+    kernel that calls other flexmech kernels and is compiled as a callee, and that a flexmech
+    kernel without a CPython wrapper gets machine code only when something asks for it
+    (module notes, "No runtime unrolling", "One optimization per entry point", "Machine code
+    on demand")."""
 
     #: Finalized without machine code (:func:`_deferrable`).
     _deferred = False
 
-    def _optimize_functions(self, ll_module) -> None:
+    def add_ir_module(self, ir_module) -> None:
         if not _COMPILES.flexmech(self.name):
-            return super()._optimize_functions(ll_module)
-        with _without_runtime_unrolling():
-            super()._optimize_functions(ll_module)
+            return super().add_ir_module(ir_module)
+        # Numba's add_ir_module, with the loops marked in the IR text it parses.
+        self._raise_if_finalized()
+        ll_module = ll.parse_assembly(
+            _without_runtime_unrolling(cgutils.normalize_ir_text(str(ir_module))))
+        ll_module.name = ir_module.name
+        ll_module.verify()
+        self.add_llvm_module(ll_module)
 
     def _optimize_final_module(self) -> None:
         own = _COMPILES.flexmech(self.name)
         if own:
             _FLEXMECH_LIBRARIES.add(self)
-        if not own:
+        if not (own and _COMPILES.nested
+                and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
             super()._optimize_final_module()
-        elif not (_COMPILES.nested
-                  and any(lib in _FLEXMECH_LIBRARIES for lib in self._linking_libraries)):
-            with _without_runtime_unrolling():
-                super()._optimize_final_module()
 
     def _finalize_final_module(self) -> None:
         if not _deferrable(self._final_module):
@@ -347,7 +370,7 @@ def _optimize_callees_once() -> bool:
         return True
     if (_NUMBA_VERSION not in _CHECKED_NUMBA or type(codegen) is not JITCPUCodegen
             or codegen._library_class is not JITCodeLibrary
-            or not {"_optimize_functions", "_optimize_final_module",
+            or not {"add_ir_module", "add_llvm_module", "_optimize_final_module",
                     "_finalize_final_module"} <= vars(CPUCodeLibrary).keys()
             or "get_call_type" in vars(types.Function)):
         return False

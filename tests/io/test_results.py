@@ -80,4 +80,9 @@ def test_netcdf_bad_variables_write_nothing(tmp_path):
         write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2)), "b": ("time", np.zeros(3))})
     with pytest.raises(ValueError, match="2-d values for dimensions"):
         write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros((2, 2)))})
+    with pytest.raises(ValueError, match="must be integer or floating point, got dtype bool"):
+        write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2, dtype=bool))})
+    with pytest.raises(ValueError, match="'label': must be a dimension coordinate"):
+        write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2))},
+                     {"label": ("time", np.arange(2))})
     assert list(tmp_path.iterdir()) == []

@@ -106,14 +106,22 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
     The file is what ``xarray.Dataset(variables, coords=coords, attrs=attrs).to_netcdf(path,
     engine="h5netcdf")`` writes (``tests/io/test_results.py`` compares the two): the same
     dimensions in the same order, the variables in xarray's order (data, then coordinates),
-    ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Written without
+    ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Values are
+    integer or floating-point arrays and every coordinate is a dimension coordinate (its one
+    dimension is its name), which is what flexmech writes; anything else is refused with a
+    ``ValueError`` before the file is opened. Written without
     importing xarray and pandas: their import was 0.34 s of a 1.5 s warm ``flexmech simulate``
     (issue 6, B6). Read it with ``xarray.open_dataset(path, engine="h5netcdf")``.
     """
     import h5netcdf
 
     entries = [(name, *_as_variable(name, spec)) for name, spec in variables.items()]
-    entries += [(name, *_as_variable(name, spec)) for name, spec in (coords or {}).items()]
+    for name, spec in (coords or {}).items():
+        entries.append((name, *_as_variable(name, spec)))
+        if entries[-1][1] != (name,):
+            raise ValueError(f"NetCDF coordinate {name!r}: must be a dimension coordinate, with "
+                             f"the one dimension ({name!r},), got {entries[-1][1]}; pass it "
+                             "as a variable instead")
     sizes: dict[str, int] = {}
     for name, dims, values, _ in entries:
         for dim, size in zip(dims, values.shape, strict=True):
@@ -140,4 +148,7 @@ def _as_variable(name: str, spec: tuple) -> tuple[tuple[str, ...], np.ndarray, M
     values = np.asarray(values)
     if values.ndim != len(dims):
         raise ValueError(f"NetCDF variable {name!r}: {values.ndim}-d values for dimensions {dims}")
+    if values.dtype.kind not in "iuf":
+        raise ValueError(f"NetCDF variable {name!r}: values must be integer or floating point, "
+                         f"got dtype {values.dtype}; convert them (e.g. bool to int8) first")
     return dims, values, (rest[0] if rest else {})

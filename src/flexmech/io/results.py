@@ -109,9 +109,9 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
     ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Values are
     integer or floating-point arrays and every coordinate is a dimension coordinate (its one
     dimension is its name), which is what flexmech writes; anything else is refused with a
-    ``ValueError`` before the file is opened. Written without
-    importing xarray and pandas: their import was 0.34 s of a 1.5 s warm ``flexmech simulate``
-    (issue 6, B6). Read it with ``xarray.open_dataset(path, engine="h5netcdf")``.
+    ``ValueError`` before the file is opened. Written without importing xarray and pandas:
+    their import was 0.34 s of a 1.5 s warm ``flexmech simulate`` (issue 6, B6). Read it with
+    ``xarray.open_dataset(path, engine="h5netcdf")``.
     """
     import h5netcdf
 

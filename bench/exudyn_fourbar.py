@@ -333,8 +333,10 @@ def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: flo
 
 def warm_up_compiled(fourbar: FourBar, crank: CrankTrajectory) -> float:
     """Compile (or load from the Numba cache) the compiled prescribed-crank kernels: short
-    runs, whose wall time is returned. The kernels' types do not depend on the node count, but
-    on whether a link shortens (``compile_model``): both variants are compiled."""
+    runs, whose wall time is returned. The kernels' types depend on whether a link shortens and
+    on whether the Woodbury solve is used (``compile_model``: from ``STRUCTURED_MIN_DOF`` = 40
+    coordinates, 22 nodes a link); both shortening variants are compiled here, dense, which
+    covers the default node counts (9, 17)."""
     start = time.perf_counter()
     for chord in (False, True):
         model = FourBarModel(replace(fourbar, chord_shortening=chord))

@@ -159,12 +159,11 @@ def _workspace(r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]
     and the reference counting per call low. One model's kernels must not run concurrently."""
     nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
     shapes = [(3,), (3, 2), (3, 2, 2), (2,), (3, 3, r), (2, 2), (3, 2), (3, nq_max),
-              (3, 3), (3, 2), (3, 2), (3, 3), (nz, nz), (nz,), (3, r), (nq_max,),
+              (3, 3), (3, 2), (3, 2), (3, 3), (nz, nz), (nz,), (3, r), (4,),
               (r, k), (r, k), (r,), (r,), (r,), (k, k), (k, 1),
               (r,), (r, 10), (5, 5), (0, 0), (r, r), (r,), (r,), (r,),
               (ne,), (ne, ne), (ne,), (ne,),
-              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4),
-              (4,)]
+              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4)]
     meta = np.zeros((len(shapes), 4), dtype=np.int64)
     offset = 0
     for j, shape in enumerate(shapes):
@@ -600,7 +599,7 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     Kp, E = ints[5 + i], ints[12 + i]
     ws, meta = data[13], data[14]
     coef, Pq, Ps = _w2(ws, meta, 35), _w2(ws, meta, 36), _w2(ws, meta, 37)
-    G, Z, U, y = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40), _w1(ws, meta, 41)
+    G, Z, U, y = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40), _w1(ws, meta, 15)
     # Each interval: g = Phi' q = a + b t + c t^2 and gd = Phi' q_dot (coef), the prefixes
     # S(x_e) q (Pq) and q^T S(x_e) q, q_dot^T S(x_e) q, q_dot^T S(x_e) q_dot (Ps).
     for a in range(n):

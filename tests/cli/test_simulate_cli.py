@@ -5,8 +5,12 @@ import json
 
 import numpy as np
 
+#: Short runs on the design model (the loop's machinery; truth plants: tests/simulation), too
+#: short for the tracking check (a start-up transient is not a lost loop).
+ON_DESIGN = ["--plant", "design", "--set", "simulation.tracking_limit=1e9",
+             "--set", "simulation.saturation_limit=1.0"]
 SMALL = ["--nodes", "3", "--duration", "0.4", "--set", "simulation.settling_time=0.2",
-         "--set", "controller.schedule_points=12"]
+         "--set", "controller.schedule_points=12", *ON_DESIGN]
 KEYS = {"rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_rocker_mid",
         "max_abs_torque_Nm", "realtime_factor", "settling_time_s"}
 
@@ -50,7 +54,7 @@ def test_slow_sampling_is_flagged_before_the_run(flexmech):
     # 5-node links at 200 Hz: the 130-143 Hz third modes exceed the 100 Hz Nyquist rate.
     result = flexmech("simulate", "--controller", "noc-lqg", "--duration", "0.05", "--set",
                       "simulation.settling_time=0.0", "--set", "controller.schedule_points=2",
-                      "--json")
+                      *ON_DESIGN, "--json")
     data = json.loads(result.stdout)
     assert data["sampling_too_slow"] is True
     assert any("slower than twice" in w for w in data["sampling_warnings"])

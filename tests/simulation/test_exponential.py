@@ -142,7 +142,8 @@ def _loop_config(integrator, substeps=1, extra=()):
         "coupler.nodes=3", "rocker.nodes=3", "simulation.duration=0.6",
         "simulation.settling_time=0.3", "simulation.rtol=1e-10", "simulation.atol=1e-13",
         f'simulation.integrator="{integrator}"', f"simulation.substeps={substeps}",
-        "controller.schedule_points=12", *extra])
+        "controller.schedule_points=12", 'simulation.plant="design"',
+        "simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0", *extra])
 
 
 @pytest.mark.parametrize("controller", ["noc-lqg", "pid"])

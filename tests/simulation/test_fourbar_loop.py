@@ -49,11 +49,16 @@ from flexmech.simulation.trajectories import (
     smooth_spin_up,
 )
 
+#: The loop's own machinery is tested on the design model as the plant (a consistency check; the
+#: truth plants are tested in test_truth_plant.py), integrated by the error-controlled DOPRI5.
+ON_DESIGN = ['simulation.plant="design"', 'simulation.integrator="dopri5"', "simulation.substeps=1"]
+#: Runs shorter than the start-up transient test the loop's structure, not its tracking.
+TRANSIENT = ["simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0"]
 SMALL = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
-         "simulation.duration=3.8", "simulation.settling_time=1.0"]
+         "simulation.duration=3.8", "simulation.settling_time=1.0"] + ON_DESIGN
 COMPILED = 'simulation.backend="compiled"'
 #: The preset (5-node links, midspan gauges, 200 Hz), one turn after the 1 s of the metric.
-PRESET = ["simulation.duration=3.8", "simulation.settling_time=1.0", COMPILED]
+PRESET = ["simulation.duration=3.8", "simulation.settling_time=1.0", COMPILED] + ON_DESIGN
 #: A Kalman filter whose torque-disturbance intensity matches the simulated plant (none).
 MATCHED_FILTER = ["controller.torque_noise=0.0"]
 #: Gauges at the quarter point (node 1) and the midspan (node 2) of coupler and rocker.
@@ -286,7 +291,7 @@ def test_too_slow_sampling_is_flagged_before_the_run():
 def test_divergence_names_time_and_quantity():
     with pytest.raises(SimulationError, match=r"at t = 0\.0\d+ s the curvature (coupler|rocker) u''_2 reached"):
         run_from_config(_config("simulation.divergence_curvature=1e-5",
-                                "simulation.duration=0.3", "simulation.settling_time=0.1"))
+                                "simulation.duration=0.3", "simulation.settling_time=0.1", *TRANSIENT))
     with pytest.raises(SimulationError, match="saturated at every one of the 20 samples"):
         run_from_config(_config("simulation.torque_limit=1e-4", "simulation.duration=0.1",
                                 "simulation.settling_time=0.0"), controller="pid")
@@ -316,7 +321,7 @@ def test_tachometer_and_gauge_errors():
     # Sensor model of flexmech.simulation.sensors: reading = (true + offset + noise)(1 + gain).
     config = _config('sensors.crank_rate="tachometer"', "sensors.gauge_offset=0.01",
                      "sensors.gauge_gain_error=0.05", "sensors.gauge_noise=1e-6",
-                     "simulation.duration=0.3", "simulation.settling_time=0.1")
+                     "simulation.duration=0.3", "simulation.settling_time=0.1", *TRANSIENT)
     result = run_from_config(config, controller="pid")
     assert result.channel_names == ("crank_angle", "crank_rate", "coupler_curvature@1",
                                     "rocker_curvature@1")
@@ -360,7 +365,7 @@ def test_compiled_backend_agrees_with_plain(controller):
     tight enough that an encoder count flipping between the runs (1.5 mrad quantum) would fail it,
     and such a flip needs the angle within ~1e-9 rad of a quantum boundary (probability ~1e-4 here).
     """
-    overrides = ("simulation.duration=0.6", "simulation.settling_time=0.2",
+    overrides = (*TRANSIENT, "simulation.duration=0.6", "simulation.settling_time=0.2",
                  "simulation.rtol=1e-9", "simulation.atol=1e-12",
                  "controller.schedule_points=12")
     plain = run_from_config(_config(*overrides, 'simulation.backend="plain"'), controller=controller)
@@ -378,6 +383,6 @@ def test_compiled_backend_keeps_the_divergence_check():
     """The curvature check of the plain plant, made at the end of each sample instead."""
     with pytest.raises(SimulationError, match=r"at t = 0\.0\d+ s the curvature (coupler|rocker) u''_2 reached"):
         run_from_config(_config("simulation.divergence_curvature=1e-5", 'simulation.backend="compiled"',
-                                "simulation.duration=0.3", "simulation.settling_time=0.1"))
+                                "simulation.duration=0.3", "simulation.settling_time=0.1", *TRANSIENT))
     with pytest.raises(ConfigError, match="simulation.backend"):
         run_from_config(_config('simulation.backend="gpu"'))

@@ -41,6 +41,7 @@ DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
 CONTROLLERS = ("noc-lqg", "pid")
 BACKENDS = ("plain", "compiled")
+PLANTS = ("flexmech", "design", "exudyn-ancf")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +64,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     loop.add_argument("--no-pid-filter", action="store_true",
                       help="drop the 4th-order Butterworth on the PID's measured rate "
                            "(controller.pid_filter, on by default)")
+    loop.add_argument("--plant", choices=PLANTS,
+                      help="the simulated plant (default simulation.plant = flexmech): flexmech = "
+                           "the [plant] truth model (17 nodes a link, chord shortening, 0.5 %% "
+                           "modal damping; --set plant.coupler.nodes=9 ...), design = the design "
+                           "model itself (a consistency check), exudyn-ancf = Exudyn's ANCF model "
+                           "of the same four-bar")
     loop.add_argument("--seed", type=int, help="sensor-noise seed")
     loop.add_argument("--predictor", choices=("rk4", "etdrk4"),
                       help="NOC-LQG nonlinear Kalman predictor's integrator over a sample "
@@ -107,6 +114,10 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
         out.append(f'simulation.reference="{args.reference}"')
     if args.backend:
         out.append(f'simulation.backend="{args.backend}"')
+        if args.backend == "plain" and not args.integrator:
+            out.append('simulation.integrator="dopri5"')     # plain: solve_ivp(method)
+    if args.plant:
+        out.append(f'simulation.plant="{args.plant}"')
     if args.integrator:
         out.append(f'simulation.integrator="{args.integrator}"')
     if args.substeps is not None:
@@ -124,6 +135,9 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
 def run(args: argparse.Namespace):
     if args.controller:
         return run_closed_loop(args)
+    if args.plant:
+        raise ConfigError(field_error("--plant", "applies to the closed loop (--controller)",
+                                      args.plant, "add --controller noc-lqg or pid"))
     backend = args.backend or "plain"
     integrator = args.integrator or "dopri5"
     if integrator == "etdrk4" and backend != "compiled":

@@ -29,6 +29,12 @@ SCHEMA_PRESETS = {
     "spinning-beam": "kane1987-spinup",
 }
 
+#: The sections of each model that its ``[plant]`` table mirrors field for field: the simulated
+#: plant of a closed-loop run is the design model with the overrides of ``[plant.<section>]``
+#: (``plant.coupler.nodes = 17``, ``plant.mechanism.chord_shortening = true``) and the relative
+#: parameter errors of ``[plant.error]`` (see :func:`plant_config`).
+PLANT_SECTIONS = {"fourbar": ("mechanism", "crank", "coupler", "rocker")}
+
 #: Fields that accept a second TOML type besides the preset's (leaf name -> extra types).
 ALTERNATIVE_TYPES: dict[str, tuple[type, ...]] = {
     "nodes": (list,),           # a count, or the node abscissae [m]
@@ -155,7 +161,7 @@ def load_config(*, preset: str | None = None, config: str | Path | None = None,
     if model is not None and kind != model:
         raise ConfigError(field_error("model", f"must be {model!r} for this command", kind,
                                       f"use a {model} preset, e.g. {SCHEMA_PRESETS.get(model)}"))
-    schema = _flatten(load_preset(SCHEMA_PRESETS[kind]))
+    schema = model_schema(kind)
     merged = copy.deepcopy(base)
     problems: list[str] = []
     changes = [(p, v) for p, v in _flatten(user).items() if p != "preset"]
@@ -180,20 +186,51 @@ def load_config(*, preset: str | None = None, config: str | Path | None = None,
     return merged
 
 
+def model_schema(kind: str) -> dict[str, Any]:
+    """Every field of a ``kind`` config (dotted path -> default), ``plant.*`` mirrors included."""
+    preset = load_preset(SCHEMA_PRESETS[kind])
+    schema = _flatten(preset)
+    for section in PLANT_SECTIONS.get(kind, ()):
+        for name, default in preset[section].items():
+            schema.setdefault(f"plant.{section}.{name}", default)
+    return schema
+
+
+def plant_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """The config of the simulated plant: ``config`` with its ``[plant]`` overrides applied.
+
+    Each ``plant.<section>.<field>`` replaces ``<section>.<field>``; then each relative error of
+    ``[plant.error]`` scales the matching field of every link: ``mass_per_length = 0.1`` is a
+    plant 10 % heavier than the design model, ``flexural_rigidity = -0.1`` 10 % softer,
+    ``joint_mass`` scales the proximal and distal joint masses. The result has no ``plant``
+    table; build the plant model from it as from any config.
+    """
+    plant = config.get("plant", {})
+    out = copy.deepcopy({key: value for key, value in config.items() if key != "plant"})
+    sections = PLANT_SECTIONS.get(config.get("model"), ())
+    for section in sections:
+        out[section].update(copy.deepcopy(plant.get(section, {})))
+    errors = plant.get("error", {})
+    bad = [field_error(f"plant.error.{name}", "must be > -1 (a relative error: -0.1 is 10 % less)",
+                       value) for name, value in errors.items() if not value > -1.0]
+    if bad:
+        raise ConfigError(bad)
+    links = [section for section in sections if section != "mechanism"]
+    for name, fields in (("mass_per_length", ("mass_per_length",)),
+                         ("flexural_rigidity", ("flexural_rigidity",)),
+                         ("joint_mass", ("proximal_mass", "distal_mass"))):
+        scale = 1.0 + errors.get(name, 0.0)
+        for link in links:
+            for field in fields:
+                out[link][field] = out[link][field] * scale
+    return out
+
+
 def dumps(config: Mapping[str, Any]) -> str:
-    """Serialize a (flat-valued) nested config dict back to TOML text."""
-    lines: list[str] = []
-    tables: list[tuple[str, Mapping[str, Any]]] = []
-    for key, value in config.items():
-        if isinstance(value, Mapping):
-            tables.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    for name, table in tables:
-        lines.append(f"\n[{name}]")
-        for key, value in table.items():
-            lines.append(f"{key} = {_toml_value(value)}")
-    return "\n".join(lines) + "\n"
+    """Serialize a nested config dict back to TOML text (tomli-w)."""
+    import tomli_w
+
+    return tomli_w.dumps(config)
 
 
 def _toml_value(value: Any) -> str:

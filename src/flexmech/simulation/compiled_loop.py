@@ -140,7 +140,9 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     Parameters
     ----------
     plant : CompiledFourBar
-        The simulated four-bar (may differ from the controller's design model).
+        The simulated four-bar. It may differ from the controller's design model, in its
+        parameters and in its number of nodes: the sensors read the plant's state (their rows
+        have the plant's ``2 r`` entries), the estimates have the design model's states.
     controller : CompiledNocLqg
         From :func:`flexmech.control.compiled_noc_lqg.compile_controller`; its
         ``sample_time`` must be ``sample_time``.
@@ -171,9 +173,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         problems.append(field_error("sample_time", "must be the controller's sample time",
                                     sample_time, f"design the controller at {sample_time:g} s"))
     n = 2 * plant.num_dof
-    if controller.controller.num_states != n:
-        problems.append(field_error("controller", f"must be designed for this plant's {n} states",
-                                    controller.controller.num_states))
+    n_design = controller.controller.num_states
     if len(sensors) != controller.controller.C.shape[0]:
         problems.append(field_error("sensors", "must be the channels the controller's Kalman "
                                     f"filter reads ({controller.controller.C.shape[0]})",
@@ -206,21 +206,21 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     table = (exponential.operator_table(plant, sample_time / substeps, operator_points)
              if integrator == "etdrk4" else None)
     x = np.array(x0, dtype=float)
-    xhat = np.array(controller.reset(x), dtype=float)
+    xhat = np.array(controller.reset(x), dtype=float)      # the design model's (n_design,)
     start = _time.perf_counter()
     # The reference rows' terms are the loop's first work (reference_rows_kernel).
     refs = controller.references(np.arange(steps) * sample_time, terms=False)
     states = np.empty((steps + 1, n))
     measurements = np.empty((steps, p))
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
-    estimates = np.empty((steps, n))
+    estimates = np.empty((steps, n_design))
     stats = np.zeros(4, dtype=np.int64)
     status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
                               controller.data, controller.plant.data, plant.data,
                               float(sample_time), float(input_limit),
                               float(rtol), float(atol), float(state_limit), float(elastic_limit),
                               states, measurements, inputs, estimates,
-                              np.zeros((8, n)), np.zeros((2, max(n, p))), stats,
+                              np.zeros((8, n)), np.zeros((2, max(n, n_design, p))), stats,
                               int(substeps), table,
                               exponential.scratch(n))
     wall = _time.perf_counter() - start
@@ -262,7 +262,8 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     n = x.size
     r = n // 2
     p = rows.shape[0]
-    y, xnext = scratch[0, :p], scratch[1, :n]
+    n_design = xhat.size                     # the design model's states: not the plant's
+    y, xnext = scratch[0, :p], scratch[1, :n_design]
     h = 0.0
     reference_rows_kernel(refs, ctrl, design)
     for a in range(n):
@@ -287,7 +288,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
         if held != u:
             stats[3] += 1
         inputs[k] = held
-        for a in range(n):
+        for a in range(n_design):
             estimates[k, a] = xhat[a]
             xhat[a] = xnext[a]
         status, h = exponential.advance(table, None, x, t, t + T, held, x[0], plant, rtol, atol,

@@ -32,7 +32,7 @@ import numpy as np
 from flexmech.control.digital import SamplingWarning, resonances
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
 from flexmech.control.pid import RATE_SOURCES, CrankPID, tune_crank_pid
-from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
+from flexmech.errors import ConfigError, ModelError, SimulationError, field_error, prefixed
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
@@ -55,8 +55,14 @@ CONTROLLERS = ("noc-lqg", "pid")
 PID_INERTIAS = ("min", "mean")
 BACKENDS = ("plain", "compiled")
 
-#: Start [s] of the window of the ``*_estimation_error_ratio`` metrics (issue 5: "after 1 s").
+#: Start [s] of the window of the ``*_estimation_error_ratio`` metrics ("after 1 s").
 ESTIMATION_WINDOW_START_S = 1.0
+
+#: A loop has lost tracking when, after the settling time, the speed error exceeds this multiple
+#: of the set speed (the crank stops or runs at twice the speed) ...
+TRACKING_LIMIT = 1.0
+#: ... or the torque is saturated, at more than this fraction of the samples.
+SATURATION_LIMIT = 0.05
 
 
 @dataclass(frozen=True)
@@ -126,6 +132,57 @@ def curvature_row(model: FourBarModel, link: str, node: int) -> np.ndarray:
     row = np.zeros(2 * model.num_dof)
     row[model.layout.elastic_in_phi(i)] = beam.nodal_curvature[node]
     return row
+
+
+def curvature_row_at(model: FourBarModel, link: str, x: float) -> np.ndarray:
+    """The row ``c`` with ``c @ x`` the curvature [1/m] at abscissa ``x`` [m] of a link.
+
+    The gauge of a design-model node read on a plant with other nodes: the spline's curvature
+    is linear between nodes (Sec. 2.4), so at a node of the plant this is the node's coordinate
+    and :func:`curvature_row` at the same place.
+    """
+    i = LINK_NAMES.index(link)
+    beam = model.fourbar.beams[i]
+    if beam is None:
+        raise ConfigError(field_error("sensors.gauge_links", "must name a link that is flexible "
+                                      "in the plant too", link, f"set plant.{link}.flexible = true"))
+    row = np.zeros(2 * model.num_dof)
+    row[model.layout.elastic_in_phi(i)] = beam.shape(float(x), 2)
+    return row
+
+
+def design_view(design: FourBarModel, plant: FourBarModel) -> np.ndarray:
+    """``P`` (r_d, r_p): the design model's coordinates read on the plant's ``phi``.
+
+    Row 0 is the crank angle; the others are the plant's curvatures at the abscissae of the
+    design model's curvature coordinates. For ``plant = design`` it is the identity, so that
+    estimation errors ``xhat - P x`` compare like with like on any plant.
+    """
+    rows = [np.eye(1, plant.num_dof)[0]]
+    for link, beam in zip(LINK_NAMES, design.fourbar.beams, strict=True):
+        if beam is not None:
+            rows += [curvature_row_at(plant, link, beam.x[k])[:plant.num_dof]
+                     for k in beam.coordinate_nodes]
+    return np.array(rows)
+
+
+def model_description(model: FourBarModel) -> dict[str, Any]:
+    """What a result file records of a four-bar model: per link its discretization and
+    parameters, and the kinematic options."""
+    fourbar = model.fourbar
+    links = {}
+    for name, beam in zip(LINK_NAMES, fourbar.beams, strict=True):
+        spec = getattr(fourbar, name)
+        entry = {"flexible": spec.flexible, "length_m": spec.length,
+                 "mass_per_length_kg_m": spec.mass_per_length,
+                 "proximal_mass_kg": spec.proximal_mass, "distal_mass_kg": spec.distal_mass}
+        if beam is not None:
+            entry.update(nodes=int(beam.num_nodes), flexural_rigidity_N_m2=spec.flexural_rigidity,
+                         damping_N_s=spec.damping)
+        links[name] = entry
+    return {"kind": "flexmech", "discretization": "spline", "links": links,
+            "crank_shortening": fourbar.crank_shortening,
+            "chord_shortening": fourbar.chord_shortening, "num_states": 2 * model.num_dof}
 
 
 @dataclass(frozen=True)
@@ -226,6 +283,7 @@ class FourBarLoopResult:
             cols[f"q{i}_dot"] = self.states[:, r + i]
             units[f"q{i}"], units[f"q{i}_dot"] = "1/m", "1/(m s)"
         if self.estimates is not None:
+            r = self.estimates.shape[1] // 2      # the design model's, not the plant's
             cols["theta2_est"] = self.estimates[:, 0]
             cols["theta2_dot_est"] = self.estimates[:, r]
             units["theta2_est"], units["theta2_dot_est"] = "rad", "rad/s"
@@ -266,7 +324,38 @@ def loop_metrics(time: np.ndarray, speed_error: np.ndarray, midspans: dict[str, 
     return out
 
 
+def tracking_failure(time: np.ndarray, speed_error: np.ndarray, torque: np.ndarray, *,
+                     settling_time: float, set_speed: float, torque_limit: float,
+                     tracking_limit: float = TRACKING_LIMIT,
+                     saturation_limit: float = SATURATION_LIMIT) -> str | None:
+    """Why a run that stayed bounded still failed, or None. After ``settling_time``, a loop has
+    lost tracking when at more than ``saturation_limit`` of the samples the speed error is
+    beyond ``tracking_limit * |set_speed|`` (the crank stopped, reversed or ran at twice the
+    speed), or the torque is saturated (a bang-bang loop is not tracking). Brief excursions,
+    such as the overshoot of a step from rest, are reported by the metrics, not failed."""
+    after = time >= settling_time
+    if not after.any():
+        return None
+    t, error = time[after], speed_error[after]
+    beyond = np.abs(error) > tracking_limit * abs(set_speed)
+    if np.mean(beyond) > saturation_limit:
+        k = int(np.argmax(beyond))
+        return (f"after t = {settling_time:g} s the crank speed error was beyond "
+                f"simulation.tracking_limit = {tracking_limit:g} x the set speed {set_speed:g} "
+                f"rad/s at {100 * np.mean(beyond):.1f} % of the samples (first at t = {t[k]:.4f} "
+                f"s: {error[k]:.3g} rad/s; more than {100 * saturation_limit:g} % is a loop that "
+                "has lost tracking)")
+    saturated = float(np.mean(np.abs(torque[after]) >= torque_limit * (1 - 1e-12)))
+    if saturated > saturation_limit:
+        return (f"after t = {settling_time:g} s the torque was saturated at "
+                f"{100 * saturated:.1f} % of the samples (limit simulation.torque_limit = "
+                f"{torque_limit:g} N m; more than {100 * saturation_limit:g} % is a loop that has "
+                "lost tracking)")
+    return None
+
+
 def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
+                     plant: FourBarModel | None = None,
                      controller: str = "noc-lqg", sensors: SensorSet | None = None,
                      sample_time: float = 0.005, duration: float = 5.0,
                      settling_time: float = 1.0, torque_limit: float = 5.0,
@@ -275,16 +364,24 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
                      max_curvature: float = 10.0, backend: str = "compiled",
                      integrator: str = "dopri5", substeps: int = 1,
-                     operator_points: int = OPERATOR_POINTS
+                     operator_points: int = OPERATOR_POINTS,
+                     tracking_limit: float = TRACKING_LIMIT,
+                     saturation_limit: float = SATURATION_LIMIT
                      ) -> FourBarLoopResult:
     """Run the four-bar under NOC-LQG or PID in the sampled-data loop of Sec. 7.2.
 
     Parameters
     ----------
     model : FourBarModel
-        The plant (and, for the NOC-LQG, the design model).
+        The design model: the NOC-LQG is designed on it, the PID tuned on its rigid
+        counterpart, the gauges placed at its nodes.
     reference : CrankSpeedReference
         Demanded crank motion.
+    plant : FourBarModel, optional
+        The simulated plant (default: ``model`` itself, a consistency check only). It may
+        have other nodes, parameters, damping and kinematic options; the gauges read its
+        curvature at the abscissae of the design model's gauge nodes
+        (:func:`curvature_row_at`), and the result holds its states.
     controller : {"noc-lqg", "pid"}
     sensors : SensorSet
     sample_time, duration, settling_time : float
@@ -324,13 +421,17 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         exponential ``"etdrk4"`` with ``substeps`` fixed steps a sample and its operators
         tabulated at ``operator_points`` crank angles; see
         :mod:`flexmech.simulation.exponential`). ``"etdrk4"`` needs ``backend="compiled"``.
+    tracking_limit, saturation_limit : float
+        A run that has lost tracking fails (:func:`tracking_failure`): after the settling
+        time, a speed error beyond ``tracking_limit`` times the set speed, or the torque
+        saturated, at more than a fraction ``saturation_limit`` of the samples.
 
     Raises
     ------
     ConfigError
         Bad option values (every problem at once).
     SimulationError
-        The run diverged; the message names the time and the quantity.
+        The run diverged or lost tracking; the message names the time and the quantity.
 
     Warns
     -----
@@ -351,7 +452,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     for name, value in (("simulation.sample_time", sample_time),
                         ("simulation.duration", duration),
                         ("simulation.torque_limit", torque_limit),
-                        ("simulation.max_curvature", max_curvature)):
+                        ("simulation.divergence_curvature", max_curvature),
+                        ("simulation.tracking_limit", tracking_limit),
+                        ("simulation.saturation_limit", saturation_limit)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             problems.append(field_error(name, "must be a positive number", value))
     if backend not in BACKENDS:
@@ -375,7 +478,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     sampling = check_loop_sampling(model, sample_time)
     if sampling.too_slow:
         warnings.warn(sampling.message, SamplingWarning, stacklevel=2)
-    r = model.num_dof
+    plant = plant or model
+    r_design = model.num_dof
+    r = plant.num_dof
     n = 2 * r
     gauges = sensors.gauges if sensors.gauges is not None else default_gauges(model)
     resolution = encoder_resolution(sensors.encoder_counts)
@@ -384,17 +489,19 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     rate_row = np.zeros(n)
     rate_row[r] = 1.0
     channels = [linear_sensor("crank_angle", angle_row, resolution=resolution)]
-    rows = [angle_row]
+    rows = [np.eye(1, 2 * r_design)[0]]         # the Kalman filter's C, on the design model
     stds = [resolution / math.sqrt(12.0)]     # uniform quantization error
     if sensors.crank_rate == "tachometer":
         channels.append(linear_sensor("crank_rate", rate_row,
                                       noise_std=sensors.tachometer_noise))
-        rows.append(rate_row)
+        rows.append(np.eye(1, 2 * r_design, r_design)[0])
         stds.append(max(sensors.tachometer_noise, 1e-6))
     for gauge in gauges:
         row = curvature_row(model, gauge.link, gauge.node)
-        channels.append(linear_sensor(gauge.name, row, noise_std=gauge.noise_std,
-                                      offset=gauge.offset, gain_error=gauge.gain_error))
+        where = model.fourbar.beams[LINK_NAMES.index(gauge.link)].x[gauge.node]
+        channels.append(linear_sensor(gauge.name, curvature_row_at(plant, gauge.link, where),
+                                      noise_std=gauge.noise_std, offset=gauge.offset,
+                                      gain_error=gauge.gain_error))
         rows.append(row)
         # A noiseless gauge still has rounding; keep the filter's V positive definite.
         stds.append(max(gauge.noise_std, 1e-6))
@@ -428,13 +535,13 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                        pid_ultimate_period_s=gains.ultimate.period, pid_inertia_kg_m2=inertia,
                        pid_filter_cutoff_hz=pid_filter_cutoff_hz)
 
-    names = coordinate_names(model)[1:r]
+    names = coordinate_names(plant)[1:r]
 
     def check(t: float, x: np.ndarray, u: np.ndarray) -> None:
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:
             raise SimulationError(f"at t = {t:.4f} s the state "
-                                  f"{_state_name(model, int(bad[0]))} is not finite")
+                                  f"{_state_name(plant, int(bad[0]))} is not finite")
         q = x[1:r]
         if q.size and np.max(np.abs(q)) > max_curvature:
             j = int(np.argmax(np.abs(q)))
@@ -447,7 +554,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         from flexmech.mechanisms.fourbar.compiled import compile_model
         from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
 
-        compiled_plant = compile_model(model)
+        compiled_plant = compile_model(plant)
         compiled = (etdrk4_advance(compiled_plant, sample_time, substeps=substeps,
                                    operator_points=operator_points)
                     if integrator == "etdrk4" else dopri5_advance(compiled_plant, rtol=rtol,
@@ -461,14 +568,14 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
             check(t1, x1, u)
             return x1, nfev
     else:
-        def plant(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
+        def plant_rhs(t: float, x: np.ndarray, u: np.ndarray, params: Any) -> np.ndarray:
             check(t, x, u)
             try:
-                return model.torque_dynamics(t, x, float(u[0]))
+                return plant.torque_dynamics(t, x, float(u[0]))
             except ModelError as exc:
                 raise SimulationError(f"at t = {t:.4f} s the loop cannot close: {exc}") from None
 
-        advance = scipy_advance(plant, None, method=method, rtol=rtol, atol=atol)
+        advance = scipy_advance(plant_rhs, None, method=method, rtol=rtol, atol=atol)
 
     x0 = np.zeros(n)
     x0[0] = initial_angle
@@ -494,10 +601,11 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         measured_rate = measurements[:, rate_channel]
     estimates = run.estimates if controller == "noc-lqg" else None
     curvatures = {}
-    flexible = [name for name, beam in zip(LINK_NAMES, model.fourbar.beams, strict=True) if beam is not None]
-    for name, values in zip(flexible, model.nodal_curvatures(states[:, :r]), strict=True):
+    flexible = [name for name, beam in zip(LINK_NAMES, plant.fourbar.beams, strict=True)
+                if beam is not None]
+    for name, values in zip(flexible, plant.nodal_curvatures(states[:, :r]), strict=True):
         curvatures[name] = values
-    mids = {name: midspan_node(model, name) for name in flexible}
+    mids = {name: midspan_node(plant, name) for name in flexible}
     speed_error = states[:, r] - ref[:, 1]
     metrics = loop_metrics(time, speed_error,
                            {name: curvatures[name][:, mids[name]] for name in flexible},
@@ -510,25 +618,40 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                    integrator=(integrator if backend == "compiled" else method),
                    substeps=int(substeps) if integrator == "etdrk4" else None,
                    sampling_too_slow=sampling.too_slow,
-                   highest_resonance_hz=sampling.highest_resonance_hz)
+                   highest_resonance_hz=sampling.highest_resonance_hz,
+                   plant=model_description(plant), design=model_description(model),
+                   plant_is_design=plant is model)
     if estimates is not None:
-        # The estimation metrics use issue 5's fixed window ("after 1 s"), not settling_time, so
-        # that runs with different settling times report comparable estimate errors.
+        # The estimation metrics use a fixed window ("after 1 s"), not settling_time, so that
+        # runs with different settling times report comparable estimate errors. The true
+        # state is read as the design model's coordinates (design_view: the identity when the
+        # plant is the design model).
         after = time >= ESTIMATION_WINDOW_START_S
-        err = estimates[after, r + 1:] - states[after, r + 1:]
+        view = design_view(model, plant)
+        true_q = states[after, :r] @ view[1:].T
+        true_v = states[after, r:] @ view[1:].T
+        est_q, est_v = estimates[after, 1:r_design], estimates[after, r_design + 1:]
         metrics["curvature_rate_estimation_error_ratio"] = (
-            _rms(err) / max(_rms(states[after, r + 1:]), 1e-300) if after.any() else math.nan)
+            _rms(est_v - true_v) / max(_rms(true_v), 1e-300) if after.any() else math.nan)
         for name in flexible:
-            row = curvature_row(model, name, mids[name])[:r]
-            true_rate = states[after, r:] @ row
-            est_rate = estimates[after, r:] @ row
+            if model.fourbar.beams[LINK_NAMES.index(name)] is None:
+                continue
+            where = plant.fourbar.beams[LINK_NAMES.index(name)].x[mids[name]]
+            true_rate = states[after, r:] @ curvature_row_at(plant, name, where)[:r]
+            est_rate = estimates[after, r_design:] @ \
+                curvature_row_at(model, name, where)[:r_design]
             metrics[f"{name}_mid_curvature_rate_estimation_error_ratio"] = (
                 _rms(est_rate - true_rate) / max(_rms(true_rate), 1e-300)
                 if after.any() else math.nan)
-        err_q = estimates[after, 1:r] - states[after, 1:r]
         metrics["curvature_estimation_error_ratio"] = (
-            _rms(err_q) / max(_rms(states[after, 1:r]), 1e-300) if after.any() else math.nan)
+            _rms(est_q - true_q) / max(_rms(true_q), 1e-300) if after.any() else math.nan)
     metrics.update(details)
+    failure = tracking_failure(time, speed_error, run.inputs[:, 0], settling_time=settling_time,
+                               set_speed=reference.speed, torque_limit=torque_limit,
+                               tracking_limit=tracking_limit,
+                               saturation_limit=saturation_limit)
+    if failure:
+        raise SimulationError(failure)
     return FourBarLoopResult(time=time, states=states, reference=ref,
                              measurements=measurements, channel_names=run.sensor_names,
                              measured_rate=measured_rate, estimates=estimates,
@@ -548,8 +671,9 @@ def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0:
     from flexmech.control.compiled_noc_lqg import compile_controller
     from flexmech.simulation.compiled_loop import STATE_LIMIT, simulate_noc_lqg_compiled
 
+    design = plant if plant.model is control.model else None     # shared when they are one
     try:
-        return simulate_noc_lqg_compiled(plant, x0, compile_controller(control, plant), channels,
+        return simulate_noc_lqg_compiled(plant, x0, compile_controller(control, design), channels,
                                          sample_time=sample_time, duration=duration,
                                          input_limit=torque_limit, rtol=rtol, atol=atol,
                                          seed=seed, state_limit=math.inf,
@@ -606,17 +730,43 @@ def reference_from_config(config: dict) -> CrankSpeedReference:
                                config["drive"]["initial_angle"])
 
 
+PLANTS = ("flexmech", "design", "exudyn-ancf")
+
+
+def plant_from_config(config: dict, design: FourBarModel) -> FourBarModel:
+    """The simulated plant of ``simulation.plant``: ``"flexmech"`` builds the ``[plant]`` truth
+    model (:func:`flexmech.io.config.plant_config`), ``"design"`` is ``design`` itself."""
+    from flexmech.io.config import plant_config
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    kind = config["simulation"]["plant"]
+    if kind not in PLANTS:
+        raise ConfigError(field_error("simulation.plant", f"must be one of {PLANTS}", kind))
+    if kind == "design":
+        return design
+    if kind == "exudyn-ancf":
+        raise ConfigError(field_error("simulation.plant", "must be \"flexmech\" or \"design\" "
+                                      "for a flexmech plant model", kind))
+    try:
+        return FourBarModel(from_config(plant_config(config)))
+    except ConfigError as error:
+        raise ConfigError(prefixed(error.problems, "plant")) from None
+
+
 def run_from_config(config: dict, *, controller: str | None = None,
                     model: FourBarModel | None = None) -> FourBarLoopResult:
     """:func:`run_fourbar_loop` with every option from a ``fourbar`` config
-    (``[drive]`` set speed and start, ``[simulation]``, ``[sensors]``, ``[controller]``)."""
+    (``[drive]`` set speed and start, ``[simulation]``, ``[sensors]``, ``[controller]``; the
+    mechanism sections give the design model, ``simulation.plant`` and ``[plant]`` the plant)."""
     from flexmech.mechanisms.fourbar.geometry import from_config
 
     model = model or FourBarModel(from_config(config))
+    plant = plant_from_config(config, model)
     sim = config["simulation"]
     ctl = config["controller"]
     return run_fourbar_loop(
-        model, reference_from_config(config), controller=controller or sim["controller"],
+        model, reference_from_config(config), plant=plant,
+        controller=controller or sim["controller"],
         sensors=sensors_from_config(model, config), sample_time=sim["sample_time"],
         duration=sim["duration"], settling_time=sim["settling_time"],
         torque_limit=sim["torque_limit"], noc_options=noc_options_from_config(config),
@@ -624,4 +774,6 @@ def run_from_config(config: dict, *, controller: str | None = None,
         pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
         seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
         max_curvature=sim["divergence_curvature"], backend=sim["backend"],
-        integrator=sim["integrator"], substeps=sim["substeps"], operator_points=sim["operator_points"])
+        integrator=sim["integrator"], substeps=sim["substeps"],
+        operator_points=sim["operator_points"], tracking_limit=sim["tracking_limit"],
+        saturation_limit=sim["saturation_limit"])

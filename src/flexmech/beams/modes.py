@@ -150,5 +150,16 @@ class NormalModeBeam:
 
     @cached_property
     def Lambda(self) -> np.ndarray:
-        """Damping ``int c Y'^T Y' dx`` from ``D = 1/2 int c u_xt^2`` (eq. 4.3)."""
-        return self.integrate(1, 1, self.properties.damping_at)
+        """Damping matrix of ``properties.damping_model`` in modal coordinates, (modes, modes).
+
+        * ``"slope-rate"``: ``int c Y'^T Y' dx`` from ``D = 1/2 int c u_xt^2`` (eq. 4.3), full
+          for clamped-free modes, diagonal for pinned-pinned ones;
+        * ``"kelvin-voigt"``: ``eta diag(omega_r^2)``;
+        * ``"modal"``: ``diag(2 zeta omega_r)`` (the modes are mass-normalized, ``Gamma = I``).
+        """
+        props = self.properties
+        if props.damping_model == "kelvin-voigt":
+            return props.kelvin_voigt_time * self.Omega
+        if props.damping_model == "modal":
+            return np.diag(2.0 * props.modal_damping_ratio * self.frequencies())
+        return self.integrate(1, 1, props.damping_at)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexmech.beams.damping import damping_problems
 from flexmech.errors import ConfigError, field_error, is_finite_number
 
 BOUNDARY_CONDITIONS = ("clamped-free", "pinned-pinned")
@@ -30,14 +31,31 @@ class BeamProperties:
     flexural_rigidity : float
         ``EI`` [N m^2].
     damping : float, optional
-        Structural damping coefficient ``c`` of the Rayleigh function
-        ``D = 1/2 int c u_xt^2 dx`` (eq. 4.3) [N s]. Zero by default.
+        Slope-rate damping coefficient ``c`` of the Rayleigh function
+        ``D = 1/2 int c u_xt^2 dx`` (eq. 4.3) [N s], >= 0; read when
+        ``damping_model == "slope-rate"``. Zero by default.
+    damping_model : {"slope-rate", "kelvin-voigt", "modal"}, optional
+        Which structural damping the discretizations build (:mod:`flexmech.beams.damping`).
+        ``"slope-rate"`` (the thesis' eq. 4.3) by default.
+    kelvin_voigt_time : float, optional
+        Kelvin-Voigt retardation time ``eta`` of ``sigma = E (eps + eta eps_dot)`` [s], >= 0:
+        ``D = 1/2 int eta EI u_xxt^2 dx``, ``zeta_k = eta omega_k / 2``. Read when
+        ``damping_model == "kelvin-voigt"``.
+    modal_damping_ratio : float, optional
+        ``zeta`` [-], ``0 <= zeta < 1``, on every mode of the discretized beam alone. Read when
+        ``damping_model == "modal"``.
+
+    The parameter of a model that is not selected must be zero (no field is silently ignored);
+    see :func:`flexmech.beams.damping.damping_problems` for the rules.
     """
 
     length: float
     mass_per_length: float
     flexural_rigidity: float
     damping: float = 0.0
+    damping_model: str = "slope-rate"
+    kelvin_voigt_time: float = 0.0
+    modal_damping_ratio: float = 0.0
 
     def __post_init__(self) -> None:
         problems = []
@@ -45,9 +63,8 @@ class BeamProperties:
             value = getattr(self, name)
             if not is_finite_number(value) or value <= 0:
                 problems.append(field_error(name, "must be a positive finite number", value))
-        if not is_finite_number(self.damping) or self.damping < 0:
-            problems.append(field_error("damping", "must be a non-negative finite number",
-                                        self.damping))
+        problems += damping_problems(self.damping_model, self.damping, self.kelvin_voigt_time,
+                                     self.modal_damping_ratio)
         if problems:
             raise ConfigError(problems)
 
@@ -61,7 +78,7 @@ class BeamProperties:
         return np.full_like(np.asarray(x, dtype=float), self.flexural_rigidity)
 
     def damping_at(self, x: np.ndarray) -> np.ndarray:
-        """Structural damping coefficient c(x) [N s] at positions ``x`` [m]."""
+        """Slope-rate damping coefficient c(x) of eq. (4.3) [N s] at positions ``x`` [m]."""
         return np.full_like(np.asarray(x, dtype=float), self.damping)
 
     @property
@@ -78,8 +95,6 @@ class BeamProperties:
     def frequency_scale(self) -> float:
         """sqrt(EI / (m L^4)) [rad/s]: omega_r = (beta_r L)^2 times this (eq. 2.27)."""
         return math.sqrt(self.flexural_rigidity / (self.mass_per_length * self.length**4))
-
-
 
 
 def check_boundary(boundary: str) -> str:

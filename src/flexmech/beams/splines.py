@@ -28,7 +28,9 @@ Gauss-Legendre quadrature exact for the polynomial degree involved:
 
 * ``Gamma = int m Phi^T Phi`` (mass, eq. 4.91),
 * ``Omega = int EI Phi''^T Phi''`` (stiffness, eq. 4.92),
-* ``Lambda = int c Phi'^T Phi'`` (damping from ``D = 1/2 int c u_xt^2``, eqs. 4.3, 4.29),
+* ``Lambda`` (damping, ``D = 1/2 q_dot^T Lambda q_dot``): ``int c Phi'^T Phi'`` for the thesis'
+  slope-rate model ``D = 1/2 int c u_xt^2`` (eqs. 4.3, 4.29), ``eta Omega`` for Kelvin-Voigt,
+  ``Gamma Phi diag(2 zeta omega) Phi^T Gamma`` for modal damping (:mod:`flexmech.beams.damping`),
 * ``Upsilon = int Phi'^T Phi'`` (axial shortening ``s = 1/2 q^T Upsilon q``, eqs. 3.5-3.9),
 * ``Theta = Phi(L)^T Phi(L)`` (squared end deflection ``u(L)^2 = q^T Theta q``, eq. 3.10).
 """
@@ -41,6 +43,7 @@ from functools import cached_property
 
 import numpy as np
 
+from flexmech.beams.damping import modal_damping_matrix
 from flexmech.beams.properties import BeamProperties, check_boundary
 from flexmech.errors import ConfigError, field_error
 
@@ -83,7 +86,7 @@ class CubicSplineBeam:
     Parameters
     ----------
     properties : BeamProperties
-        Length, mass per length, flexural rigidity, damping.
+        Length, mass per length, flexural rigidity, damping model and its parameter.
     boundary : {"clamped-free", "pinned-pinned"}
         End conditions; the clamped end (or the first pin) is at ``x = 0``.
     nodes : int or sequence of float
@@ -284,8 +287,26 @@ class CubicSplineBeam:
 
     @cached_property
     def Lambda(self) -> np.ndarray:
-        """Damping matrix ``int c Phi'^T Phi' dx`` from ``D = 1/2 int c u_xt^2`` (eqs. 4.3, 4.29)."""
-        return _sym(self.integrate(1, 1, self.properties.damping_at))
+        """Damping matrix of the beam's ``damping_model``, :meth:`damping_matrix` with ``Gamma``."""
+        return self.damping_matrix()
+
+    def damping_matrix(self, mass: np.ndarray | None = None) -> np.ndarray:
+        """``Lambda`` with ``D = 1/2 q_dot^T Lambda q_dot`` for ``properties.damping_model``, (nq, nq).
+
+        * ``"slope-rate"``: ``int c Phi'^T Phi' dx`` from ``D = 1/2 int c u_xt^2`` (eqs. 4.3, 4.29);
+        * ``"kelvin-voigt"``: ``eta Omega`` from ``D = 1/2 int eta EI u_xxt^2``;
+        * ``"modal"``: ``M Phi diag(2 zeta omega_k) Phi^T M`` on the modes of ``(Omega, M)``.
+
+        ``mass`` is the ``M`` of the modal model (default ``Gamma``; a link passes its ``Gamma``
+        with its joint masses); the other models do not read it.
+        """
+        props = self.properties
+        if props.damping_model == "kelvin-voigt":
+            return props.kelvin_voigt_time * self.Omega
+        if props.damping_model == "modal":
+            return modal_damping_matrix(self.Gamma if mass is None else mass, self.Omega,
+                                        props.modal_damping_ratio)
+        return _sym(self.integrate(1, 1, props.damping_at))
 
     @cached_property
     def Upsilon(self) -> np.ndarray:

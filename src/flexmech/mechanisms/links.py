@@ -76,6 +76,7 @@ Symbol table
 | axial shortening at x             | s(x, t)    | ``shortening(x, q)``      | m        |
 | shortening matrix                 | Upsilon_i  | ``beam.Upsilon``          | m        |
 | mass / stiffness / damping        | M_i,K_i,D_i| ``mass_matrix``, ...      | SI       |
+| damping model, its parameter      | c, eta, zeta | ``beam.properties``     | N s, s, -|
 """
 
 from __future__ import annotations
@@ -185,7 +186,7 @@ class LinkModel:
             else:
                 S_line = np.zeros((xs.size, nq, nq))
                 tip_S = np.zeros((nq, nq))
-            Omega, Lambda = beam.Omega, beam.Lambda
+            Omega = beam.Omega
             tip_Phi = beam.shape(self.length)
         # Point masses are two more quadrature points: rho(0) = p, rho(L) = distal joint.
         x = np.concatenate([xs, [0.0, self.length]])
@@ -199,6 +200,10 @@ class LinkModel:
             Gamma=_sym((Phi * w[:, None]).T @ Phi), int_Phi=w @ Phi,
             int_S=_sym(np.einsum("k,kij->ij", w, S)),
         )
+        if beam is not None:
+            # Modal damping is defined on the modes of this link with its joint masses (its own
+            # free-vibration problem in the floating frame); the other models ignore the mass.
+            Lambda = beam.damping_matrix(mass=quad.Gamma)
         object.__setattr__(self, "_quad", quad)
         object.__setattr__(self, "_Omega", Omega)
         object.__setattr__(self, "_Lambda", Lambda)
@@ -266,7 +271,13 @@ class LinkModel:
 
     @property
     def damping(self) -> np.ndarray:
-        """``Lambda`` (eqs. 4.30, 4.41), (nq, nq)."""
+        """``Lambda`` (eqs. 4.30, 4.41) of the beam's ``damping_model``, (nq, nq) [N m^3 s].
+
+        Slope-rate (eq. 4.3) and Kelvin-Voigt are the beam's own matrices
+        (:meth:`CubicSplineBeam.damping_matrix`); modal damping puts its ratio on the modes of
+        ``(stiffness, M_qq)`` with ``M_qq = Gamma`` plus this link's joint masses, i.e. the
+        link's free vibration with its boundary conditions in its floating frame.
+        """
         return self._Lambda
 
     # ------------------------------------------------------------------ kinematics

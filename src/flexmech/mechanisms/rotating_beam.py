@@ -8,7 +8,9 @@ only ``u^2 theta_dot^2`` is dropped): with ``u(x, t) = Phi(x) q(t)``
 (eqs. 4.78-4.85 for normal modes, 4.93-4.97 for splines), ``I_t = I_h + I_b`` (4.75),
 ``gamma = int m x Phi dx`` (4.76, 4.90). The tip angle ``psi = theta + u(L)/L`` (eqs. 4.68-4.69)
 is ``xi^T q`` with ``xi = [1, Phi(L)/L]`` (eqs. 4.86-4.87, 4.98-4.99). Optional structural
-damping adds ``[[0, 0], [0, Lambda]]`` from the Rayleigh function (4.3).
+damping adds ``[[0, 0], [0, Lambda]]``, ``Lambda`` the discretized beam's damping matrix of the
+beam's ``damping_model``: the slope-rate Rayleigh function (4.3), Kelvin-Voigt, or a modal ratio
+on the modes of the clamped-free beam alone (:mod:`flexmech.beams.damping`, docs/damping.md).
 
 Symbol table
 ------------
@@ -29,6 +31,7 @@ from functools import cached_property
 import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam, node_positions
+from flexmech.beams.damping import MODEL_PARAMETER
 from flexmech.beams.modes import check_modes
 from flexmech.control.lti import StateSpaceModel, second_order_state_space
 from flexmech.errors import ConfigError, field_error, prefixed
@@ -53,7 +56,8 @@ class RotatingBeam:
     strain_gauges : tuple of float
         Abscissae [m] where curvature outputs ``curvature@x`` are added to C.
     include_damping : bool
-        Add the structural damping matrix (uses ``beam.damping``).
+        Add the structural damping matrix of ``beam.damping_model`` (``Lambda`` of the
+        discretization).
     free_end : {"zero-moment", "zero-shear"}
         Spline free-end condition; ``"zero-shear"`` is the thesis' printed (wrong) eq. (2.53),
         kept to reproduce the discrepancy (see :mod:`flexmech.beams.splines`).
@@ -122,8 +126,13 @@ class RotatingBeam:
 
     @cached_property
     def damping_matrix(self) -> np.ndarray:
+        """``[[0, 0], [0, Lambda]]``, (n, n): no damping on the hub angle, the beam's
+        ``Lambda`` (:meth:`CubicSplineBeam.damping_matrix`, :attr:`NormalModeBeam.Lambda`) on the
+        elastic coordinates. ``modal`` damping sets its ratio on the modes of the clamped-free
+        beam alone, so the hub + beam modes get ratios near, not equal to, it (docs/damping.md).
+        """
         C = np.zeros((self.num_elastic + 1,) * 2)
-        if self.include_damping and self.beam.damping > 0:
+        if self.include_damping and _damping_parameter(self.beam) > 0:
             C[1:, 1:] = self.discretized.Lambda
         return C
 
@@ -167,6 +176,11 @@ class RotatingBeam:
                                ("torque",), tuple(names))
 
 
+def _damping_parameter(beam: BeamProperties) -> float:
+    """The parameter of the beam's damping model (``c``, ``eta`` or ``zeta``)."""
+    return float(getattr(beam, MODEL_PARAMETER[beam.damping_model]))
+
+
 def from_config(config: dict) -> RotatingBeam:
     """Build the model from a validated ``rotating-beam`` config (see presets/*.toml).
 
@@ -176,7 +190,9 @@ def from_config(config: dict) -> RotatingBeam:
     section = config["beam"]
     try:
         beam = BeamProperties(section["length"], section["mass_per_length"],
-                              section["flexural_rigidity"], section["damping"])
+                              section["flexural_rigidity"], section["damping"],
+                              section["damping_model"], section["kelvin_voigt_time"],
+                              section["modal_damping_ratio"])
     except ConfigError as exc:
         problems += prefixed(exc.problems, "beam")
         beam = None

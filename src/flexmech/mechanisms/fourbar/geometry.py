@@ -20,7 +20,10 @@ Symbol table
 | ground, crank, coupler, rocker    | a1..a4  | ``ground_length``, ``crank.length``... | m     |
 | mass per length of link i         | m_i     | ``LinkSpec.mass_per_length``           | kg/m  |
 | flexural rigidity                 | EI_i    | ``LinkSpec.flexural_rigidity``         | N m^2 |
-| structural damping (eq. 4.3)      | c_i     | ``LinkSpec.damping``                   | N s   |
+| damping model (docs/damping.md)   | -       | ``LinkSpec.damping_model``             | -     |
+| slope-rate damping (eq. 4.3)      | c_i     | ``LinkSpec.damping``                   | N s   |
+| Kelvin-Voigt retardation time     | eta_i   | ``LinkSpec.kelvin_voigt_time``         | s     |
+| modal damping ratio               | zeta_i  | ``LinkSpec.modal_damping_ratio``       | -     |
 | assembly branch (eqs. 3.30-3.31)  | K       | ``FourBar.branch``                     | -     |
 """
 
@@ -34,13 +37,12 @@ from typing import Any
 import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam
+from flexmech.beams.damping import damping_problems
 from flexmech.beams.splines import node_positions
 from flexmech.errors import ConfigError, field_error, is_finite_number, prefixed
 
 LINK_NAMES = ("crank", "coupler", "rocker")
 BOUNDARY = {"crank": "clamped-free", "coupler": "pinned-pinned", "rocker": "pinned-pinned"}
-
-
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,20 @@ class LinkSpec:
     flexural_rigidity : float
         ``EI_i`` [N m^2], > 0 (read only when ``flexible``).
     damping : float
-        Structural damping coefficient ``c_i`` of ``D = 1/2 int c u_xt^2`` (eq. 4.3) [N s], >= 0.
+        Slope-rate damping coefficient ``c_i`` of ``D = 1/2 int c u_xt^2`` (eq. 4.3) [N s], >= 0;
+        read when ``damping_model == "slope-rate"``.
     proximal_mass, distal_mass : float
         Point masses [kg] at the link's proximal (``x = 0``) and distal (``x = a_i``) joints, >= 0.
+    damping_model : {"slope-rate", "kelvin-voigt", "modal"}
+        Structural damping of a flexible link (:mod:`flexmech.beams.damping`); the thesis'
+        ``"slope-rate"`` by default.
+    kelvin_voigt_time : float
+        ``eta_i`` of ``sigma = E (eps + eta eps_dot)`` [s], >= 0, for ``"kelvin-voigt"``.
+    modal_damping_ratio : float
+        ``zeta_i`` [-], ``0 <= zeta < 1``, on every mode of the link alone, for ``"modal"``.
+
+    The parameter of a model that is not selected must be zero. The fields are listed after the
+    joint masses so that positional construction of the older fields still works.
 
     Construction never raises: :meth:`FourBar.validate` collects the problems of all links.
     """
@@ -76,6 +89,9 @@ class LinkSpec:
     damping: float = 0.0
     proximal_mass: float = 0.0
     distal_mass: float = 0.0
+    damping_model: str = "slope-rate"
+    kelvin_voigt_time: float = 0.0
+    modal_damping_ratio: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.nodes, (list, tuple, np.ndarray)):
@@ -88,10 +104,12 @@ class LinkSpec:
             value = getattr(self, name)
             if not is_finite_number(value) or value <= 0:
                 found.append(field_error(name, "must be a positive finite number", value))
-        for name in ("proximal_mass", "distal_mass", "damping"):
+        for name in ("proximal_mass", "distal_mass"):
             value = getattr(self, name)
             if not is_finite_number(value) or value < 0:
                 found.append(field_error(name, "must be a non-negative finite number", value))
+        found += damping_problems(self.damping_model, self.damping, self.kelvin_voigt_time,
+                                  self.modal_damping_ratio)
         if not isinstance(self.flexible, bool):
             found.append(field_error("flexible", "must be true or false", self.flexible))
         if self.flexible:
@@ -114,7 +132,8 @@ class LinkSpec:
         if not self.flexible:
             return None
         properties = BeamProperties(self.length, self.mass_per_length, self.flexural_rigidity,
-                                    self.damping)
+                                    self.damping, self.damping_model, self.kelvin_voigt_time,
+                                    self.modal_damping_ratio)
         return CubicSplineBeam(properties, boundary, self.nodes)
 
     @property
@@ -170,11 +189,14 @@ class FourBar:
     def validate(self) -> None:
         """Check every field and the linkage as a whole; raise one ConfigError listing all.
 
-        Rules: positive finite lengths, masses per length and rigidities; non-negative damping
-        and joint masses; nodes >= 3 (or valid abscissae); ``branch`` is +1 or -1; the loop can
-        close (the longest link is shorter than the sum of the other three); and, with
-        ``full_rotation``, the Grashof condition ``s + l < p + q`` holds with the crank or the
-        ground the shortest link (crank-rocker or double crank), so that the crank turns fully.
+        Rules: positive finite lengths, masses per length and rigidities; non-negative joint
+        masses; the damping rules of :func:`flexmech.beams.damping.damping_problems` (a known
+        ``damping_model``, non-negative ``damping`` and ``kelvin_voigt_time``,
+        ``0 <= modal_damping_ratio < 1``, zero parameters for the models not selected);
+        nodes >= 3 (or valid abscissae); ``branch`` is +1 or -1; the loop can close (the longest
+        link is shorter than the sum of the other three); and, with ``full_rotation``, the
+        Grashof condition ``s + l < p + q`` holds with the crank or the ground the shortest link
+        (crank-rocker or double crank), so that the crank turns fully.
         """
         problems: list[str] = []
         if not is_finite_number(self.ground_length) or self.ground_length <= 0:
@@ -297,7 +319,10 @@ def link_from_config(section: dict[str, Any]) -> LinkSpec:
                     flexible=section["flexible"],
                     nodes=tuple(nodes) if isinstance(nodes, list) else nodes,
                     flexural_rigidity=section["flexural_rigidity"], damping=section["damping"],
-                    proximal_mass=section["proximal_mass"], distal_mass=section["distal_mass"])
+                    proximal_mass=section["proximal_mass"], distal_mass=section["distal_mass"],
+                    damping_model=section["damping_model"],
+                    kelvin_voigt_time=section["kelvin_voigt_time"],
+                    modal_damping_ratio=section["modal_damping_ratio"])
 
 
 def from_config(config: dict[str, Any]) -> FourBar:

@@ -372,3 +372,84 @@ def test_nodal_shortening_profile_is_the_thesis_piecewise_constant_s():
     np.testing.assert_allclose(link.distal_joint(z), exact.distal_joint(z), rtol=1e-14)
     with pytest.raises(ConfigError, match="`shortening_profile` must be one of"):
         LinkModel(PROPS.length, beam, PROPS.mass_per_length, shortening_profile="linear")
+
+
+# ---------------------------------------------------------------------------- damping models
+def _damped_link(boundary: str, **damping) -> LinkModel:
+    props = BeamProperties(0.6, 0.4, 3.0, **damping)
+    return LinkModel(0.6, CubicSplineBeam(props, boundary, 6), 0.4, proximal_mass=0.03,
+                     distal_mass=0.05)
+
+
+@pytest.mark.parametrize("boundary", ["clamped-free", "pinned-pinned"])
+def test_modal_damping_is_on_the_links_own_modes(boundary):
+    # The modes of the link with its joint masses: (stiffness, M_qq) with M_qq read from the
+    # mass matrix at q = 0 (checked above against the brute-force kinetic energy). Every one
+    # decays with the ratio 0.02: Phi^T Lambda Phi = diag(2 zeta omega) to rounding.
+    import scipy.linalg
+
+    link = _damped_link(boundary, damping_model="modal", modal_damping_ratio=0.02)
+    Mqq = link.mass_matrix(np.zeros(link.num_coordinates))[3:, 3:]
+    eig, Phi = scipy.linalg.eigh(link.stiffness, Mqq)
+    np.testing.assert_allclose(Phi.T @ link.damping @ Phi, np.diag(0.04 * np.sqrt(eig)),
+                               atol=1e-12 * np.sqrt(eig.max()))
+    beam_only = link.beam.Lambda                 # the beam's modes, without the joint masses
+    if boundary == "clamped-free":               # the tip mass moves: the modes differ
+        assert not np.allclose(beam_only, link.damping, rtol=1e-3)
+    else:                                        # Phi(0) = Phi(L) = 0: the masses do not enter
+        np.testing.assert_allclose(beam_only, link.damping, rtol=1e-10, atol=1e-14)
+
+
+def test_slope_rate_and_kelvin_voigt_link_damping_are_the_beams():
+    slope = _damped_link("clamped-free", damping=0.02)
+    np.testing.assert_allclose(slope.damping, 0.02 * slope.beam.Upsilon, rtol=1e-14)
+    kv = _damped_link("clamped-free", damping_model="kelvin-voigt", kelvin_voigt_time=1e-4)
+    np.testing.assert_allclose(kv.damping, 1e-4 * kv.stiffness, rtol=1e-15)
+    rng = np.random.default_rng(3)
+    zdot = rng.normal(size=kv.num_coordinates)
+    # D = 1/2 int eta EI u_xxt^2: eta times the strain energy of the velocity field
+    assert kv.dissipation(zdot) == pytest.approx(1e-4 * kv.potential_energy(zdot), rel=1e-14)
+
+
+def test_fourbar_links_take_the_damping_fields_from_the_config():
+    from flexmech.io.config import load_config
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    config = load_config(preset="cho1995-fourbar", overrides=[
+        "coupler.damping_model=kelvin-voigt", "coupler.kelvin_voigt_time=1.175e-4",
+        "rocker.damping_model=modal", "rocker.modal_damping_ratio=0.005"])
+    import scipy.linalg
+
+    from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+
+    fourbar = from_config(config)
+    # the LinkModels the dynamics (and the compiled kernels, which read link.damping) use
+    crank, coupler, rocker = FourBarModel(fourbar).links
+    assert crank.num_elastic == 0
+    np.testing.assert_allclose(coupler.damping, 1.175e-4 * coupler.stiffness, rtol=1e-15)
+    Mqq = rocker.mass_matrix(np.zeros(rocker.num_coordinates))[3:, 3:]
+    eig, Phi = scipy.linalg.eigh(rocker.stiffness, Mqq)
+    np.testing.assert_allclose(Phi.T @ rocker.damping @ Phi, np.diag(0.01 * np.sqrt(eig)),
+                               atol=1e-12 * np.sqrt(eig.max()))
+    default = from_config(load_config(preset="cho1995-fourbar"))
+    assert all(link.damping_model == "slope-rate" for link in default.links)
+
+
+def test_fourbar_reports_every_damping_problem_at_once():
+    from flexmech.io.config import load_config
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    config = load_config(preset="cho1995-fourbar", overrides=[
+        "coupler.damping_model=viscous", "coupler.kelvin_voigt_time=-1e-4",
+        "rocker.modal_damping_ratio=0.005", "crank.damping=-0.1"])
+    with pytest.raises(ConfigError) as info:
+        from_config(config)
+    text = str(info.value)
+    assert len(info.value.problems) == 4
+    assert "`coupler.damping_model` must be one of ('slope-rate', 'kelvin-voigt', 'modal') " \
+        "(got 'viscous')" in text
+    assert "`coupler.kelvin_voigt_time` must be a non-negative finite number [s] (got -0.0001)" \
+        in text
+    assert "`rocker.modal_damping_ratio` is read only with damping_model = 'modal', not " \
+        "'slope-rate' (got 0.005); set damping_model = 'modal', or modal_damping_ratio = 0" in text
+    assert "`crank.damping` must be a non-negative finite number [N s] (got -0.1)" in text

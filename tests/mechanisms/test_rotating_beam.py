@@ -7,6 +7,7 @@ from scipy.optimize import brentq
 
 from flexmech.beams import BeamProperties
 from flexmech.control.design import lq_design
+from flexmech.errors import ConfigError
 from flexmech.io.config import load_config
 from flexmech.mechanisms.rotating_beam import RotatingBeam, from_config
 
@@ -113,3 +114,62 @@ def test_experiment_preset_builds():
     # 0.13 % above it (a Ritz upper bound, order-4 convergence): 0.5 % as the bound.
     exact = exact_hub_beam_frequencies(model.beam, model.hub_inertia, 1)[0]
     assert exact <= model.frequencies()[0] <= 1.005 * exact
+
+
+# ---------------------------------------------------------------------------- damping models
+def _elastic_decay(model: RotatingBeam, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies |s| and ratios -Re s / |s| of the lowest ``count`` oscillatory eigenvalues."""
+    s = np.linalg.eigvals(model.state_space().A)
+    s = s[s.imag > 1e-6]
+    s = s[np.argsort(np.abs(s))][:count]
+    return np.abs(s), -s.real / np.abs(s)
+
+
+@pytest.mark.parametrize("model, parameter", [("kelvin-voigt", 2e-4), ("modal", 0.01)])
+def test_damping_models_reach_the_clamped_free_closed_forms_with_a_heavy_hub(model, parameter):
+    # A hub 1e6 times the beam's inertia holds the root: the system is the clamped-free beam,
+    # omega_k = (beta_k L)^2 sqrt(EI / (m L^4)), beta_k L = 1.87510, 4.69409, 7.85476 (Blevins
+    # Table 8-1), and Kelvin-Voigt gives zeta_k = eta omega_k / 2, modal zeta_k = zeta (both keep
+    # the undamped modes; tests/beams/test_damping.py). 17 nodes: the O(h^4) spline error is
+    # 5.4e-5 on mode 3 (measured; the beam alone gives the same), the hub's residual motion
+    # ~ I_b / I_h = 1e-6: 1e-4 relative.
+    field = {"kelvin-voigt": "kelvin_voigt_time", "modal": "modal_damping_ratio"}[model]
+    props = BeamProperties(1.0, 0.6613, 14.7719, damping_model=model, **{field: parameter})
+    rotating = RotatingBeam(props, 1e6 * props.inertia_about_root, "spline", nodes=17)
+    omega = np.array([1.87510407, 4.69409113, 7.85475744]) ** 2 * props.frequency_scale
+    expected = parameter * omega / 2 if model == "kelvin-voigt" else np.full(3, parameter)
+    frequencies, zeta = _elastic_decay(rotating, 3)
+    np.testing.assert_allclose(frequencies, omega, rtol=1e-4)
+    np.testing.assert_allclose(zeta, expected, rtol=1e-4)
+    C = rotating.damping_matrix
+    assert not np.any(C[0]) and not np.any(C[:, 0])       # the hub angle is not damped
+
+
+def test_experiment_preset_with_kelvin_voigt_damping():
+    overrides = ["beam.damping_model=kelvin-voigt", "beam.kelvin_voigt_time=2.4179e-4",
+                 "beam.damping=0.0"]
+    model = from_config(load_config(preset="cho1995-rotating-beam-experiment",
+                                    overrides=overrides))
+    np.testing.assert_allclose(model.damping_matrix[1:, 1:], 2.4179e-4 * model.discretized.Omega,
+                               rtol=1e-15)
+    # The slope-rate default is what the preset ran before the other models existed.
+    default = from_config(load_config(preset="cho1995-rotating-beam-experiment"))
+    np.testing.assert_allclose(default.damping_matrix[1:, 1:],
+                               0.0095 * default.discretized.Upsilon, rtol=1e-14)
+
+
+def test_experiment_preset_refuses_an_ignored_damping_coefficient():
+    # Switching the model and leaving Table 7.2's c in place would silently drop c: refused.
+    config = load_config(preset="cho1995-rotating-beam-experiment",
+                         overrides=["beam.damping_model=kelvin-voigt",
+                                    "beam.kelvin_voigt_time=2.4179e-4"])
+    with pytest.raises(ConfigError, match=r"`beam.damping` is read only with damping_model = "
+                       r"'slope-rate', not 'kelvin-voigt' \(got 0.0095\); set damping_model = "
+                       r"'slope-rate', or damping = 0"):
+        from_config(config)
+    config = load_config(preset="cho1995-rotating-beam", overrides=[
+        "beam.damping_model=modal", "beam.modal_damping_ratio=5.0", "discretization.nodes=2"])
+    with pytest.raises(ConfigError) as info:
+        from_config(config)
+    assert len(info.value.problems) == 2
+    assert "`beam.modal_damping_ratio` must be a fraction in [0, 1) (got 5.0)" in str(info.value)

@@ -453,3 +453,36 @@ def test_fourbar_reports_every_damping_problem_at_once():
     assert "`rocker.modal_damping_ratio` is read only with damping_model = 'modal', not " \
         "'slope-rate' (got 0.005); set damping_model = 'modal', or modal_damping_ratio = 0" in text
     assert "`crank.damping` must be a non-negative finite number [N s] (got -0.1)" in text
+
+
+@pytest.mark.parametrize("damping", [dict(damping_model="kelvin-voigt", kelvin_voigt_time=1.175e-4),
+                                     dict(damping_model="modal", modal_damping_ratio=0.005)])
+def test_compiled_fourbar_integrates_the_links_damping_model(damping):
+    # The compiled kernels read LinkModel.damping as Lambda; with either new model they must
+    # agree with the NumPy path to the 1e-12 of tests/mechanisms/fourbar/test_compiled.py (the
+    # same sums in another order). The damping force is 1e-4..1e-3 of the right-hand side here,
+    # so a kernel that dropped or replaced Lambda would miss by far more than that.
+    import dataclasses
+
+    from flexmech.io.config import load_config
+    from flexmech.mechanisms.fourbar.compiled import compile_model
+    from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+    from flexmech.mechanisms.fourbar.geometry import from_config
+
+    fourbar = from_config(load_config(preset="cho1995-fourbar"))
+    fourbar = dataclasses.replace(fourbar, **{
+        name: dataclasses.replace(getattr(fourbar, name), **damping)
+        for name in ("coupler", "rocker")})
+    model = FourBarModel(fourbar)
+    fast = compile_model(model)
+    rng = np.random.default_rng(7)
+    r = model.num_dof
+    for _ in range(3):
+        phi = np.concatenate([[rng.uniform(0, 2 * np.pi)], 0.2 * rng.standard_normal(r - 1)])
+        v = np.concatenate([[rng.uniform(-5, 5)], rng.standard_normal(r - 1)])
+        plain = model.coupled(phi, v)
+        mass, rhs = fast.coupled(phi, v)
+        damping_force = model.elastic_damping @ v[1:]
+        assert np.max(np.abs(damping_force)) > 1e-5 * np.max(np.abs(plain.rhs))
+        np.testing.assert_allclose(mass, plain.mass, rtol=0, atol=1e-12 * np.abs(plain.mass).max())
+        np.testing.assert_allclose(rhs, plain.rhs, rtol=0, atol=1e-12 * np.abs(plain.rhs).max())

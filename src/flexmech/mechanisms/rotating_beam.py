@@ -21,6 +21,7 @@ Symbol table
 | rigid-elastic coupling           | gamma    | ``coupling``                      | kg m^2    |
 | elastic mass / stiffness         | Gamma, Omega | ``discretized.Gamma / .Omega`` | -         |
 | generalized coordinates          | q        | [theta, q_1 .. q_{n-1}]           | rad, 1/m  |
+| damping model, its parameter     | c, eta, zeta | ``beam.damping_model``, ...   | N s, s, - |
 """
 
 from __future__ import annotations

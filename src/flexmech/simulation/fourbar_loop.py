@@ -178,7 +178,11 @@ def model_description(model: FourBarModel) -> dict[str, Any]:
                  "proximal_mass_kg": spec.proximal_mass, "distal_mass_kg": spec.distal_mass}
         if beam is not None:
             entry.update(nodes=int(beam.num_nodes), flexural_rigidity_N_m2=spec.flexural_rigidity,
-                         damping_N_s=spec.damping)
+                         damping_model=spec.damping_model)
+            entry.update({"slope-rate": {"damping_N_s": spec.damping},
+                          "kelvin-voigt": {"kelvin_voigt_time_s": spec.kelvin_voigt_time},
+                          "modal": {"modal_damping_ratio": spec.modal_damping_ratio}
+                          }[spec.damping_model])
         links[name] = entry
     return {"kind": "flexmech", "discretization": "spline", "links": links,
             "crank_shortening": fourbar.crank_shortening,

@@ -323,3 +323,115 @@ def test_shift_kalman_small_T_falls_back_to_euler_solution(table51):
     residual = Q_q + A_q @ P @ A_q.T - A_q @ P @ C.T @ np.linalg.solve(
         R_q + C @ P @ C.T, C @ P @ A_q.T) - P
     assert np.abs(residual).max() < 1e-6 * np.abs(Q_q).max()
+
+
+# ------------------------------------------- Euler form through the shift DARE (stiff models)
+def _dare_relative_residual(S, A, B, Q, R):
+    # A^T S A - S - A^T S B (R + B^T S B)^-1 B^T S A + Q against the size of its terms.
+    G = B.T @ S @ A
+    terms = [A.T @ S @ A, -S, -G.T @ np.linalg.solve(R + B.T @ S @ B, G), Q]
+    return np.abs(sum(terms)).max() / sum(np.abs(t).max() for t in terms)
+
+
+def test_doubling_solves_the_scalar_dare_in_closed_form():
+    # x+ = a x + b u, cost q x^2 + r u^2: S is the positive root of
+    # b^2 S^2 + (r - q b^2 - a^2 r) S - q r = 0 (the DARE multiplied by r + b^2 S).
+    from flexmech.control.digital import solve_dare_doubling
+
+    a, b, q, r = 1.3, 0.4, 2.0, 0.7
+    p = r - q * b**2 - a**2 * r
+    S = (-p + np.sqrt(p**2 + 4 * b**2 * q * r)) / (2 * b**2)
+    got = solve_dare_doubling(np.array([[a]]), np.array([[b]]), np.array([[q]]), np.array([[r]]))
+    assert got[0, 0] == pytest.approx(S, rel=1e-13)
+
+
+def test_doubling_reproduces_the_dlqr_reference_case():
+    # Same case as test_dlqr_reference_case (MATLAB dlqr: K = [0.2146, 0.3964]); SciPy's DARE
+    # as the second implementation to rounding.
+    from flexmech.control.digital import solve_dare_doubling
+
+    A, B = np.array([[0.9, 0.2], [0.0, 0.8]]), np.array([[0.0], [2.0]])
+    Q, R = 4 * np.eye(2), np.array([[3.0]])
+    S = solve_dare_doubling(A, B, Q, R)
+    np.testing.assert_allclose(S, scipy.linalg.solve_discrete_are(A, B, Q, R), rtol=1e-12)
+    K = np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
+    np.testing.assert_allclose(K.ravel(), [0.2146, 0.3964], atol=5e-5)
+
+
+def test_doubling_refuses_an_unstabilizable_pair():
+    from flexmech.control.digital import solve_dare_doubling
+    from flexmech.errors import DesignError
+
+    # an undamped oscillator (|z| = 1) the input cannot reach, with no weight on it
+    c, s = np.cos(0.3), np.sin(0.3)
+    A = scipy.linalg.block_diag([[c, s], [-s, c]], [[0.5]])
+    with pytest.raises(DesignError, match="not stabilizable"):
+        solve_dare_doubling(A, np.array([[0.0], [0.0], [1.0]]), np.diag([0.0, 0.0, 1.0]),
+                            np.eye(1))
+
+
+def _hub_beam(nodes):
+    from dataclasses import replace
+
+    from flexmech.io.config import load_config
+    from flexmech.mechanisms.rotating_beam import from_config
+
+    return replace(from_config(load_config(preset="cho1995-rotating-beam")), nodes=nodes)
+
+
+@pytest.mark.parametrize("nodes", [21, 33])
+@pytest.mark.parametrize("T", [0.002, 0.02, 0.05])
+def test_euler_and_shift_designs_of_stiff_hub_beams(nodes, T):
+    # The Euler Riccati equation (6.49) times T is the shift DARE of (A_q, B_q, Psi_q, c_q)
+    # term by term (Middleton and Goodwin 1990, Sec. 9.3), so each form's solution must solve
+    # the other form's equation. Both residuals are measured against the size of their terms;
+    # measured <= 5e-11 (LQ) and <= 9e-10 (Kalman) on these models; 1e-8 would flag a solution
+    # wrong in its 8th digit.
+    from flexmech.control.design import weights
+    from flexmech.control.digital import euler_riccati_relative_residual
+
+    ss = _hub_beam(nodes).state_space()
+    Q = weights(ss.num_states // 2, 100.0, 0.1)
+    C = ss.select_outputs(["tip_angle"]).C
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)   # T > pi / w for the high modes
+        euler = digital_lqr(ss.A, ss.B, Q, 1.0, T, operator="euler")
+        shift = digital_lqr(ss.A, ss.B, Q, 1.0, T, operator="shift")
+        kal_e = digital_kalman(ss.A, C, [[1e-4]], 1e-8, T, G=ss.B, operator="euler")
+        kal_s = digital_kalman(ss.A, C, [[1e-4]], 1e-8, T, G=ss.B, operator="shift")
+    plant = euler.plant
+    A_f = plant.A_e - plant.B_e @ euler.sigma
+    A_qf = plant.A_q - plant.B_q @ shift.sigma
+    assert euler_riccati_relative_residual(shift.S, A_f, plant.B_e, euler.Psi, euler.R_f,
+                                           T) < 1e-8
+    assert _dare_relative_residual(euler.S, A_qf, plant.B_q, shift.Psi, shift.R_f) < 1e-8
+    assert _dare_relative_residual(kal_e.P, plant.A_q.T, C.T, kal_s.Q_d, kal_s.R_d) < 1e-8
+    # k_e = k_q (eq. 6.44 vs 6.34). These Riccati equations are ill conditioned: solutions with
+    # residuals of 1e-12 differ by up to 1e-6 in the gain (33 nodes, T = 20 ms, measured), so
+    # the gains are compared at 1e-5; the well-conditioned models below are checked at 1e-10.
+    np.testing.assert_allclose(euler.K, shift.K, rtol=1e-5, atol=1e-5 * np.abs(shift.K).max())
+    assert np.max(np.abs(euler.Phi_q - shift.Phi)) < 1e-5 * np.abs(shift.Phi).max() + 1e-2
+    assert np.max(np.abs(1 + T * euler.poles)) < 1
+    assert np.max(np.abs(kal_e.poles * T + 1)) < 1
+
+
+@pytest.mark.parametrize("nodes", [5, 9])
+@pytest.mark.parametrize("T", [0.002, 0.02, 0.05])
+def test_euler_gain_equals_shift_gain(nodes, T):
+    # k_e = k_q and S_e = S_q exactly (module docstring; Middleton and Goodwin 1990, Sec. 9.3);
+    # H_e = H_q / T (eq. 6.16). On these well-conditioned models the two solvers agree to
+    # 3e-12 (gain) and 6e-9 (filter gain, measured): tolerances 1e-10 and 1e-7.
+    from flexmech.control.design import weights
+
+    ss = _hub_beam(nodes).state_space()
+    Q = weights(ss.num_states // 2, 100.0, 0.1)
+    C = ss.select_outputs(["tip_angle"]).C
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SamplingWarning)
+        euler = digital_lqr(ss.A, ss.B, Q, 1.0, T, operator="euler")
+        shift = digital_lqr(ss.A, ss.B, Q, 1.0, T, operator="shift")
+        kal_e = digital_kalman(ss.A, C, [[1e-4]], 1e-8, T, G=ss.B, operator="euler")
+        kal_s = digital_kalman(ss.A, C, [[1e-4]], 1e-8, T, G=ss.B, operator="shift")
+    np.testing.assert_allclose(euler.K, shift.K, rtol=1e-10)
+    np.testing.assert_allclose(euler.S, shift.S, rtol=1e-9, atol=1e-10 * np.abs(shift.S).max())
+    np.testing.assert_allclose(kal_e.H * T, kal_s.H, rtol=1e-7, atol=1e-7 * np.abs(kal_s.H).max())

@@ -20,10 +20,12 @@ does not (tests/control/test_digital.py::test_fictitious_input_matches_cross_ter
 Shift and Euler forms describe the same closed loop. Multiplying the Euler Riccati equation by T
 and using ``A_q = 1 + T A_e``, ``B_q = T B_e``, ``Psi_q = T Psi_e``, ``c_q = T c_e`` gives the
 shift DARE term by term, so ``S_e = S_q`` and ``k_e = k_q`` exactly; only the closed-loop matrix
-is expressed differently, ``Phi_q = 1 + T Phi_e`` (checked in tests). The Euler form is solved
-here in its own variables by Hewer's (Newton) iteration with the Euler Lyapunov equation (6.50)
-turned into a continuous one by the Cayley map, so no quantity like ``A_q - 1`` or
-``S - Phi_q^T S Phi_q`` (which cancel catastrophically as T -> 0) is ever formed.
+is expressed differently, ``Phi_q = 1 + T Phi_e`` (checked in tests; Middleton and Goodwin
+1990, Sec. 9.3). The Euler form is therefore solved through SciPy's shift DARE and checked
+against the Euler residual of eq. (6.49), then refined by Hewer's (Newton) iteration in Euler
+variables with the Euler Lyapunov equation (6.50) turned into a continuous one by the Cayley
+map; for very small T, where the DARE fails, the iteration alone carries the solution without
+forming ``A_q - 1`` or ``S - Phi_q^T S Phi_q`` (which cancel catastrophically as T -> 0).
 
 Kalman filter (eqs. 6.5-6.16): shift form ``H_q = A_q S_q C^T (R_q + C S_q C^T)^-1`` with the
 DARE (6.9); Euler form with ``Q_e = Q_q/T``, ``R_e = T R_q`` and ``H_e = H_q / T`` (eq. 6.16),
@@ -47,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from flexmech.control.lq import balanced_pair
 from flexmech.control.sampling import (
     DiscreteCost,
     SampledPlant,
@@ -155,9 +158,13 @@ def _aliasing_losses(A: np.ndarray, B: np.ndarray, T: float, *, tol: float
     one eigenvalue of ``A_q`` whose eigenspace is spanned by their (distinct) eigenvectors; the
     sampled pair stays controllable there iff ``W^H B`` has full row rank, W the normalized
     left eigenvectors of A of the cluster (PBH in modal form). Computed from A's own
-    eigenvectors, so it is as well conditioned at T = 1e-8 s as at T = 1 s. Clusters that are
-    asymptotically stable (|z| < 1) are ignored (stabilizability).
+    eigenvectors, so it is as well conditioned at T = 1e-8 s as at T = 1 s. The pair is
+    balanced first (:func:`flexmech.control.lq.balanced_pair`, a diagonal similarity that
+    changes no eigenvalue and no rank) so that the relative rank tolerance 1e-8 inside a
+    cluster does not depend on the units of the states. Clusters that are asymptotically stable
+    (|z| < 1) are ignored (stabilizability).
     """
+    A, B = balanced_pair(A, B)
     lam, left = scipy.linalg.eig(A, left=True, right=False)
     left = left / np.linalg.norm(left, axis=0)
     B_unit = B / max(np.linalg.norm(B), 1e-300)
@@ -281,15 +288,74 @@ def dlqr(A_q: np.ndarray, B_q: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
     A_f = A_q - B_q @ sigma
     try:
         S = scipy.linalg.solve_discrete_are(A_f, B_q, Psi, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"the discrete LQ Riccati equation has no stabilizing solution ({exc})"
-                          "; check stabilizability of (A_q, B_q) and detectability of "
-                          "(Psi, A_q)") from None
+    except (np.linalg.LinAlgError, ValueError):
+        # SciPy's ordered QZ can fail to reorder an ill-conditioned pencil (hub beam, 17
+        # nodes, T = 1e-4 s); the doubling algorithm needs no reordering.
+        try:
+            S = solve_dare_doubling(A_f, B_q, Psi, R)
+        except DesignError as exc:
+            raise DesignError(f"the discrete LQ Riccati equation has no stabilizing solution "
+                              f"({exc}); check stabilizability of (A_q, B_q) and detectability "
+                              "of (Psi, A_q)") from None
     S = _symmetric(S)
     K_f = np.linalg.solve(R + B_q.T @ S @ B_q, B_q.T @ S @ A_f)
     K = K_f + sigma
     _finite("discrete LQ design", K, S)
     return K, S
+
+
+def solve_dare_doubling(A_q: np.ndarray, B_q: np.ndarray, Q: np.ndarray, R: np.ndarray, *,
+                        max_iterations: int = 40) -> np.ndarray:
+    """Stabilizing solution of ``S = Q + A^T S A - A^T S B (R + B^T S B)^-1 B^T S A`` by the
+    structure-preserving doubling algorithm (SDA; Chu, Fan and Lin 2005, Linear Algebra Appl.
+    396, Algorithm 2.1)::
+
+        A_0 = A_q,  G_0 = B_q R^-1 B_q^T,  H_0 = Q,  W_k = 1 + G_k H_k
+        A_{k+1} = A_k W_k^-1 A_k
+        G_{k+1} = G_k + A_k W_k^-1 G_k A_k^T
+        H_{k+1} = H_k + A_k^T H_k W_k^-1 A_k        ->  S
+
+    Step k accounts for ``2^k`` steps of the Riccati difference equation, so it converges
+    quadratically at the rate ``rho(Phi_q)^(2^k)`` (Phi_q the closed loop) even when ``rho`` is
+    0.99997 (T = 1e-5 s on the hub beam: 20 steps), where the ordered QZ behind SciPy's DARE
+    can fail to reorder the pencil. ``W_k`` is invertible for PSD ``G_k, H_k``.
+
+    ``max_iterations = 40`` doublings are ``2^40 = 1.1e12`` Riccati steps: enough for any
+    closed loop with ``rho <= 1 - 4e-11`` to decay below eps, and few enough that the rounding
+    drift of a unit-modulus mode (about eps per step, ``2^40 eps = 2e-4``) cannot fake a decay,
+    as it does after ~55 doublings of an unreachable rotation.
+
+    Raises
+    ------
+    DesignError
+        If the iteration does not settle within ``max_iterations`` doublings (rho(Phi_q) = 1:
+        the pair is not stabilizable or an unweighted mode lies on the unit circle).
+    """
+    n = A_q.shape[0]
+    eye = np.eye(n)
+    A_k = np.array(A_q, dtype=float)
+    G_k = _symmetric(B_q @ np.linalg.solve(R, B_q.T))
+    H_k = _symmetric(np.array(Q, dtype=float))
+    for _ in range(max_iterations):
+        W = eye + G_k @ H_k
+        A_W = np.linalg.solve(W.T, A_k.T).T                      # A_k W_k^-1
+        H_next = _symmetric(H_k + A_k.T @ H_k @ np.linalg.solve(W, A_k))
+        G_k = _symmetric(G_k + A_W @ G_k @ A_k.T)
+        A_k = A_W @ A_k
+        change = np.abs(H_next - H_k).max()
+        H_k = H_next
+        if not np.all(np.isfinite(H_k)):
+            break
+        # A_k and H_{k+1} - H_k are O(rho^(2^k)): done when both are at rounding level. A_k
+        # must vanish too: for an unreachable mode on the unit circle with no weight H stops
+        # changing while A_k does not decay (H is then not the stabilizing solution).
+        eps = np.finfo(float).eps
+        if (change <= 4 * eps * np.abs(H_k).max()
+                and np.abs(A_k).max() <= eps * max(np.abs(A_q).max(), 1.0)):
+            return H_k
+    raise DesignError("the doubling iteration for the discrete Riccati equation did not "
+                      f"settle in {max_iterations} steps; the sampled plant is not stabilizable "
+                      "or (Q, A_q) has an unweighted mode on the unit circle")
 
 
 def _euler_lyapunov(Phi: np.ndarray, W: np.ndarray, T: float) -> np.ndarray:
@@ -311,15 +377,42 @@ def _euler_stable(Phi: np.ndarray, T: float) -> bool:
     return bool(np.max(np.abs(1 + T * np.linalg.eigvals(Phi))) < 1)
 
 
+def _euler_riccati_terms(S: np.ndarray, A: np.ndarray, B: np.ndarray, Q: np.ndarray,
+                         R: np.ndarray, T: float) -> list[np.ndarray]:
+    n = A.shape[0]
+    G = B.T @ S @ (np.eye(n) + T * A)
+    return [Q, S @ A, A.T @ S, T * A.T @ S @ A, -G.T @ np.linalg.solve(R + T * B.T @ S @ B, G)]
+
+
 def euler_riccati_residual(S: np.ndarray, A: np.ndarray, B: np.ndarray, Q: np.ndarray,
                            R: np.ndarray, T: float) -> np.ndarray:
     """Left side of the Euler Riccati equation (6.49, corrected last term)::
 
         Q + S A + A^T S + T A^T S A - (1 + T A)^T S B (R + T B^T S B)^-1 B^T S (1 + T A)
     """
-    n = A.shape[0]
-    G = B.T @ S @ (np.eye(n) + T * A)
-    return Q + S @ A + A.T @ S + T * A.T @ S @ A - G.T @ np.linalg.solve(R + T * B.T @ S @ B, G)
+    return sum(_euler_riccati_terms(S, A, B, Q, R, T))
+
+
+def euler_riccati_relative_residual(S: np.ndarray, A: np.ndarray, B: np.ndarray, Q: np.ndarray,
+                                    R: np.ndarray, T: float) -> float:
+    """``max|residual| / sum_i max|term_i|`` over the five terms of eq. (6.49).
+
+    The residual measured against the size of the terms that cancel in it (the normwise
+    backward-error scaling of Higham, *Accuracy and Stability*, Sec. 16.3, used for Riccati
+    equations by Sun 1998). Rounding alone leaves about ``n eps`` times the condition of the
+    solution here; measuring against ``|Q|`` and ``|K^T R K|`` only (as before) called exact
+    solutions unconverged when ``S A`` is 1e5 times larger than Q (the 9- to 33-node hub beams
+    at T = 2-50 ms).
+    """
+    terms = _euler_riccati_terms(S, A, B, Q, R, T)
+    scale = max(sum(np.abs(term).max() for term in terms), np.finfo(float).tiny)
+    return float(np.abs(sum(terms)).max() / scale)
+
+
+# Accepting a solution: SciPy's DARE mapped to Euler form leaves relative residuals of 2e-15 to
+# 6e-11 on the hub beams (9-33 nodes, T = 1e-5 - 0.05 s, tests/control/test_digital.py); 1e-8
+# is far above that rounding level and still fixes S to about 8 digits.
+EULER_RESIDUAL_TOL = 1e-8
 
 
 def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, T: float, *,
@@ -329,16 +422,30 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
     ``eps x = A x + B u``, cost ``T sum (x^T Q x + u^T R u)``; returns ``(K, S)`` with
     ``K = (R + T B^T S B)^-1 B^T S (1 + T A)`` and ``u = -K x``.
 
-    Hewer's (Newton) iteration in Euler variables: each step solves eq. (6.50)
-    ``Phi^T S + S Phi + T Phi^T S Phi = -(Q + K^T R K)`` for the current gain and updates K.
-    It starts from SciPy's DARE for the equivalent shift problem and falls back to the
-    continuous LQ gain (stabilizing for small T); it converges quadratically from any
-    stabilizing gain (Hewer 1971).
+    Method. T times eq. (6.49) is, term by term, the shift-form DARE for
+    ``(A_q, B_q, Q_q, R_q) = (1 + T A, T B, T Q, T R)``::
+
+        T [Q + S A + A^T S + T A^T S A] = Q_q + A_q^T S A_q - S
+        T (1 + T A)^T S B (R + T B^T S B)^-1 B^T S (1 + T A)
+            = A_q^T S B_q (R_q + B_q^T S B_q)^-1 B_q^T S A_q
+
+    so ``S_e = S_q`` and ``K_e = (R + T B^T S B)^-1 B^T S (1 + T A) = K_q`` exactly (Middleton
+    and Goodwin 1990, *Digital Control and Estimation: A Unified Approach*, Sec. 9.3: the delta
+    and shift Riccati equations have one solution). The equation is therefore solved
+    wherever a shift DARE solver succeeds: SciPy's (Schur method on the symplectic pencil) and
+    the doubling algorithm :func:`solve_dare_doubling`, the better of the two, then refined by
+    Hewer's (Newton) iteration in Euler variables, each step solving eq. (6.50)
+    ``Phi^T S + S Phi + T Phi^T S Phi = -(Q + K^T R K)``, keeping the iterate with the smallest
+    :func:`euler_riccati_relative_residual`. When both fail the iteration starts from the
+    continuous LQ gain, which
+    stabilizes the Euler loop for small T; Newton converges from any stabilizing gain (Hewer
+    1971).
 
     Raises
     ------
     DesignError
-        If no stabilizing initial gain is found or the iteration does not converge.
+        If no stabilizing gain is found, or the best solution's relative residual exceeds
+        :data:`EULER_RESIDUAL_TOL` (the message gives T and the residual).
     """
     A, B = _plant(A, B)
     T = check_sample_time(T)
@@ -350,44 +457,56 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
     def gain(S: np.ndarray) -> np.ndarray:
         return np.linalg.solve(R + T * B.T @ S @ B, B.T @ S @ (eye + T * A))
 
-    starts = []
-    try:
-        S0 = scipy.linalg.solve_discrete_are(eye + T * A, T * B, T * Q, T * R)
-        if np.all(np.isfinite(S0)):
-            starts.append(gain(_symmetric(S0)))
-    except (np.linalg.LinAlgError, ValueError):
-        pass
-    try:
-        Sc = scipy.linalg.solve_continuous_are(A, B, Q, R)
-        starts.append(np.linalg.solve(R, B.T @ Sc))
-    except (np.linalg.LinAlgError, ValueError):
-        pass
-    K = next((k for k in starts if np.all(np.isfinite(k)) and _euler_stable(A - B @ k, T)), None)
-    if K is None:
-        raise DesignError(f"no stabilizing gain found for the Euler-form design at T = {T:.6g} s;"
-                          " the sampled plant is not stabilizable or (Q, A) not detectable")
-    S = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
-    previous = np.inf
+    def residual(S: np.ndarray) -> float:
+        return euler_riccati_relative_residual(S, A, B, Q, R, T)
+
+    best: tuple[float, np.ndarray] | None = None
+    shift_solvers = (lambda: scipy.linalg.solve_discrete_are(eye + T * A, T * B, T * Q, T * R),
+                     lambda: solve_dare_doubling(eye + T * A, T * B, T * Q, T * R))
+    for solve in shift_solvers:
+        try:
+            S_q = _symmetric(solve())
+        except (np.linalg.LinAlgError, ValueError):   # DesignError is a ValueError
+            continue
+        if np.all(np.isfinite(S_q)) and _euler_stable(A - B @ gain(S_q), T):
+            value = residual(S_q)
+            if best is None or value < best[0]:
+                best = (value, S_q)
+    if best is None:
+        try:
+            S_c = scipy.linalg.solve_continuous_are(A, B, Q, R)
+        except (np.linalg.LinAlgError, ValueError):
+            S_c = None
+        if S_c is None or not _euler_stable(A - B @ np.linalg.solve(R, B.T @ S_c), T):
+            raise DesignError(f"no stabilizing gain found for the Euler-form design at T = "
+                              f"{T:.6g} s; the sampled plant is not stabilizable or (Q, A) is "
+                              "not detectable")
+        K = np.linalg.solve(R, B.T @ S_c)
+        S = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
+        best = (residual(S), S)
+    S = best[1]
     for _ in range(max_iterations):
+        if best[0] < 1e-15:
+            break
         K = gain(S)
         if not _euler_stable(A - B @ K, T):
-            raise DesignError(f"the Euler Riccati iteration lost stability at T = {T:.6g} s; "
-                              "the problem is too ill-conditioned at this sampling interval")
-        S_new = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
-        change = np.abs(S_new - S).max() / max(np.abs(S_new).max(), 1e-300)
-        S = S_new
-        # Newton converges quadratically, then the change stalls at the rounding level of the
-        # Lyapunov solve: stop at 1e-13 or as soon as it no longer halves.
-        if change < 1e-13 or (change < 1e-9 and change > 0.5 * previous):
             break
-        previous = change
+        S = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
+        if not np.all(np.isfinite(S)):
+            break
+        value = residual(S)
+        if not value < best[0]:
+            # Newton converges quadratically, then the residual stalls at rounding level.
+            if value > 0.5 * best[0]:
+                break
+            continue
+        best = (value, S)
+    value, S = best
     K = gain(S)
     _finite("Euler LQ design", K, S)
-    residual = np.abs(euler_riccati_residual(S, A, B, Q, R, T)).max()
-    scale = max(np.abs(Q).max(), np.abs(K.T @ R @ K).max(), 1e-300)
-    if residual > 1e-7 * scale:
+    if value > EULER_RESIDUAL_TOL:
         raise DesignError(f"the Euler Riccati equation did not converge at T = {T:.6g} s "
-                          f"(relative residual {residual / scale:.2g})")
+                          f"(relative residual {value:.2g} > {EULER_RESIDUAL_TOL:g})")
     return K, S
 
 

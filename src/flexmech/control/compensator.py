@@ -19,6 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexmech.control.digital import digital_kalman, digital_lqr
+from flexmech.control.lti import StateSpaceModel
+from flexmech.control.sampling import zoh
+from flexmech.errors import DesignError, field_error
 
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -68,3 +71,44 @@ def euler_lqg(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R, W, 
     lq = digital_lqr(A, B, Q, R, T, operator="euler")
     kf = digital_kalman(A, C, W, V, T, G=B if G is None else G, operator="euler")
     return EulerLQG(lq.K, kf.H, lq.plant.A_e, lq.plant.B_e, np.atleast_2d(C), T, reference)
+
+
+def sampled_closed_loop(plant: StateSpaceModel, compensator: EulerLQG) -> np.ndarray:
+    """Transition matrix of a continuous plant under ZOH with the Euler LQG, state ``[x; xhat]``.
+
+    The plant ``x' = A x + B u``, ``y = C x`` (``plant.C`` holds the measured outputs, in the
+    order of ``compensator.C``) is sampled exactly at ``T = compensator.sample_time``
+    (``x_{k+1} = A_q x_k + B_q u_k``, eq. 6.5); the compensator runs :meth:`EulerLQG.step` with
+    zero reference::
+
+        [x_{k+1}   ]   [ A_q           -B_q K                           ] [x_k   ]
+        [xhat_{k+1}] = [ T H_e C_p      1 + T (A_e - B_e K - H_e C_m)   ] [xhat_k]
+
+    ``C_p`` maps the plant state to the measurements, ``C_m`` the model state. The plant may
+    differ from the design model (more nodes, other damping): this is the loop whose
+    eigenvalues decide stability under spillover (Balas 1978). When the plant is the design
+    model, the separation principle gives
+    ``eig = eig(1 + T (A_e - B_e K)) U eig(1 + T (A_e - H_e C))``.
+
+    Returns
+    -------
+    (n_p + n_c, n_p + n_c) ndarray
+    """
+    T = compensator.sample_time
+    sampled = zoh(plant.A, plant.B, T)
+    C_p = np.atleast_2d(plant.C)
+    if C_p.shape[0] != compensator.C.shape[0]:
+        raise DesignError(field_error("plant.C", f"must have {compensator.C.shape[0]} rows, one "
+                                      "per measurement of the compensator", C_p.shape,
+                                      "select the measured outputs with select_outputs"))
+    K, H = compensator.K, compensator.H_e
+    n_c = compensator.A_e.shape[0]
+    top = np.hstack([sampled.A_q, -sampled.B_q @ K])
+    bottom = np.hstack([T * H @ C_p, np.eye(n_c) + T * (compensator.A_e - compensator.B_e @ K
+                                                        - H @ compensator.C)])
+    return np.vstack([top, bottom])
+
+
+def closed_loop_spectral_radius(plant: StateSpaceModel, compensator: EulerLQG) -> float:
+    """Largest ``|z|`` of :func:`sampled_closed_loop`: the loop is stable iff it is < 1."""
+    return float(np.max(np.abs(np.linalg.eigvals(sampled_closed_loop(plant, compensator)))))

@@ -435,3 +435,93 @@ def test_euler_gain_equals_shift_gain(nodes, T):
     np.testing.assert_allclose(euler.K, shift.K, rtol=1e-10)
     np.testing.assert_allclose(euler.S, shift.S, rtol=1e-9, atol=1e-10 * np.abs(shift.S).max())
     np.testing.assert_allclose(kal_e.H * T, kal_s.H, rtol=1e-7, atol=1e-7 * np.abs(kal_s.H).max())
+
+
+# ------------------------------------------------- sampled loop of a plant and the Euler LQG
+def _experiment_lqg():
+    from flexmech.io.config import load_config
+    from flexmech.studies.ch7_rotating_beam import CHOSEN, EXPERIMENT, design_compensator
+
+    return design_compensator(load_config(preset=EXPERIMENT), CHOSEN)
+
+
+def test_sampled_closed_loop_on_the_design_model_separates():
+    # Separation principle in sampled Euler form: with plant = design model the loop's
+    # eigenvalues are eig(1 + T (A_e - B_e K)) U eig(1 + T (A_e - H_e C)). The 20 expected
+    # eigenvalues are at least 2e-3 apart; each is matched within 1e-10 (measured 9e-15: the
+    # rounding level eps ||M|| ~ 3e-13 of the 20 x 20 loop matrix, times a margin).
+    from flexmech.control.compensator import closed_loop_spectral_radius, sampled_closed_loop
+
+    _, design, lqg = _experiment_lqg()
+    T, n = lqg.sample_time, design.num_states
+    expected = np.concatenate([np.linalg.eigvals(np.eye(n) + T * (lqg.A_e - lqg.B_e @ lqg.K)),
+                               np.linalg.eigvals(np.eye(n) + T * (lqg.A_e - lqg.H_e @ lqg.C))])
+    got = np.linalg.eigvals(sampled_closed_loop(design, lqg))
+    assert got.size == expected.size == 2 * n
+    assert max(np.min(np.abs(got - e)) for e in expected) < 1e-10
+    assert max(np.min(np.abs(expected - g)) for g in got) < 1e-10
+    assert closed_loop_spectral_radius(design, lqg) == pytest.approx(np.abs(expected).max(),
+                                                                     rel=1e-12)
+
+
+def test_sampled_closed_loop_scalar_closed_form():
+    # x' = a x + b u, y = x; K, H_e scalars: M = [[e^{aT}, -b_q K], [T H, 1 + T (a_e - b_e K - H)]]
+    # with b_q = b (e^{aT} - 1)/a, a_e = (e^{aT} - 1)/T, b_e = b_q / T; eigenvalues by the
+    # quadratic formula.
+    from flexmech.control.compensator import EulerLQG, sampled_closed_loop
+    from flexmech.control.lti import StateSpaceModel
+
+    a, b, T, K, H = 0.8, 2.0, 0.05, 1.5, 4.0
+    e = np.exp(a * T)
+    b_q, a_e = b * (e - 1) / a, (e - 1) / T
+    lqg = EulerLQG(np.array([[K]]), np.array([[H]]), np.array([[a_e]]), np.array([[b_q / T]]),
+                   np.array([[1.0]]), T)
+    plant = StateSpaceModel(np.array([[a]]), np.array([[b]]), np.array([[1.0]]),
+                            np.zeros((1, 1)), ("x",), ("u",), ("y",))
+    M = sampled_closed_loop(plant, lqg)
+    m11, m12, m21, m22 = e, -b_q * K, T * H, 1 + T * (a_e - b_q / T * K - H)
+    np.testing.assert_allclose(M, [[m11, m12], [m21, m22]], rtol=1e-13)
+    trace, det = m11 + m22, m11 * m22 - m12 * m21
+    roots = (trace + np.array([1, -1]) * np.sqrt(complex(trace**2 - 4 * det))) / 2
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(M)), np.sort_complex(roots),
+                               rtol=1e-12)
+
+
+def test_sampled_closed_loop_matches_the_running_compensator():
+    # The matrix must describe what EulerLQG.step does in the sampled-data loop: run the loop
+    # (exact ZOH plant, noise-free sensors, zero reference) from x0 and compare with M^k x0.
+    from flexmech.control.compensator import sampled_closed_loop
+    from flexmech.io.config import load_config
+    from flexmech.simulation.sampled_data import run_sampled_loop
+    from flexmech.simulation.sensors import linear_sensor
+    from flexmech.studies.ch7_rotating_beam import (
+        CHOSEN,
+        EXPERIMENT,
+        beam_model,
+        measurements,
+        zoh_advance,
+    )
+
+    _, _, lqg = _experiment_lqg()
+    plant = beam_model(load_config(preset=EXPERIMENT), 9, CHOSEN.gauge_position).state_space()
+    measured = plant.select_outputs(measurements(CHOSEN))
+    sensors = [linear_sensor(name, measured.output(name)) for name in measured.output_names]
+    x0 = np.zeros(plant.num_states)
+    x0[1], x0[plant.num_states // 2] = 0.05, 0.3      # a bent beam, a spinning hub
+    result = run_sampled_loop(zoh_advance(plant, lqg.sample_time), x0, lqg, sensors,
+                              sample_time=lqg.sample_time, duration=50 * lqg.sample_time)
+    M = sampled_closed_loop(measured, lqg)
+    z = np.concatenate([x0, np.zeros(lqg.A_e.shape[0])])
+    z = np.linalg.matrix_power(M, 50) @ z
+    # 50 products of a matrix of norm ~1e3: rounding ~1e-13 relative to the state
+    np.testing.assert_allclose(result.states[-1], z[:plant.num_states], rtol=1e-9,
+                               atol=1e-9 * np.abs(z).max())
+
+
+def test_sampled_closed_loop_rejects_wrong_measurements():
+    from flexmech.control.compensator import sampled_closed_loop
+    from flexmech.errors import DesignError
+
+    model, design, lqg = _experiment_lqg()
+    with pytest.raises(DesignError, match=r"`plant.C` must have 2 rows.*select_outputs"):
+        sampled_closed_loop(model.state_space(), lqg)

@@ -383,7 +383,7 @@ def _hub_beam(nodes):
 @pytest.mark.parametrize("T", [0.002, 0.02, 0.05])
 def test_euler_and_shift_designs_of_stiff_hub_beams(nodes, T):
     # The Euler Riccati equation (6.49) times T is the shift DARE of (A_q, B_q, Psi_q, c_q)
-    # term by term (Middleton and Goodwin 1990, Sec. 9.3), so each form's solution must solve
+    # term by term (Middleton and Goodwin 1990), so each form's solution must solve
     # the other form's equation. Both residuals are measured against the size of their terms;
     # measured <= 5e-11 (LQ) and <= 9e-10 (Kalman) on these models; 1e-8 would flag a solution
     # wrong in its 8th digit.
@@ -418,7 +418,7 @@ def test_euler_and_shift_designs_of_stiff_hub_beams(nodes, T):
 @pytest.mark.parametrize("nodes", [5, 9])
 @pytest.mark.parametrize("T", [0.002, 0.02, 0.05])
 def test_euler_gain_equals_shift_gain(nodes, T):
-    # k_e = k_q and S_e = S_q exactly (module docstring; Middleton and Goodwin 1990, Sec. 9.3);
+    # k_e = k_q and S_e = S_q exactly (module docstring; Middleton and Goodwin 1990);
     # H_e = H_q / T (eq. 6.16). On these well-conditioned models the two solvers agree to
     # 3e-12 (gain) and 6e-9 (filter gain, measured): tolerances 1e-10 and 1e-7.
     from flexmech.control.design import weights

@@ -21,7 +21,7 @@ Shift and Euler forms describe the same closed loop. Multiplying the Euler Ricca
 and using ``A_q = 1 + T A_e``, ``B_q = T B_e``, ``Psi_q = T Psi_e``, ``c_q = T c_e`` gives the
 shift DARE term by term, so ``S_e = S_q`` and ``k_e = k_q`` exactly; only the closed-loop matrix
 is expressed differently, ``Phi_q = 1 + T Phi_e`` (checked in tests; Middleton and Goodwin
-1990, Sec. 9.3). The Euler form is therefore solved through SciPy's shift DARE and checked
+1990). The Euler form is therefore solved through SciPy's shift DARE and checked
 against the Euler residual of eq. (6.49), then refined by Hewer's (Newton) iteration in Euler
 variables with the Euler Lyapunov equation (6.50) turned into a continuous one by the Cayley
 map; for very small T, where the DARE fails, the iteration alone carries the solution without
@@ -307,8 +307,8 @@ def dlqr(A_q: np.ndarray, B_q: np.ndarray, Q: np.ndarray, R: np.ndarray | float,
 def solve_dare_doubling(A_q: np.ndarray, B_q: np.ndarray, Q: np.ndarray, R: np.ndarray, *,
                         max_iterations: int = 40) -> np.ndarray:
     """Stabilizing solution of ``S = Q + A^T S A - A^T S B (R + B^T S B)^-1 B^T S A`` by the
-    structure-preserving doubling algorithm (SDA; Chu, Fan and Lin 2005, Linear Algebra Appl.
-    396, Algorithm 2.1)::
+    structure-preserving doubling algorithm (SDA; the doubling of Anderson 1978 in the
+    form analysed by Lin and Xu 2006, SIAM J. Matrix Anal. Appl. 28)::
 
         A_0 = A_q,  G_0 = B_q R^-1 B_q^T,  H_0 = Q,  W_k = 1 + G_k H_k
         A_{k+1} = A_k W_k^-1 A_k
@@ -397,12 +397,10 @@ def euler_riccati_relative_residual(S: np.ndarray, A: np.ndarray, B: np.ndarray,
                                     R: np.ndarray, T: float) -> float:
     """``max|residual| / sum_i max|term_i|`` over the five terms of eq. (6.49).
 
-    The residual measured against the size of the terms that cancel in it (the normwise
-    backward-error scaling of Higham, *Accuracy and Stability*, Sec. 16.3, used for Riccati
-    equations by Sun 1998). Rounding alone leaves about ``n eps`` times the condition of the
-    solution here; measuring against ``|Q|`` and ``|K^T R K|`` only (as before) called exact
-    solutions unconverged when ``S A`` is 1e5 times larger than Q (the 9- to 33-node hub beams
-    at T = 2-50 ms).
+    The residual is measured against the size of the terms that cancel in it (the normwise
+    scaling of a backward error), so that rounding alone leaves a small multiple of eps times
+    the conditioning. Measuring it against ``|Q|`` and ``|K^T R K|`` only, as before, reported
+    6.4e-6 for the 9-node hub beam at T = 20 ms, whose DARE solution has 5e-14 here.
     """
     terms = _euler_riccati_terms(S, A, B, Q, R, T)
     scale = max(sum(np.abs(term).max() for term in terms), np.finfo(float).tiny)
@@ -430,8 +428,8 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
             = A_q^T S B_q (R_q + B_q^T S B_q)^-1 B_q^T S A_q
 
     so ``S_e = S_q`` and ``K_e = (R + T B^T S B)^-1 B^T S (1 + T A) = K_q`` exactly (Middleton
-    and Goodwin 1990, *Digital Control and Estimation: A Unified Approach*, Sec. 9.3: the delta
-    and shift Riccati equations have one solution). The equation is therefore solved
+    and Goodwin 1990, *Digital Control and Estimation: A Unified Approach*: the delta and
+    shift Riccati equations have one solution). The equation is therefore solved
     wherever a shift DARE solver succeeds: SciPy's (Schur method on the symplectic pencil) and
     the doubling algorithm :func:`solve_dare_doubling`, the better of the two, then refined by
     Hewer's (Newton) iteration in Euler variables, each step solving eq. (6.50)

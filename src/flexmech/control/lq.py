@@ -145,8 +145,9 @@ def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float, *,
 
     The Riccati solver decides whether a design exists: the ARE has a stabilizing solution iff
     (A, B) is stabilizable and (Q, A) has no unobservable mode on the imaginary axis (Kucera
-    1972; Lancaster and Rodman 1995, Thm. 9.1.2). A solution is accepted when it is finite and
-    every pole of ``A - B K`` lies left of the rounding level (:func:`_stability_margin`). Only
+    1972; Lancaster and Rodman 1995, *Algebraic Riccati Equations*). A solution is accepted
+    when it is finite and every pole of ``A - B K`` lies left of the rounding level
+    (:func:`_stability_margin`). Only
     when that fails is the PBH test run, to name the modes the input cannot move. A test up
     front with a rank tolerance would depend on the units of the states (it called every mode
     of the 21-node hub beam unreachable).

@@ -483,6 +483,7 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
         S = _euler_lyapunov(A - B @ K, Q + K.T @ R @ K, T)
         best = (residual(S), S)
     S = best[1]
+    stalled = 0
     for _ in range(max_iterations):
         if best[0] < 1e-15:
             break
@@ -493,12 +494,14 @@ def solve_euler_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, 
         if not np.all(np.isfinite(S)):
             break
         value = residual(S)
-        if not value < best[0]:
-            # Newton converges quadratically, then the residual stalls at rounding level.
-            if value > 0.5 * best[0]:
+        if value < best[0]:
+            best, stalled = (value, S), 0
+        else:
+            # Newton converges quadratically, then the residual wanders at rounding level:
+            # three steps without a new best end the refinement.
+            stalled += 1
+            if stalled == 3:
                 break
-            continue
-        best = (value, S)
     value, S = best
     K = gain(S)
     _finite("Euler LQ design", K, S)

@@ -224,7 +224,10 @@ def spillover_table(config: dict, base: LoopChoices = CHOSEN) -> list[dict]:
     """``rho`` on the 17-node plant for each choice of :data:`VARIATIONS`, one at a time from
     ``base`` (Kelvin-Voigt rows replace the slope-rate damping, i.e. c = 0). Rows:
     ``{"choice", "value", "spectral_radius", "stable"}``; the earlier and the chosen design
-    head the table."""
+    head the table. From :data:`EARLIER` it shows which single change would have sufficed:
+    of the values tried only W <= 1e-9; no gauge position, design-model size (3-9 nodes), Q/R
+    weight, T (0.5-8 ms), slope-rate damping up to Table 7.2's or Kelvin-Voigt eta up to
+    1e-4 s does."""
     controller = _controller(config, base)
     rows = [{"choice": "earlier design (root gauge, W = 1e-4)", "value": None,
              "spectral_radius": spectral_radius(config, EARLIER)},
@@ -338,6 +341,7 @@ def reduced_measurement_run(config: dict | None = None) -> StudyData:
         "max_abs_torque_Nm": float(np.max(np.abs(result.inputs))),
         "realtime_factor": result.realtime_factor,
         "spillover_table": spillover_table(config),
+        "spillover_table_from_earlier_design": spillover_table(config, EARLIER),
         "stability_boundary": stability_boundary(config),
     }
     return StudyData({"run": {"time": t, "torque": result.inputs[:, 0], "hub_angle": hub,

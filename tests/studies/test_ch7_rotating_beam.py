@@ -97,3 +97,14 @@ def test_cycloidal_move_on_the_17_node_plant(config):
     assert table[0]["stable"] is False and table[2]["stable"] is True
     boundary = summary["stability_boundary"]
     assert all(row["stable"] for row in boundary if row["slope_damping_scale"] >= 0.5)
+
+
+def test_only_a_slower_filter_alone_rescues_the_earlier_design(config):
+    # The docstring's claim about the earlier design, checked row by row: the stable rows are
+    # the design model itself (5-node plant) and process noise W <= 1e-9.
+    stable = [(row["choice"], row["value"])
+              for row in study.spillover_table(config, study.EARLIER)[3:] if row["stable"]]
+    assert stable[:2] == [("root gauge, Kalman process noise W", 1e-9),
+                          ("root gauge, Kalman process noise W", 1e-10)]
+    assert stable[2:] == [("Kalman process noise W [(N m)^2 s]", 1e-10),
+                          ("Kalman process noise W [(N m)^2 s]", 1e-9), ("plant nodes", 5)]

@@ -105,7 +105,7 @@ def test_tracking_failure_needs_sustained_loss():
     assert tracking_failure(time, error, torque, **kwargs) is None
     error[(time > 1.0) & (time < 1.2)] = 3.0              # 20 %
     assert "speed error was beyond" in tracking_failure(time, error, torque, **kwargs)
-    torque[time > 1.5] = 5.0
+    torque[time >= 1.5 - 1e-9] = 5.0                   # 100 of the 200 samples from t = 1 s
     assert "saturated at 50.0 %" in tracking_failure(time, 0 * error, torque, **kwargs)
 
 

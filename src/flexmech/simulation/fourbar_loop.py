@@ -249,6 +249,9 @@ class FourBarLoopResult:
         RMS after the settling time and other headline numbers (see :func:`loop_metrics`).
     sampling : SamplingCheck
     controller : str
+    design, plant : FourBarModel
+        The models the controller was designed on and the one that ran (the same object
+        when the plant is the design model).
     """
 
     time: np.ndarray
@@ -265,6 +268,14 @@ class FourBarLoopResult:
     sampling: SamplingCheck
     controller: str
     details: dict[str, Any] = field(default_factory=dict)
+    design: FourBarModel | None = None
+    plant: FourBarModel | None = None
+
+    def estimated_curvature(self, link: str, node: int) -> np.ndarray:
+        """(K,) the estimate of the curvature [1/m] at node ``node`` of the *plant*'s ``link``
+        (the design model's estimate read at that abscissa), None-free for the NOC-LQG."""
+        where = self.plant.fourbar.beams[LINK_NAMES.index(link)].x[node]
+        return self.estimates @ curvature_row_at(self.design, link, where)
 
     def columns(self) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """Flat columns (name -> (K,) array) and units for CSV / NetCDF output."""
@@ -661,7 +672,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                              measured_rate=measured_rate, estimates=estimates,
                              torque=run.inputs[:, 0], curvatures=curvatures,
                              midspan_nodes=mids, metrics=metrics, sampling=sampling,
-                             controller=controller, details=details)
+                             controller=controller, details=details, design=model, plant=plant)
 
 
 def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0: np.ndarray,

@@ -35,7 +35,6 @@ from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.simulation.fourbar_loop import (
     FourBarLoopResult,
-    curvature_row,
     midspan_node,
     run_from_config,
 )
@@ -121,23 +120,18 @@ def noc_lqg_run(config: dict | None = None) -> StudyData:
     r = result.states.shape[1] // 2
     table = {"time": result.time, "torque": result.torque,
              "crank_speed": result.states[:, r], "crank_speed_reference": result.reference[:, 1],
-             "crank_speed_estimate": result.estimates[:, r]}
+             "crank_speed_estimate": result.estimates[:, result.estimates.shape[1] // 2]}
     units = {"time": "s", "torque": "N m", "crank_speed": "rad/s",
              "crank_speed_reference": "rad/s", "crank_speed_estimate": "rad/s"}
-    model_rows = {}
     for link, node in result.midspan_nodes.items():
         table[f"{link}_mid_curvature"] = result.curvatures[link][:, node]
         units[f"{link}_mid_curvature"] = "1/m"
-        name = f"{link}_curvature@{node}"
+        name = f"{link}_curvature@{midspan_node(result.design, link)}"   # the design's node
         if name in result.channel_names:
             table[f"{link}_mid_curvature_measured"] = \
                 result.measurements[:, result.channel_names.index(name)]
             units[f"{link}_mid_curvature_measured"] = "1/m"
-        model_rows[link] = (link, node)
-    model = FourBarModel(from_config(config))
-    for link, (name, node) in model_rows.items():
-        row = curvature_row(model, name, node)
-        table[f"{link}_mid_curvature_estimate"] = result.estimates @ row
+        table[f"{link}_mid_curvature_estimate"] = result.estimated_curvature(link, node)
         units[f"{link}_mid_curvature_estimate"] = "1/m"
     summary = _headline(result) | {
         k: v for k, v in result.metrics.items() if "estimation_error_ratio" in k}

@@ -35,6 +35,33 @@ def test_closed_loop_json_and_files(flexmech, tmp_path):
     assert data["max_abs_torque_Nm"] == np.max(np.abs(torque))
 
 
+def test_truth_plant_is_recorded_in_every_file(flexmech, tmp_path):
+    """``--set plant.*``: the controller designed on 3-node links runs a 9-node plant; the JSON
+    and the NetCDF attributes say which ran, the curvatures are the plant's at its abscissae."""
+    out = tmp_path / "truth"
+    result = flexmech("simulate", "--controller", "noc-lqg", "--nodes", "3", "--duration", "0.4",
+                      "--set", "simulation.settling_time=0.2", "--set",
+                      "controller.schedule_points=12", "--set", "simulation.tracking_limit=1e9",
+                      "--set", "simulation.saturation_limit=1.0", "--plant", "flexmech",
+                      "--set", "plant.coupler.nodes=9", "--set", "plant.rocker.nodes=9",
+                      "--out", str(out), "--json")
+    data = json.loads(result.stdout)
+    assert data["plant"]["links"]["coupler"]["nodes"] == 9
+    assert data["plant"]["chord_shortening"] is True
+    assert data["design"]["links"]["coupler"]["nodes"] == 3
+    assert data["plant_is_design"] is False
+    import xarray as xr
+
+    with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
+        assert json.loads(ds.attrs["plant"]) == data["plant"]
+        assert json.loads(ds.attrs["design"])["links"]["rocker"]["nodes"] == 3
+        assert ds["coupler_curvature"].shape == (80, 9)
+        assert ds["coupler_node"].attrs["units"] == "m"
+        assert ds["coupler_node"].values[-1] == 0.7169
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["plant"] == data["plant"]
+
+
 def test_pid_text_output(flexmech):
     result = flexmech("simulate", "--controller", "pid", *SMALL)
     assert "RMS speed error [rad/s]" in result.stdout and "controller" in result.stdout

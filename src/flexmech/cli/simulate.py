@@ -25,6 +25,7 @@ exactly, no error control.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -303,12 +304,15 @@ def _write_loop(out: Path, result, summary: dict) -> list[str]:
                  for name, values in columns.items() if name != "time" and
                  "_curvature_" not in name}
     coords = {"time": ("time", time, {"units": "s"})}
+    beams = dict(zip(("crank", "coupler", "rocker"), result.plant.fourbar.beams, strict=True))
     for link, values in result.curvatures.items():
         variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
                                           {"units": "1/m", "long_name": f"{link} nodal curvature"})
-        coords[f"{link}_node"] = (f"{link}_node", np.arange(values.shape[1]))
+        coords[f"{link}_node"] = (f"{link}_node", beams[link].x,
+                                  {"units": "m", "long_name": f"{link} node abscissa (plant)"})
     attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
-             "controller": result.controller, "preset": summary["preset"]}
+             "controller": result.controller, "preset": summary["preset"],
+             "plant": json.dumps(summary["plant"]), "design": json.dumps(summary["design"])}
     names = ["fourbar.nc", "fourbar.csv", "summary.json"]
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \

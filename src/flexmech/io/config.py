@@ -161,11 +161,25 @@ def load_config(*, preset: str | None = None, config: str | Path | None = None,
     if model is not None and kind != model:
         raise ConfigError(field_error("model", f"must be {model!r} for this command", kind,
                                       f"use a {model} preset, e.g. {SCHEMA_PRESETS.get(model)}"))
-    schema = model_schema(kind)
     merged = copy.deepcopy(base)
-    problems: list[str] = []
     changes = [(p, v) for p, v in _flatten(user).items() if p != "preset"]
     changes += [parse_override(text) for text in overrides]
+    _apply_changes(merged, changes, kind)
+    merged["preset"] = base_name
+    return merged
+
+
+def with_overrides(config: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """A copy of a resolved config with ``--set``-style overrides applied, checked as
+    :func:`load_config` checks them."""
+    merged = copy.deepcopy(dict(config))
+    _apply_changes(merged, [parse_override(text) for text in overrides], merged["model"])
+    return merged
+
+
+def _apply_changes(merged: dict[str, Any], changes: list[tuple[str, Any]], kind: str) -> None:
+    schema = model_schema(kind)
+    problems: list[str] = []
     for path, value in changes:
         if path == "model":
             if value != kind:
@@ -182,8 +196,6 @@ def load_config(*, preset: str | None = None, config: str | Path | None = None,
         _set_path(merged, path, _check_value(path, value, schema[path], problems))
     if problems:
         raise ConfigError(problems)
-    merged["preset"] = base_name
-    return merged
 
 
 def model_schema(kind: str) -> dict[str, Any]:

@@ -21,7 +21,8 @@ from flexmech.errors import ConfigError, field_error
 #: Modules that define studies (imported on first use).
 STUDY_MODULES = ("flexmech.studies.ch5", "flexmech.studies.ch6",
                  "flexmech.studies.ch7_rotating_beam", "flexmech.studies.ch7_open_loop",
-                 "flexmech.studies.ch7_fourbar", "flexmech.studies.spinup")
+                 "flexmech.studies.ch7_fourbar", "flexmech.studies.spinup",
+                 "flexmech.studies.robustness")
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ def test_closed_loop_json_and_files(flexmech, tmp_path):
     data = json.loads(result.stdout)
     assert KEYS <= set(data)
     assert data["settling_time_s"] == 0.2 and data["crank_speed_rad_s"] == 2.4166
-    assert sorted(p.name for p in out.iterdir()) == ["fourbar.csv", "fourbar.nc", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "fourbar.csv", "fourbar.nc",
+                                                     "summary.json"]
     import xarray as xr
 
     with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
@@ -60,6 +61,34 @@ def test_truth_plant_is_recorded_in_every_file(flexmech, tmp_path):
         assert ds["coupler_node"].values[-1] == 0.7169
     saved = json.loads((out / "summary.json").read_text())
     assert saved["plant"] == data["plant"]
+
+
+def test_provenance_of_a_run_with_overrides(flexmech, tmp_path):
+    """Every file of a run says what was run: the effective config (preset + --set) as
+    config.toml, in the JSON and in the NetCDF attributes, with the version, the command line,
+    the seed and the date; ``--config config.toml`` runs the same thing again."""
+    import tomllib
+
+    import xarray as xr
+
+    out = tmp_path / "prov"
+    args = ("simulate", "--controller", "pid", *SMALL, "--seed", "7", "--set",
+            "coupler.flexural_rigidity=4.5", "--out", str(out), "--json")
+    data = json.loads(flexmech(*args).stdout)
+    record = data["provenance"]
+    assert record["seed"] == 7 and record["flexmech_version"]
+    assert "--set coupler.flexural_rigidity=4.5" in record["command"]
+    assert record["config"]["coupler"]["flexural_rigidity"] == 4.5
+    assert record["config"]["simulation"]["seed"] == 7
+    config = tomllib.loads((out / "config.toml").read_text())
+    assert config == json.loads((out / "summary.json").read_text())["provenance"]["config"]
+    with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["Conventions"].startswith("CF-")
+        assert record["command"] in ds.attrs["history"]
+        assert tomllib.loads(ds.attrs["flexmech_config"]) == config
+    again = json.loads(flexmech("simulate", "--controller", "pid", "--config",
+                                str(out / "config.toml"), "--json").stdout)
+    assert again["rms_speed_error_rad_s"] == data["rms_speed_error_rad_s"]
 
 
 def test_pid_text_output(flexmech):

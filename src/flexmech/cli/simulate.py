@@ -32,6 +32,8 @@ import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.errors import ConfigError, field_error
+from flexmech.io.config import dumps
+from flexmech.io.provenance import netcdf_attributes, provenance
 from flexmech.simulation.sampled_data import INTEGRATORS
 
 # The model modules are imported by the handlers (open loop: run, closed loop:
@@ -191,6 +193,7 @@ def run(args: argparse.Namespace):
     summary = _summary(model, response, columns, config, args.drive)
     summary["backend"] = backend
     summary["integrator"] = integrator if backend == "compiled" else drive["method"]
+    summary["provenance"] = provenance(config, args.argv)
     if args.out:
         summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
     rows = [("drive", f"{args.drive} (backend {backend})"), ("duration [s]", f"{duration:g}"),
@@ -224,7 +227,9 @@ def _summary(model, response, columns, config, drive_name) -> dict:
 
 
 def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
-    from flexmech.io.results import write_csv, write_json, write_netcdf
+    """NetCDF, CSV, the effective config and the summary JSON, all or nothing (each written to
+    a temporary file, the four renamed into place once all are complete)."""
+    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
 
     time = columns["time"]
     variables = {name: ("time", values, {"units": units[name]})
@@ -242,13 +247,18 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
         if beam is not None:
             coords[f"{link}_node"] = (f"{link}_node", beam.x,
                                       {"units": "m", "long_name": f"{link} node abscissa"})
+    record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive_name,
-             "preset": summary["preset"]}
-    paths = [write_netcdf(out / "fourbar.nc", variables, coords, attrs),
-             write_csv(out / "fourbar.csv", columns, units)]
-    files = [p.name for p in paths] + ["summary.json"]
-    write_json(out / "summary.json", {**summary, "files": files})
-    return files
+             "preset": summary["preset"], **netcdf_attributes(record)}
+    names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
+            atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
+        write_netcdf(nc, variables, coords, attrs)
+        write_csv(csv, columns, units)
+        toml.write_text(dumps(record["config"]))
+        write_json(js, {**summary, "files": names})
+    return names
 
 
 # ---------------------------------------------------------------------------- closed loop
@@ -271,7 +281,8 @@ def run_closed_loop(args: argparse.Namespace):
     summary = {key: metrics.get(key) for key in SUMMARY_KEYS}
     summary.update({k: v for k, v in metrics.items() if k not in summary})
     summary.update(preset=config["preset"], reference=config["simulation"]["reference"],
-                   sampling_check=result.sampling.message, sampling_warnings=flagged)
+                   sampling_check=result.sampling.message, sampling_warnings=flagged,
+                   provenance=provenance(config, args.argv))
     if args.out:
         summary["files"] = _write_loop(Path(args.out), result, summary)
     rows = [("controller", f"{args.controller} (plant backend {metrics['backend']}, "
@@ -294,8 +305,7 @@ def run_closed_loop(args: argparse.Namespace):
 
 
 def _write_loop(out: Path, result, summary: dict) -> list[str]:
-    """NetCDF, CSV and summary JSON, all or nothing: each is written to a temporary file and
-    the three are renamed into place only once all three are complete."""
+    """NetCDF, CSV, the effective config and the summary JSON, all or nothing (as :func:`_write`)."""
     from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
 
     columns, units = result.columns()
@@ -310,14 +320,17 @@ def _write_loop(out: Path, result, summary: dict) -> list[str]:
                                           {"units": "1/m", "long_name": f"{link} nodal curvature"})
         coords[f"{link}_node"] = (f"{link}_node", beams[link].x,
                                   {"units": "m", "long_name": f"{link} node abscissa (plant)"})
+    record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
              "controller": result.controller, "preset": summary["preset"],
-             "plant": json.dumps(summary["plant"]), "design": json.dumps(summary["design"])}
-    names = ["fourbar.nc", "fourbar.csv", "summary.json"]
+             "plant": json.dumps(summary["plant"]), "design": json.dumps(summary["design"]),
+             **netcdf_attributes(record)}
+    names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
-            atomic_path(out / names[2]) as js:
+            atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
         write_netcdf(nc, variables, coords, attrs)
         write_csv(csv, columns, units)
+        toml.write_text(dumps(record["config"]))
         write_json(js, {**summary, "files": names})
     return names

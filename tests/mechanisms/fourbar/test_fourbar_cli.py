@@ -64,7 +64,7 @@ def test_simulate_writes_netcdf_and_csv(simulated):
     import xarray as xr
 
     out, summary = simulated
-    assert summary["files"] == ["fourbar.nc", "fourbar.csv", "summary.json"]
+    assert summary["files"] == ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
     ds = xr.load_dataset(out / "fourbar.nc", engine="h5netcdf")
     assert ds["theta2"].attrs["units"] == "rad" and ds["crank_torque"].attrs["units"] == "N m"
     assert ds["coupler_curvature"].shape == (ds.sizes["time"], 3)   # 3 nodes, ends included

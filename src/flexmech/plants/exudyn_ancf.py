@@ -26,8 +26,9 @@ Advancing. The plant is integrated by Exudyn's generalized-alpha solver
 step ``options.time_step``. The solver is initialized once (:meth:`reset`) and every
 :meth:`advance` moves its end time on and calls ``SolveSteps``: the state, the algorithmic
 accelerations and the Jacobian factorization carry over between samples, exactly as in one long
-run (checked in ``tests/plants/test_exudyn_ancf.py``: advancing in 5 ms pieces gives the same
-crank angle as one 0.1 s call, to round-off). The torque is a ``LoadCoordinate`` whose value is
+run (checked in ``tests/plants/test_exudyn_ancf.py``: advancing in 5 ms pieces gives the
+crank angle of one 50 ms call to 1.2e-9 relative, the Newton tolerance: the modified Newton
+method takes a fresh Jacobian at each advance). The torque is a ``LoadCoordinate`` whose value is
 set with ``mbs.SetLoadParameter`` before each advance: a zero-order hold with no Python in
 Exudyn's step. Calling the public ``mbs.SolveDynamic`` once per sample instead re-initializes the
 solver (initial accelerations, Jacobian) every time.
@@ -214,8 +215,6 @@ class _AncfPlant:
         settings.timeIntegration.newton.absoluteTolerance = self.options.newton_tolerance
         settings.solution.file.write = False
         settings.solution.sensors.writePeriod = settings.timeIntegration.endTime
-        settings.displayComputationTime = False
-        settings.displayStatistics = False
         self._settings = settings
         self._solver = exu.MainSolverImplicitSecondOrder()
         if not self._solver.InitializeSolver(self.mbs, settings):

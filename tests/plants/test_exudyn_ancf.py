@@ -180,3 +180,42 @@ def test_missing_exudyn_is_a_config_error_naming_the_install(monkeypatch, fourba
     monkeypatch.setitem(sys.modules, "exudyn", None)       # import exudyn -> ImportError
     with pytest.raises(ConfigError, match=r"pip install exudyn"):
         ExudynFourBar(fourbar, initial_angle=0.0)
+
+
+def test_prescribed_crank_reproduces_the_bench_model(fourbar):
+    """With ``crank_motion`` the plant is bench/exudyn_fourbar.py's prescribed-crank model
+    (built there separately, solved there by one SolveDynamic call): same midspan curvatures
+    and axial forces, so the bench can build its model here."""
+    import importlib.util
+
+    from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory
+    from flexmech.mechanisms.spinning_beam import SpinUpProfile
+
+    path = Path(__file__).parents[2] / "bench" / "exudyn_fourbar.py"
+    spec = importlib.util.spec_from_file_location("exudyn_fourbar_bench", path)
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench          # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(bench)
+    finally:
+        del sys.modules[spec.name]
+    crank = CrankTrajectory(SpinUpProfile(8.0, 0.1), 0.0)
+    run = bench.simulate_exudyn(fourbar, crank, duration=0.1, elements=8, step=5e-4,
+                                sample_step=5e-3)
+    plant = ExudynFourBar(fourbar, initial_angle=0.0, options=AncfOptions(elements=8),
+                          crank_motion=crank)
+    coupler, rocker, axial = [0.0], [0.0], [0.0]
+    for _ in range(20):
+        plant.advance(0.0, 5e-3)
+        assert plant.crank_angle == pytest.approx(crank(plant.time)[0], abs=1e-10)
+        coupler.append(plant.curvature("coupler", fourbar.coupler.length / 2))
+        rocker.append(plant.curvature("rocker", fourbar.rocker.length / 2))
+        axial.append(plant.axial_force("coupler", fourbar.coupler.length / 2))
+    # Same equations and steps; the two differ by the Newton tolerance (fresh Jacobians at
+    # each advance): measured 3e-9 (curvature) and 2e-8 (axial force) of the amplitude; 1e-6.
+    scale = np.max(np.abs(run.coupler))
+    np.testing.assert_allclose(coupler, run.coupler, atol=1e-6 * scale)
+    np.testing.assert_allclose(rocker, run.rocker, atol=1e-6 * scale)
+    np.testing.assert_allclose(axial, run.coupler_axial, atol=1e-6 * np.max(np.abs(axial)))
+    with pytest.raises(ConfigError, match=r"`torque` must be 0 when the crank motion"):
+        plant.advance(0.1, 5e-3)

@@ -33,6 +33,12 @@ set with ``mbs.SetLoadParameter`` before each advance: a zero-order hold with no
 Exudyn's step. Calling the public ``mbs.SolveDynamic`` once per sample instead re-initializes the
 solver (initial accelerations, Jacobian) every time.
 
+Cost (the preset four-bar, 16 elements a link, ``h`` = 5e-4 s, one core shared with other
+jobs): 1.1-3.6 s of wall time per simulated second, closed loop included; advancing in 200
+pieces of 5 ms costs the same as one 1 s call (3.5-4.0 s against 3.8-4.1 s under load), while
+200 ``SolveDynamic`` calls continuing from the last state (``updateInitialValues``) cost 40 %
+more and, restarting the integrator each time, end 6e-4 relative away in the crank angle.
+
 Axial stiffness. flexmech's links are inextensible; the ANCF cable needs ``EA``. The presets
 give ``EI`` of a solid rectangular section, so ``EA = 12 EI / h^2`` with ``h`` the section's
 thickness in the bending plane (:attr:`AncfOptions.section_thickness`): Table 7.1's 3 mm bars give
@@ -69,6 +75,7 @@ Symbol table
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -109,11 +116,14 @@ class AncfOptions:
     ----------
     elements : int
         ANCF elements per flexible link, even (so that midspan is a node), >= 2. 16 (default)
-        resolves a link as finely as flexmech's 17-node spline; the four-bar's midspan curvature
-        under closed-loop control changes by < 0.1 % from 16 to 32 (tests/plants).
+        resolves a link as finely as flexmech's 17-node spline. Measured on the preset's
+        NOC-LQG at 200 Hz (links with 1 % first-mode damping, RMS over 1-3 s): 8, 16 and 32
+        elements give speed errors 0.1725, 0.1744, 0.1748 rad/s and coupler midspan curvatures
+        7.574e-3, 7.520e-3, 7.503e-3 1/m (16 to 32: 0.2-0.3 %).
     time_step : float
         Fixed step ``h`` [s] of the generalized-alpha solver; every advance must be a whole
-        number of steps. 5e-4 s is 10 steps a 200 Hz sample.
+        number of steps. 5e-4 s is 10 steps a 200 Hz sample; halving it changed the run above
+        by 0.6 % (speed error) and 0.1-0.3 % (curvatures).
     spectral_radius : float
         Generalized-alpha ``rho_inf`` in [0, 1) (index-3 constraints need < 1).
     section_thickness : float or None
@@ -309,6 +319,21 @@ class _AncfPlant:
         return float(np.ravel(self.mbs.GetObjectOutputBody(elements[k], kind,
                                                            [local, 0.0, 0.0]))[0])
 
+    def axial_force(self, link: str, x: float) -> float:
+        """Axial force [N] (tension positive) of ``link`` at abscissa ``x`` [m]: ``ForceLocal``
+        of the element containing ``x`` (the first of two at a boundary)."""
+        self._check_link(link)
+        length = self._lengths[link]
+        if not (is_finite_number(x) and 0 <= x <= length):
+            raise ConfigError(field_error("x", f"must lie in [0, {length:g}] m along the {link}",
+                                          x))
+        elements = self._elements[link]
+        h = length / len(elements)
+        k = min(int(x / h), len(elements) - 1)
+        value = self.mbs.GetObjectOutputBody(elements[k], self._exu.OutputVariableType.ForceLocal,
+                                             [min(max(x - k * h, 0.0), h), 0.0, 0.0])
+        return float(np.ravel(value)[0])
+
     # ---------------------------------------------------------------- building blocks
     def _cable(self, mbs: Any, name: str, start: np.ndarray, end: np.ndarray, *, length: float,
                mass_per_length: float, flexural_rigidity: float, bending_damping: float,
@@ -364,9 +389,15 @@ class ExudynFourBar(_AncfPlant):
     initial_angle : float
         ``theta2(0)`` [rad]; the linkage starts there undeformed and at rest.
     options : AncfOptions
+    crank_motion : callable or None
+        ``t -> (theta2, theta2_dot, theta2_ddot)`` to *prescribe* the crank instead of driving
+        it by a torque (the open-loop reference of ``bench/exudyn_fourbar.py``): an
+        ``ObjectConnectorCoordinate`` whose offset user functions are the motion, exact in the
+        index-3 solver; ``advance`` then only accepts a zero torque. ``theta2(0)`` must be
+        ``initial_angle``.
 
     Readouts: ``crank_angle`` (= ``angle``) [rad], ``crank_rate`` (= ``rate``) [rad/s],
-    ``curvature("coupler" | "rocker", x)`` [1/m].
+    ``curvature("coupler" | "rocker", x)`` [1/m], ``axial_force(link, x)`` [N].
 
     Raises
     ------
@@ -377,7 +408,9 @@ class ExudynFourBar(_AncfPlant):
     links = ("coupler", "rocker")
 
     def __init__(self, fourbar: FourBar, *, initial_angle: float,
-                 options: AncfOptions | None = None) -> None:
+                 options: AncfOptions | None = None,
+                 crank_motion: Callable[[float], tuple[float, float, float]] | None = None
+                 ) -> None:
         problems = []
         if fourbar.crank.flexible or not (fourbar.coupler.flexible and fourbar.rocker.flexible):
             problems.append(field_error(
@@ -387,10 +420,15 @@ class ExudynFourBar(_AncfPlant):
         if not is_finite_number(initial_angle):
             problems.append(field_error("drive.initial_angle", "must be a finite angle [rad]",
                                         initial_angle))
+        elif crank_motion is not None and not math.isclose(
+                crank_motion(0.0)[0], initial_angle, rel_tol=0.0, abs_tol=1e-12):
+            problems.append(field_error("crank_motion", "must start at initial_angle",
+                                        crank_motion(0.0)[0], f"theta2(0) = {initial_angle}"))
         if problems:
             raise ConfigError(problems)
         self.fourbar = fourbar
         self.initial_angle = float(initial_angle)
+        self.crank_motion = crank_motion
         super().__init__(options)
 
     @property
@@ -412,6 +450,38 @@ class ExudynFourBar(_AncfPlant):
         beam = spec.beam("pinned-pinned")
         return matched_bending_damping(beam.Gamma, beam.Omega, beam.Lambda,
                                        spec.flexural_rigidity)
+
+    def _prescribe(self, mbs: Any, crank_node: int) -> None:
+        from exudyn.itemInterface import (
+            MarkerNodeCoordinate,
+            NodePointGround,
+            ObjectConnectorCoordinate,
+        )
+
+        motion, theta0 = self.crank_motion, self.initial_angle
+        ground_node = mbs.AddNode(NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+
+        # The node's coordinate is the rotation relative to its reference theta0.
+        def offset(mbs, t, item, value):
+            return motion(t)[0] - theta0
+
+        def offset_rate(mbs, t, item, value):
+            return motion(t)[1]
+
+        mbs.AddObject(ObjectConnectorCoordinate(
+            markerNumbers=[mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node,
+                                                              coordinate=0)),
+                           mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=crank_node,
+                                                              coordinate=2))],
+            offsetUserFunction=offset, offsetUserFunction_t=offset_rate))
+
+    def advance(self, torque: float, duration: float) -> None:
+        """As :meth:`_AncfPlant.advance`; with a prescribed crank only ``torque = 0``."""
+        if self.crank_motion is not None and torque != 0:
+            raise ConfigError(field_error("torque", "must be 0 when the crank motion is "
+                                          "prescribed", torque, "drop crank_motion to drive "
+                                          "the crank by a torque"))
+        super().advance(torque, duration)
 
     def _build(self, mbs: Any) -> None:
         from exudyn.itemInterface import (
@@ -447,6 +517,8 @@ class ExudynFourBar(_AncfPlant):
                                              localPosition=[-centre, 0.0, 0.0]))]))
         self._angle0 = theta0
         self._torque_load(mbs, crank_node)
+        if self.crank_motion is not None:
+            self._prescribe(mbs, crank_node)
         crank_tip = mbs.AddMarker(MarkerBodyPosition(
             bodyNumber=crank_body, localPosition=[fourbar.crank.length - centre, 0.0, 0.0]))
 

@@ -54,6 +54,17 @@ ratio in both codes, ``d = EI phi^T Lambda phi / phi^T Omega phi`` on flexmech's
 (for a pinned-pinned link ``d -> c (a / pi)^2``), and the higher modes more damping in Exudyn
 than in flexmech. ``axialDamping`` is 0 (flexmech has no axial motion).
 
+What a controller meets here. The preset's links have no structural damping, and at
+``rho_inf = 0.9`` the generalized-alpha method leaves the ANCF's many bending modes above the
+design model's almost undamped. The preset's NOC-LQG (5-node design, 200 Hz, 2.4166 rad/s)
+holds the speed on this plant for about 1.5 s, then drives them unstable (diverged at 4.4 s;
+as unstable with 32 elements or ``h = 2.5e-4`` s). flexmech's own 9-node plant under the same
+5-node controller does the same (spillover into modes the design does not have), and both are
+stable with 1 % damping of each link's first mode (``c = 2 zeta sqrt(EI m) = 0.0216 N s``, in
+the design and the plant): RMS speed error 0.157 rad/s and midspan curvatures 6.8e-3 /
+7.0e-3 1/m over 1-6 s here, 0.154 rad/s and 7.0e-3 / 6.6e-3 1/m on the 9-node plant.
+``rho_inf = 0.5`` (numerical damping of the high modes) also keeps the undamped loop stable.
+
 Curvature readout. ``curvature(link, x)`` is ``CurvatureLocal`` of the element containing ``x``
 at its local abscissa (sign: counter-clockwise bending in the link's own frame, proximal to
 distal, as flexmech's ``u''``); at an element boundary (e.g. midspan with an even element count)

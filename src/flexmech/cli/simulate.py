@@ -314,11 +314,10 @@ def _write_loop(out: Path, result, summary: dict) -> list[str]:
                  for name, values in columns.items() if name != "time" and
                  "_curvature_" not in name}
     coords = {"time": ("time", time, {"units": "s"})}
-    beams = dict(zip(("crank", "coupler", "rocker"), result.plant.fourbar.beams, strict=True))
     for link, values in result.curvatures.items():
         variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
                                           {"units": "1/m", "long_name": f"{link} nodal curvature"})
-        coords[f"{link}_node"] = (f"{link}_node", beams[link].x,
+        coords[f"{link}_node"] = (f"{link}_node", result.abscissae[link],
                                   {"units": "m", "long_name": f"{link} node abscissa (plant)"})
     record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",

@@ -456,10 +456,10 @@ class ExudynFourBar(_AncfPlant):
         """Exudyn ``bendingDamping`` [N m^2 s] of a link (:func:`matched_bending_damping` on
         the link's own pinned-pinned spline discretization)."""
         spec = getattr(self.fourbar, link)
-        if spec.damping == 0:
+        if not (spec.damping or spec.kelvin_voigt_time or spec.modal_damping_ratio):
             return 0.0
-        beam = spec.beam("pinned-pinned")
-        return matched_bending_damping(beam.Gamma, beam.Omega, beam.Lambda,
+        beam = spec.beam("pinned-pinned")       # any damping model: its matrix, matched on mode 1
+        return matched_bending_damping(beam.Gamma, beam.Omega, beam.damping_matrix(),
                                        spec.flexural_rigidity)
 
     def _prescribe(self, mbs: Any, crank_node: int) -> None:

@@ -231,7 +231,8 @@ class FourBarLoopResult:
     Attributes
     ----------
     time : (K,) [s]
-    states : (K, 2 r) true ``[phi, v]``
+    states : (K, 2 r) true ``[phi, v]`` (``[theta2, theta2_dot]`` for a plant that is not a
+        flexmech model)
     reference : (K, 3) crank ``[angle, rate, acceleration]`` demanded
     measurements : (K, p), channel_names : tuple of str
         Raw sensor readings (units of each channel).
@@ -251,7 +252,10 @@ class FourBarLoopResult:
     controller : str
     design, plant : FourBarModel
         The models the controller was designed on and the one that ran (the same object
-        when the plant is the design model).
+        when the plant is the design model; ``plant`` is None for a plant that is not a
+        flexmech model, e.g. Exudyn's).
+    abscissae : dict link -> (n_i,) [m]
+        Where along each link ``curvatures`` are (the plant's nodes or element boundaries).
     """
 
     time: np.ndarray
@@ -270,12 +274,12 @@ class FourBarLoopResult:
     details: dict[str, Any] = field(default_factory=dict)
     design: FourBarModel | None = None
     plant: FourBarModel | None = None
+    abscissae: dict[str, np.ndarray] = field(default_factory=dict)
 
     def estimated_curvature(self, link: str, node: int) -> np.ndarray:
-        """(K,) the estimate of the curvature [1/m] at node ``node`` of the *plant*'s ``link``
-        (the design model's estimate read at that abscissa), None-free for the NOC-LQG."""
-        where = self.plant.fourbar.beams[LINK_NAMES.index(link)].x[node]
-        return self.estimates @ curvature_row_at(self.design, link, where)
+        """(K,) the NOC-LQG's estimate of the curvature [1/m] where ``curvatures[link][:, node]``
+        is (the design model's estimate read at that abscissa)."""
+        return self.estimates @ curvature_row_at(self.design, link, self.abscissae[link][node])
 
     def columns(self) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """Flat columns (name -> (K,) array) and units for CSV / NetCDF output."""
@@ -494,8 +498,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     if sampling.too_slow:
         warnings.warn(sampling.message, SamplingWarning, stacklevel=2)
     plant = plant or model
+    on_model = isinstance(plant, FourBarModel)      # else a Plant (flexmech.plants), e.g. Exudyn
     r_design = model.num_dof
-    r = plant.num_dof
+    r = plant.num_dof if on_model else 1
     n = 2 * r
     gauges = sensors.gauges if sensors.gauges is not None else default_gauges(model)
     resolution = encoder_resolution(sensors.encoder_counts)
@@ -511,12 +516,14 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                                       noise_std=sensors.tachometer_noise))
         rows.append(np.eye(1, 2 * r_design, r_design)[0])
         stds.append(max(sensors.tachometer_noise, 1e-6))
+    where = {}
     for gauge in gauges:
         row = curvature_row(model, gauge.link, gauge.node)
-        where = model.fourbar.beams[LINK_NAMES.index(gauge.link)].x[gauge.node]
-        channels.append(linear_sensor(gauge.name, curvature_row_at(plant, gauge.link, where),
-                                      noise_std=gauge.noise_std, offset=gauge.offset,
-                                      gain_error=gauge.gain_error))
+        where[gauge.name] = model.fourbar.beams[LINK_NAMES.index(gauge.link)].x[gauge.node]
+        if on_model:
+            channels.append(linear_sensor(
+                gauge.name, curvature_row_at(plant, gauge.link, where[gauge.name]),
+                noise_std=gauge.noise_std, offset=gauge.offset, gain_error=gauge.gain_error))
         rows.append(row)
         # A noiseless gauge still has rounding; keep the filter's V positive definite.
         stds.append(max(gauge.noise_std, 1e-6))
@@ -550,6 +557,13 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                        pid_ultimate_period_s=gains.ultimate.period, pid_inertia_kg_m2=inertia,
                        pid_filter_cutoff_hz=pid_filter_cutoff_hz)
 
+    if not on_model:
+        return _run_on_plant(plant, model, control, reference, sensors, gauges, where,
+                             controller=controller, backend=backend, sample_time=sample_time,
+                             duration=duration, settling_time=settling_time,
+                             torque_limit=torque_limit, seed=seed, max_curvature=max_curvature,
+                             tracking_limit=tracking_limit, saturation_limit=saturation_limit,
+                             sampling=sampling, details=details)
     names = coordinate_names(plant)[1:r]
 
     def check(t: float, x: np.ndarray, u: np.ndarray) -> None:
@@ -667,12 +681,99 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                                saturation_limit=saturation_limit)
     if failure:
         raise SimulationError(failure)
+    abscissae = {name: plant.fourbar.beams[LINK_NAMES.index(name)].x for name in flexible}
     return FourBarLoopResult(time=time, states=states, reference=ref,
                              measurements=measurements, channel_names=run.sensor_names,
                              measured_rate=measured_rate, estimates=estimates,
                              torque=run.inputs[:, 0], curvatures=curvatures,
                              midspan_nodes=mids, metrics=metrics, sampling=sampling,
-                             controller=controller, details=details, design=model, plant=plant)
+                             controller=controller, details=details, design=model, plant=plant,
+                             abscissae=abscissae)
+
+
+def _run_on_plant(plant, model: FourBarModel, control, reference: CrankSpeedReference,
+                  sensors: SensorSet, gauges: tuple[Gauge, ...], where: dict[str, float], *,
+                  controller: str, backend: str, sample_time: float, duration: float,
+                  settling_time: float, torque_limit: float, seed: int, max_curvature: float,
+                  tracking_limit: float, saturation_limit: float, sampling: SamplingCheck,
+                  details: dict[str, Any]) -> FourBarLoopResult:
+    """The loop of :func:`run_fourbar_loop` on a :class:`~flexmech.plants.Plant` that is not a
+    flexmech model (the Exudyn ANCF four-bar), through the controller interface any plant can
+    drive (:class:`~flexmech.control.interface.DigitalController`). The result holds the crank
+    angle and rate as its states and the curvatures at the plant's element boundaries."""
+    from flexmech.control.interface import DigitalController, noc_lqg_controller
+    from flexmech.plants.loop import PlantSensor, describe_plant, encoder_sensor, run_with_plant
+
+    channels = [encoder_sensor("crank_angle", sensors.encoder_counts)]
+    if sensors.crank_rate == "tachometer":
+        channels.append(PlantSensor("crank_rate", "rate", noise_std=sensors.tachometer_noise))
+    channels += [PlantSensor(g.name, "curvature", g.link, float(where[g.name]),
+                             noise_std=g.noise_std, offset=g.offset, gain_error=g.gain_error)
+                 for g in gauges]
+    names = [c.name for c in channels]
+    digital = (noc_lqg_controller(control, names, compiled=backend == "compiled")
+               if controller == "noc-lqg" else
+               DigitalController(control, names, input_limit=torque_limit))
+    elements = plant.options.elements
+    record = {link: np.linspace(0.0, plant.link_length(link), elements + 1)
+              for link in plant.links}
+    run = run_with_plant(plant, digital, channels, reference, sample_time=sample_time,
+                         duration=duration, torque_limit=torque_limit, seed=seed,
+                         record_abscissae=record, max_curvature=max_curvature)
+    time = run.time
+    states = np.column_stack([run.angle, run.rate])
+    mids = {link: int(np.argmin(np.abs(x - x[-1] / 2))) for link, x in record.items()}
+    speed_error = run.speed_error
+    metrics = loop_metrics(time, speed_error,
+                           {link: run.curvatures[link][:, mids[link]] for link in record},
+                           run.torque, settling_time=settling_time)
+    if sensors.crank_rate == "tachometer":
+        measured_rate = run.measurements[:, 1]
+    else:
+        measured_rate = np.diff(np.concatenate([[float(reference(0.0)[0])],
+                                                run.measurements[:, 0]])) / sample_time
+    description = {"kind": "exudyn-ancf", **describe_plant(plant),
+                   "links": model_description(FourBarModel(plant.fourbar))["links"],
+                   "bending_damping_N_m2_s": {link: plant.bending_damping(link)
+                                              for link in plant.links}}
+    for entry in description["links"].values():
+        entry.pop("nodes", None)
+    metrics.update(realtime_factor=run.realtime_factor, wall_time_s=run.wall_time_s,
+                   rhs_evaluations=None, saturated_fraction=run.saturated_fraction,
+                   sample_time_s=float(sample_time), duration_s=float(duration),
+                   crank_speed_rad_s=reference.speed, controller=controller, backend="exudyn",
+                   integrator="generalized-alpha", substeps=None,
+                   sampling_too_slow=sampling.too_slow,
+                   highest_resonance_hz=sampling.highest_resonance_hz,
+                   plant=description, design=model_description(model), plant_is_design=False)
+    if run.estimates is not None and controller == "noc-lqg":
+        # The design's curvature coordinates against the plant's curvature at their abscissae
+        # (element boundaries hold them for 16 elements and 5 or 9 equally spaced nodes).
+        after = time >= ESTIMATION_WINDOW_START_S
+        est, true = [], []
+        for link, beam in zip(LINK_NAMES, model.fourbar.beams, strict=True):
+            if beam is None:
+                continue
+            start = model.layout.elastic_in_phi(LINK_NAMES.index(link)).start
+            for j, k in enumerate(beam.coordinate_nodes):
+                est.append(run.estimates[after, start + j])
+                true.append([np.interp(beam.x[k], record[link], row)
+                             for row in run.curvatures[link][after]])
+        est, true = np.array(est).T, np.array(true).T
+        metrics["curvature_estimation_error_ratio"] = (
+            _rms(est - true) / max(_rms(true), 1e-300) if after.any() else math.nan)
+    metrics.update(details)
+    failure = tracking_failure(time, speed_error, run.torque, settling_time=settling_time,
+                               set_speed=reference.speed, torque_limit=torque_limit,
+                               tracking_limit=tracking_limit, saturation_limit=saturation_limit)
+    if failure:
+        raise SimulationError(failure)
+    return FourBarLoopResult(time=time, states=states, reference=run.reference,
+                             measurements=run.measurements, channel_names=run.channel_names,
+                             measured_rate=measured_rate, estimates=run.estimates,
+                             torque=run.torque, curvatures=run.curvatures, midspan_nodes=mids,
+                             metrics=metrics, sampling=sampling, controller=controller,
+                             details=details, design=model, plant=None, abscissae=record)
 
 
 def _run_compiled_noc_lqg(plant: CompiledFourBar, control: NocLqgController, x0: np.ndarray,
@@ -748,9 +849,13 @@ def reference_from_config(config: dict) -> CrankSpeedReference:
 PLANTS = ("flexmech", "design", "exudyn-ancf")
 
 
-def plant_from_config(config: dict, design: FourBarModel) -> FourBarModel:
+def plant_from_config(config: dict, design: FourBarModel):
     """The simulated plant of ``simulation.plant``: ``"flexmech"`` builds the ``[plant]`` truth
-    model (:func:`flexmech.io.config.plant_config`), ``"design"`` is ``design`` itself."""
+    model (:func:`flexmech.io.config.plant_config`), ``"design"`` is ``design`` itself,
+    ``"exudyn-ancf"`` Exudyn's ANCF model of the ``[plant]`` mechanism
+    (:class:`flexmech.plants.exudyn_ancf.ExudynFourBar`, ``[plant.exudyn]`` its options: its
+    own elements replace the spline nodes; the parameters, errors and damping are the
+    truth model's)."""
     from flexmech.io.config import plant_config
     from flexmech.mechanisms.fourbar.geometry import from_config
 
@@ -759,13 +864,19 @@ def plant_from_config(config: dict, design: FourBarModel) -> FourBarModel:
         raise ConfigError(field_error("simulation.plant", f"must be one of {PLANTS}", kind))
     if kind == "design":
         return design
-    if kind == "exudyn-ancf":
-        raise ConfigError(field_error("simulation.plant", "must be \"flexmech\" or \"design\" "
-                                      "for a flexmech plant model", kind))
     try:
-        return FourBarModel(from_config(plant_config(config)))
+        fourbar = from_config(plant_config(config))
     except ConfigError as error:
         raise ConfigError(prefixed(error.problems, "plant")) from None
+    if kind == "exudyn-ancf":
+        from flexmech.plants.exudyn_ancf import AncfOptions, ExudynFourBar
+
+        exudyn = config["plant"]["exudyn"]
+        return ExudynFourBar(fourbar, initial_angle=config["drive"]["initial_angle"],
+                             options=AncfOptions(elements=exudyn["elements"],
+                                                 time_step=exudyn["time_step"],
+                                                 spectral_radius=exudyn["spectral_radius"]))
+    return FourBarModel(fourbar)
 
 
 def run_from_config(config: dict, *, controller: str | None = None,

@@ -4,6 +4,7 @@
 import json
 
 import numpy as np
+import pytest
 
 #: Short runs on the design model (the loop's machinery; truth plants: tests/simulation), too
 #: short for the tracking check (a start-up transient is not a lost loop).
@@ -198,3 +199,24 @@ def test_etdrk4_integrator_from_the_command_line(flexmech):
                           rtol=1e-3, atol=0), link
     refused = flexmech("simulate", "--drive", "prescribed", "--integrator", "etdrk4", check=False)
     assert refused.returncode == 2 and "--backend compiled" in refused.stderr
+
+
+def test_exudyn_plant_from_the_command_line(flexmech, tmp_path):
+    """``--plant exudyn-ancf``: the same controller on Exudyn's ANCF four-bar; the same keys
+    and files, the plant described as Exudyn's (elements, not nodes)."""
+    pytest.importorskip("exudyn")
+    out = tmp_path / "exudyn"
+    result = flexmech("simulate", "--controller", "noc-lqg", "--plant", "exudyn-ancf",
+                      "--duration", "0.3", "--set", "simulation.settling_time=0.1",
+                      "--set", "plant.exudyn.elements=8", "--set", "simulation.tracking_limit=1e9",
+                      "--set", "simulation.saturation_limit=1.0", "--out", str(out), "--json")
+    data = json.loads(result.stdout)
+    assert KEYS <= set(data)
+    assert data["plant"]["kind"] == "exudyn-ancf" and data["plant"]["elements"] == 8
+    assert data["backend"] == "exudyn" and data["design"]["links"]["coupler"]["nodes"] == 5
+    assert np.isfinite(data["rms_curvature_coupler_mid"])
+    import xarray as xr
+
+    with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
+        assert ds["coupler_curvature"].shape == (60, 9)        # 8 elements: 9 boundaries
+        assert ds["theta2_est"].shape == (60,)

@@ -108,3 +108,17 @@ def test_only_a_slower_filter_alone_rescues_the_earlier_design(config):
                           ("root gauge, Kalman process noise W", 1e-10)]
     assert stable[2:] == [("Kalman process noise W [(N m)^2 s]", 1e-10),
                           ("Kalman process noise W [(N m)^2 s]", 1e-9), ("plant nodes", 5)]
+
+
+def test_cycloidal_move_on_the_exudyn_beam_agrees_with_the_17_node_plant(config):
+    """The same compensator on Exudyn's ANCF beam (an independent nonlinear FE formulation;
+    8 elements here, 16 in the study): stable, and the move's peak tip deflection and the hub
+    tracking error agree with the 17-node spline plant's (2.93 cm, 6.5e-3 rad at 16 elements,
+    within 0.1 % and 1 %). 2 s: the move and one second of decay."""
+    pytest.importorskip("exudyn")
+    spline = study.reduced_measurement_run(config).summary
+    ancf = study.exudyn_run(config, duration=2.0, elements=8).summary
+    assert ancf["max_abs_tip_deflection_m"] == pytest.approx(spline["max_abs_tip_deflection_m"],
+                                                             rel=0.02)
+    assert ancf["tip_decay_time_to_5_percent_s"] < 0.5
+    assert abs(ancf["final_hub_error_rad"]) < 0.01

@@ -599,6 +599,15 @@ class ExudynRotatingBeam(_AncfPlant):
         """``theta_dot`` [rad/s]."""
         return self.rate
 
+    @property
+    def tip_deflection(self) -> float:
+        """Transverse displacement [m] of the beam's tip in the hub frame (the hub turns about
+        the origin): ``-sin(theta) x + cos(theta) y`` of the tip node's position."""
+        x, y = np.ravel(self.mbs.GetNodeOutput(self._tip_node,
+                                               self._exu.OutputVariableType.Position))[:2]
+        theta = self.angle
+        return float(-math.sin(theta) * x + math.cos(theta) * y)
+
     def bending_damping(self) -> float:
         """Exudyn ``bendingDamping`` [N m^2 s] of the beam: the first hub-beam mode's damping
         ratio matched (:func:`matched_bending_damping` on ``M, K, C`` of the model)."""
@@ -638,6 +647,7 @@ class ExudynRotatingBeam(_AncfPlant):
                             bending_damping=self.bending_damping(),
                             section_thickness=(self.options.section_thickness
                                                or ROTATING_BEAM_SECTION_THICKNESS))
+        self._tip_node = nodes[-1]
         # Clamp: root node position and slope direction fixed to the hub (x, y, rotation z).
         mbs.AddObject(ObjectJointGeneric(
             markerNumbers=[mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0])),

@@ -107,6 +107,8 @@ class PlantLoopResult:
         Wall time of the loop (controller and plant), plant construction excluded.
     plant : dict
         What the plant reports about itself (:func:`describe_plant`).
+    probes : dict name -> (K,)
+        The values of ``run_with_plant``'s ``probes`` at every sample.
     """
 
     time: np.ndarray
@@ -125,6 +127,7 @@ class PlantLoopResult:
     saturated_fraction: float
     wall_time_s: float
     plant: dict[str, Any] = field(default_factory=dict)
+    probes: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def speed_error(self) -> np.ndarray:
@@ -150,7 +153,8 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
                    reference: Callable[[float], tuple[float, float, float]], *,
                    sample_time: float, duration: float, torque_limit: float = math.inf,
                    seed: int = 0, record_abscissae: dict[str, Sequence[float]] | None = None,
-                   max_curvature: float = 10.0) -> PlantLoopResult:
+                   max_curvature: float = 10.0,
+                   probes: dict[str, Callable[[Plant], float]] | None = None) -> PlantLoopResult:
     """Run ``controller`` on ``plant`` for ``duration`` seconds at ``sample_time``.
 
     Parameters
@@ -174,6 +178,9 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
     max_curvature : float
         [1/m] A recorded curvature beyond this is a divergence (10 1/m: a 1.5 % strain in the
         3 mm Table 7.1 links, as in :func:`~flexmech.simulation.fourbar_loop.run_fourbar_loop`).
+    probes : dict name -> callable, optional
+        Further readouts of the plant (``plant -> float``, e.g. a tip deflection), recorded at
+        every sample into :attr:`PlantLoopResult.probes`.
 
     Raises
     ------
@@ -241,6 +248,8 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
     curvatures = {link: np.empty((steps, values.size)) for link, values in record.items()}
     mid = {link: np.empty(steps) for link in plant.links}
     estimates: list[np.ndarray] = []
+    probes = dict(probes or {})
+    probed = {name: np.empty(steps) for name in probes}
     saturated = 0
     plant_torque = 0.0
     start = _time.perf_counter()
@@ -255,6 +264,8 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
             for j, x in enumerate(values):
                 curvatures[link][k, j] = checked(t, f"{link} curvature at x = {x:.4g} m",
                                                  plant.curvature(link, float(x)), max_curvature)
+        for name, probe in probes.items():
+            probed[name][k] = probe(plant)
         z = np.array([truth(sensor) for sensor in sensors])
         y = measure_all(channels, z, rng)
         measurements[k] = y
@@ -281,4 +292,4 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
         estimates=np.array(estimates) if len(estimates) == steps else None,
         curvatures=curvatures, abscissae=record, midspan_curvature=mid,
         sample_time=float(sample_time), saturated_fraction=saturated / max(steps, 1),
-        wall_time_s=wall, plant=describe_plant(plant))
+        wall_time_s=wall, plant=describe_plant(plant), probes=probed)

@@ -357,6 +357,65 @@ def reduced_measurement_run(config: dict | None = None) -> StudyData:
                       "gauge_curvature_estimate": "1/m", "tip_deflection": "m"})
 
 
+def exudyn_run(config: dict | None = None, *, duration: float = DURATION,
+               elements: int = 16) -> StudyData:
+    """The loop of :func:`reduced_measurement_run` (the same compensator, sensors, noise and
+    move) on Exudyn's ANCF model of the Table 7.2 beam
+    (:class:`flexmech.plants.exudyn_ancf.ExudynRotatingBeam`, ``elements`` cable elements, steps
+    of T/10; the slope-rate damping matched on the first hub-beam mode), through the controller
+    interface any plant can drive. The tip deflection is the tip node's displacement in the
+    hub frame."""
+    from flexmech.control.interface import DigitalController
+    from flexmech.plants.exudyn_ancf import AncfOptions, ExudynRotatingBeam
+    from flexmech.plants.loop import PlantSensor, encoder_sensor, run_with_plant
+
+    config = config or load_config(preset=EXPERIMENT)
+    choices = CHOSEN
+    T = choices.sample_time
+    model = beam_model(config, choices.design_nodes, choices.gauge_position)
+    n = 2 * (model.num_elastic + 1)
+    quasi_static = -np.linalg.solve(model.discretized.Omega, model.coupling)
+
+    def reference(t):
+        angle, rate, accel = cycloidal_rest_to_rest(t, MOVE_ANGLE, MOVE_TIME)
+        x_ref = np.zeros(n)
+        x_ref[0], x_ref[n // 2] = angle, rate
+        x_ref[1:n // 2] = quasi_static * accel
+        return x_ref, np.array([model.total_inertia * accel])
+
+    model, design_ss, controller = design_compensator(config, choices, reference)
+    gauge = f"curvature@{choices.gauge_position:g}"
+    sensors = [encoder_sensor("hub_angle", ENCODER_COUNTS),
+               PlantSensor(gauge, "curvature", "beam", choices.gauge_position,
+                           noise_std=GAUGE_NOISE)]
+    plant = ExudynRotatingBeam(beam_model(config, PLANT_NODES, choices.gauge_position),
+                               options=AncfOptions(elements=elements, time_step=T / 10))
+    run = run_with_plant(plant, DigitalController(controller, [s.name for s in sensors]),
+                         sensors, lambda t: cycloidal_rest_to_rest(t, MOVE_ANGLE, MOVE_TIME),
+                         sample_time=T, duration=duration, seed=1,
+                         probes={"tip_deflection": lambda p: p.tip_deflection})
+    t, tip = run.time, run.probes["tip_deflection"]
+    peak = float(np.max(np.abs(tip)))
+    outside = np.flatnonzero((t >= MOVE_TIME) & (np.abs(tip) > 0.05 * peak))
+    hub_ref = run.reference[:, 0]
+    summary = {"plant": "exudyn-ancf", "elements": elements, "time_step_s": T / 10,
+               "bending_damping_N_m2_s": plant.bending_damping(),
+               "sample_time_s": T, "gauge_position_m": choices.gauge_position,
+               "max_abs_tip_deflection_m": peak,
+               "tip_decay_time_to_5_percent_s": float(t[outside[-1]] - MOVE_TIME)
+               if outside.size else 0.0,
+               "hub_tracking_rms_error_rad": float(np.sqrt(np.mean((run.angle - hub_ref) ** 2))),
+               "final_hub_error_rad": float(run.angle[-1] - MOVE_ANGLE),
+               "max_abs_torque_Nm": float(np.max(np.abs(run.torque))),
+               "realtime_factor": run.realtime_factor}
+    return StudyData({"run": {"time": t, "torque": run.torque, "hub_angle": run.angle,
+                              "hub_angle_reference": hub_ref, "tip_deflection": tip,
+                              "gauge_curvature_measured": run.measurements[:, 1]}}, summary,
+                     {"time": "s", "torque": "N m", "hub_angle": "rad",
+                      "hub_angle_reference": "rad", "tip_deflection": "m",
+                      "gauge_curvature_measured": "1/m"})
+
+
 register(Study("fig7.8", "Rotating beam, reduced measurements: torque", reduced_measurement_run,
                lambda d: time_series(d, [("torque", "applied torque")],
                                      "Fig. 7.8: LQG torque, rotating beam", "torque τ [N m]"),
@@ -374,4 +433,10 @@ register(Study("fig7.10", "Rotating beam, reduced measurements: gauge curvature"
                                          ("gauge_curvature_estimate", "Kalman estimate")],
                                      "Fig. 7.10: curvature at the strain gauge",
                                      "curvature u''(x_g) [1/m]"),
+               preset=EXPERIMENT))
+register(Study("rotating-beam-exudyn", "Rotating beam, reduced-measurement LQG on Exudyn's ANCF "
+               "beam: tip deflection", exudyn_run,
+               lambda d: time_series(d, [("tip_deflection", "tip deflection (Exudyn)")],
+                                     "Reduced-measurement LQG on the Exudyn beam",
+                                     "tip deflection [m]"),
                preset=EXPERIMENT))

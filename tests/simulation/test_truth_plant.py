@@ -124,3 +124,17 @@ def test_a_loop_that_lost_tracking_fails():
     else:
         pytest.skip(f"the design holds this plant (speed error RMS "
                     f"{result.metrics['rms_speed_error_rad_s']:.3g} rad/s)")
+
+
+def test_misplaced_gauges_read_the_plant_elsewhere():
+    """``plant.error.gauge_position``: the plant's gauge sits a quarter-span distal of the
+    design's midspan, so with no noise it reads the plant's curvature at the 3/4 node."""
+    config = _config('simulation.plant="design"', "sensors.gauge_noise=0.0",
+                     "simulation.duration=0.2", "simulation.settling_time=0.1",
+                     "simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0",
+                     f"plant.error.gauge_position={0.7169 / 4}")
+    result = run_from_config(config, controller="noc-lqg")
+    j = result.channel_names.index("coupler_curvature@2")
+    assert np.allclose(result.measurements[:, j], result.curvatures["coupler"][:, 3],
+                       rtol=1e-12, atol=1e-15)
+    assert not np.allclose(result.measurements[:, j], result.curvatures["coupler"][:, 2])

@@ -224,7 +224,8 @@ def plant_config(config: Mapping[str, Any]) -> dict[str, Any]:
         out[section].update(copy.deepcopy(plant.get(section, {})))
     errors = plant.get("error", {})
     bad = [field_error(f"plant.error.{name}", "must be > -1 (a relative error: -0.1 is 10 % less)",
-                       value) for name, value in errors.items() if not value > -1.0]
+                       value) for name, value in errors.items()
+           if name != "gauge_position" and not value > -1.0]
     if bad:
         raise ConfigError(bad)
     links = [section for section in sections if section != "mechanism"]

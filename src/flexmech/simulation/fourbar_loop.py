@@ -374,7 +374,7 @@ def tracking_failure(time: np.ndarray, speed_error: np.ndarray, torque: np.ndarr
 
 
 def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
-                     plant: FourBarModel | None = None,
+                     plant: FourBarModel | None = None, gauge_shift: float = 0.0,
                      controller: str = "noc-lqg", sensors: SensorSet | None = None,
                      sample_time: float = 0.005, duration: float = 5.0,
                      settling_time: float = 1.0, torque_limit: float = 5.0,
@@ -401,6 +401,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         have other nodes, parameters, damping and kinematic options; the gauges read its
         curvature at the abscissae of the design model's gauge nodes
         (:func:`curvature_row_at`), and the result holds its states.
+    gauge_shift : float
+        [m] The plant's gauges sit this far distal of where the design assumes them (a
+        misplaced gauge; clipped to the link).
     controller : {"noc-lqg", "pid"}
     sensors : SensorSet
     sample_time, duration, settling_time : float
@@ -519,7 +522,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     where = {}
     for gauge in gauges:
         row = curvature_row(model, gauge.link, gauge.node)
-        where[gauge.name] = model.fourbar.beams[LINK_NAMES.index(gauge.link)].x[gauge.node]
+        beam = model.fourbar.beams[LINK_NAMES.index(gauge.link)]
+        where[gauge.name] = min(max(beam.x[gauge.node] + gauge_shift, 0.0),
+                                beam.properties.length)
         if on_model:
             channels.append(linear_sensor(
                 gauge.name, curvature_row_at(plant, gauge.link, where[gauge.name]),
@@ -892,6 +897,7 @@ def run_from_config(config: dict, *, controller: str | None = None,
     ctl = config["controller"]
     return run_fourbar_loop(
         model, reference_from_config(config), plant=plant,
+        gauge_shift=config["plant"]["error"]["gauge_position"],
         controller=controller or sim["controller"],
         sensors=sensors_from_config(model, config), sample_time=sim["sample_time"],
         duration=sim["duration"], settling_time=sim["settling_time"],

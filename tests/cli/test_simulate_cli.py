@@ -220,3 +220,17 @@ def test_exudyn_plant_from_the_command_line(flexmech, tmp_path):
     with xr.open_dataset(out / "fourbar.nc", engine="h5netcdf") as ds:
         assert ds["coupler_curvature"].shape == (60, 9)        # 8 elements: 9 boundaries
         assert ds["theta2_est"].shape == (60,)
+
+
+@pytest.mark.parametrize("extra", [(), ("--backend", "compiled")])
+def test_open_loop_divergence_fails_and_writes_nothing(flexmech, tmp_path, extra):
+    """A crank driven at 1000 rad/s leaves the small-deflection theory within the spin-up:
+    exit 2, the time and the quantity named, nothing written (before: exit 0, 8e94 1/m)."""
+    out = tmp_path / "d1"
+    result = flexmech("simulate", "--preset", "cho1995-fourbar", "--drive", "prescribed",
+                      "--crank-speed", "1000", "--spin-up-time", "0.1", "--duration", "0.5",
+                      "--nodes", "3", *extra, "--out", str(out), check=False)
+    assert result.returncode == 2 and result.stdout == ""
+    assert "beyond drive.divergence_curvature = 10 1/m" in result.stderr
+    assert "at t = " in result.stderr
+    assert not out.exists()

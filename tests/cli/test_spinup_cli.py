@@ -24,11 +24,22 @@ def test_spinup_json_contract_and_published_minimum(flexmech):
 
 
 def test_spinup_without_stiffening_diverges(flexmech):
-    out = json.loads(flexmech("spinup", "--omega-s", "4", "--no-stiffening", "--nodes", "3",
-                              "--duration", "30", "--json").stdout)
-    assert out["stiffening"] is False
-    assert out["diverged"] is True and out["final_time_s"] < 30.0
-    assert abs(out["final_tip_deflection_m"]) > 100.0
+    """The linear model diverges (Kane et al. 1987): the library says so in its result, the
+    command fails with exit 2 naming the time and the quantity, as every diverged run does."""
+    from flexmech.io.config import load_config
+    from flexmech.mechanisms.spinning_beam import from_config
+
+    config = load_config(preset="kane1987-spinup", overrides=[
+        "manoeuvre.omega_s=4.0", "discretization.stiffening=false",
+        "discretization.nodes=3",
+        "manoeuvre.duration=30.0"])
+    result = from_config(config).run()
+    assert result.diverged and result.time[-1] < 30.0
+    assert abs(result.final_tip_deflection) > 100.0
+    failed = flexmech("spinup", "--omega-s", "4", "--no-stiffening", "--nodes", "3",
+                      "--duration", "30", "--json", check=False)
+    assert failed.returncode == 2 and failed.stdout == ""
+    assert "tip deflection exceeded" in failed.stderr and "at t = " in failed.stderr
 
 
 def test_spinup_text_output_and_spin_up_time_option(flexmech):

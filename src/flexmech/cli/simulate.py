@@ -164,7 +164,7 @@ def run(args: argparse.Namespace):
     fourbar = from_config(config)
     drive = config["drive"]
     problems = []
-    for name in ("duration", "output_step", "rtol", "atol"):
+    for name in ("duration", "output_step", "rtol", "atol", "divergence_curvature"):
         if not drive[name] > 0:
             problems.append(field_error(f"drive.{name}", "must be positive", drive[name]))
     if problems:
@@ -176,7 +176,8 @@ def run(args: argparse.Namespace):
     steps = int(round(duration / drive["output_step"]))
     times = np.linspace(0.0, duration, max(steps, 1) + 1)
     options = dict(duration=duration, output_times=times, method=drive["method"],
-                   rtol=drive["rtol"], atol=drive["atol"])
+                   rtol=drive["rtol"], atol=drive["atol"],
+                   divergence_curvature=drive["divergence_curvature"])
     initial = np.zeros(model.num_dof)
     initial[0] = drive["initial_angle"]
     if args.drive == "prescribed":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
+from flexmech.errors import SimulationError
 from flexmech.mechanisms.spinning_beam import METHODS, from_config
 
 HELP = "tip deflection of a hub-driven cantilever during spin-up (centrifugal stiffening)"
@@ -41,6 +42,10 @@ def run(args: argparse.Namespace):
     config = config_from_args(args, "spinning-beam", DEFAULT_PRESET, overrides_from(args))
     case = from_config(config)
     result = case.run()
+    if result.diverged or result.status < 0:
+        # A run that left small-deflection theory (or whose integrator failed) is no result:
+        # exit 2 with the time and the quantity, as every other command.
+        raise SimulationError(f"the spin-up run failed: {result.message}")
     data = result.summary() | {
         "duration_s": case.duration,
         "first_bending_frequency_rad_s": case.model.first_bending_frequency,

@@ -58,7 +58,7 @@ import numpy as np
 import scipy.linalg
 
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
-from flexmech.mechanisms.fourbar.geometry import FourBar
+from flexmech.mechanisms.fourbar.geometry import LINK_NAMES, FourBar
 from flexmech.mechanisms.fourbar.kinematics import (
     Configuration,
     Layout,
@@ -427,7 +427,7 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
              output_times: np.ndarray | None = None, method: str = "DOP853",
              rtol: float = 1e-8, atol: float = 1e-10,
              max_step: float = math.inf, backend: str = "plain", integrator: str = "dopri5",
-             substeps: int = 1) -> FourBarResponse:
+             substeps: int = 1, divergence_curvature: float = math.inf) -> FourBarResponse:
     """Integrate the coupled equations (eq. 4.67) open loop.
 
     Parameters
@@ -453,12 +453,48 @@ def simulate(model: FourBarModel, *, drive: str, duration: float,
     integrator, substeps
         The compiled backend's integrator: ``"dopri5"`` at ``rtol``/``atol``, or ``"etdrk4"``,
         ``substeps`` exponential steps per output interval (uniform ``output_times``).
+    divergence_curvature : float
+        [1/m] A nodal curvature beyond this at an output time ends the run as diverged: the
+        small-deflection theory of the model (Sec. 2.2) no longer holds there (the preset's
+        10 1/m is a 1.5 % strain in the 3 mm Table 7.1 links).
 
     Raises
     ------
     SimulationError
-        When the loop cannot close or the state stops being finite; the message names the time.
+        When the loop cannot close, the state stops being finite or a curvature exceeds
+        ``divergence_curvature``; the message names the time and the quantity.
     """
+    response = _simulate(model, drive=drive, duration=duration, initial_phi=initial_phi,
+                         initial_v=initial_v, torque=torque, crank=crank,
+                         output_times=output_times, method=method, rtol=rtol, atol=atol,
+                         max_step=max_step, backend=backend, integrator=integrator,
+                         substeps=substeps)
+    check_deflection(model, response.time, response.phi, divergence_curvature, "drive")
+    return response
+
+
+def check_deflection(model: FourBarModel, time: np.ndarray, phi: np.ndarray, limit: float,
+                     section: str) -> None:
+    """Raise :class:`SimulationError` at the first sample whose nodal curvature is not finite
+    or exceeds ``limit`` [1/m] (``section``: the config table of ``divergence_curvature``)."""
+    names = [n for n, b in zip(LINK_NAMES, model.fourbar.beams, strict=True) if b is not None]
+    for name, curvature in zip(names, model.nodal_curvatures(phi), strict=True):
+        bad = ~np.isfinite(curvature) | (np.abs(curvature) > limit)
+        if bad.any():
+            k, node = np.argwhere(bad)[0]
+            raise SimulationError(
+                f"at t = {time[k]:.4f} s the {name} curvature at node {node} reached "
+                f"{curvature[k, node]:.3g} 1/m, beyond {section}.divergence_curvature = "
+                f"{limit:g} 1/m: the deflection left the small-deflection theory of the model, "
+                "the run diverged")
+
+
+def _simulate(model: FourBarModel, *, drive: str, duration: float,
+              initial_phi: np.ndarray | None, initial_v: np.ndarray | None,
+              torque: Callable[[float, np.ndarray], float] | None,
+              crank: Callable[[float], CrankMotion] | None, output_times: np.ndarray | None,
+              method: str, rtol: float, atol: float, max_step: float, backend: str,
+              integrator: str, substeps: int) -> FourBarResponse:
     if drive not in DRIVES:
         raise ConfigError(field_error("drive", f"must be one of {DRIVES}", drive))
     if backend not in BACKENDS:

@@ -40,10 +40,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_negative_numbers(argv: Sequence[str]) -> list[str]:
+    """``--sample-time -1e-3`` -> ``--sample-time=-1e-3``: argparse takes a token like
+    ``-1e-3`` (an exponent) for an option, so the range check would never see the value."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and token.startswith("-"):
+            try:
+                float(token)
+            except ValueError:
+                pass
+            else:
+                out[-1] = f"{out[-1]}={token}"
+                continue
+        out.append(token)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)     # for the result's provenance
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_negative_numbers(argv))
+    args.argv = argv                            # for the result's provenance
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE

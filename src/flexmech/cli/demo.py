@@ -51,7 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace):
     from flexmech.studies.ch5 import published_gain_check
 
-    out = Path(args.out)
+    from flexmech.io.results import check_output_folder
+
+    out = check_output_folder(args.out)      # before the studies are computed
     results = {}
     for name in args.only or DEMO_STUDIES:
         study = get_study(name)

@@ -11,15 +11,24 @@ midspan strain gauges, tracking the crank speed ``--crank-speed``. The summary r
 speed error and midspan curvatures after ``simulation.settling_time``; the sampling rate is
 checked against the model's resonances before the run.
 
-``--backend compiled`` runs the plant on the compiled (Numba) right-hand side and DOPRI5 instead
-of ``solve_ivp`` on the NumPy model: in the closed loop at ``simulation.rtol/atol``, for
-``--drive prescribed`` at ``drive.rtol/atol`` with the spin-up evaluated in compiled code
-(``drive.method`` unused; same summary keys, agreeing to the tolerance). Not for
-``--drive rigid-torque``. The default stays ``plain`` because the first compiled run in a
-fresh numba cache compiles the kernels (cached afterwards). ``--integrator etdrk4`` (with the
-compiled backend) replaces DOPRI5 by the exponential ETDRK4: ``--substeps`` fixed steps per
-sample (closed loop) or per output step (open loop), the elastic modes' linear part solved
-exactly, no error control.
+The closed loop runs the controller against a plant it was not designed on: ``--plant
+flexmech`` (default) is the ``[plant]`` truth model (17 nodes a link, chord shortening, 0.5 %
+modal damping; ``--set plant.coupler.nodes=9``, ``--set plant.error.flexural_rigidity=-0.1``,
+...), ``--plant design`` the design model itself (a consistency check), ``--plant exudyn-ancf``
+Exudyn's ANCF model of the same four-bar. A run that diverges or loses tracking (after the
+settling time, the speed error beyond ``simulation.tracking_limit`` times the set speed, or the
+torque saturated, at more than ``simulation.saturation_limit`` of the samples) exits 2 and
+writes nothing. Every result folder holds ``config.toml``, the effective config.
+
+The plant runs on the compiled (Numba) right-hand side by default (``--backend compiled``; the
+first run in a fresh cache compiles the kernels, then cached); ``--backend plain`` integrates
+the NumPy model with ``solve_ivp`` (``simulation.method`` / ``drive.method``), the readable
+reference, 30-300 x slower. ``--drive rigid-torque`` runs on the plain backend. The closed
+loop integrates the plant by ETDRK4 (``simulation.integrator``, 4 exponential steps a sample:
+the stiff modes of the 17-node truth plant exactly; no error control, agreeing with DOPRI5 to
+0.2 % on the headline metrics) or ``--integrator dopri5`` (adaptive, error controlled); the
+open loop by DOPRI5 at ``drive.rtol/atol`` or ``--integrator etdrk4`` (``--substeps`` steps per
+output step).
 """
 
 from __future__ import annotations
@@ -49,8 +58,8 @@ PLANTS = ("flexmech", "design", "exudyn-ancf")
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help=HELP, description=__doc__.split("\n\n", 1)[1])
-    p.add_argument("--drive", choices=DRIVES, default="prescribed",
-                   help="crank drive (default prescribed)")
+    p.add_argument("--drive", choices=DRIVES, help="crank drive of the open loop (default "
+                   "prescribed)")
     p.add_argument("--crank-speed", type=float, metavar="W", help="final crank speed [rad/s]")
     p.add_argument("--spin-up-time", type=float, metavar="TS", help="spin-up time [s] (> 0)")
     p.add_argument("--duration", type=float, metavar="D", help="simulated time [s] (> 0)")
@@ -78,19 +87,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="NOC-LQG nonlinear Kalman predictor's integrator over a sample "
                            "(default controller.predictor = rk4; etdrk4: one exponential step)")
     p.add_argument("--backend", choices=BACKENDS,
-                   help="plant integrator (closed loop: default simulation.backend = compiled; "
-                        "open loop: plain): plain = solve_ivp(simulation.method or "
+                   help="plant integrator (default compiled; plain for --drive rigid-torque): "
+                        "plain = solve_ivp(simulation.method or "
                         "drive.method) on the NumPy model; compiled = compiled RHS and DOPRI5 "
                         "at simulation.rtol/atol (closed loop, same controller and noise) or "
                         "drive.rtol/atol (--drive prescribed), faster per run, but the first "
                         "run in a fresh numba cache compiles the kernels. Not for --drive "
                         "rigid-torque")
     p.add_argument("--integrator", choices=INTEGRATORS,
-                   help="compiled backend's integrator: dopri5 (default; adaptive at rtol/atol) "
-                        "or etdrk4 (exponential, --substeps fixed steps per sample or output "
-                        "step; closed loop: simulation.integrator)")
+                   help="compiled backend's integrator: closed loop default simulation.integrator "
+                        "= etdrk4 (exponential, --substeps fixed steps a sample, default 4), open "
+                        "loop default dopri5 (adaptive at drive.rtol/atol)")
     p.add_argument("--substeps", type=int, metavar="N",
-                   help="ETDRK4 steps per sample / output step (default simulation.substeps = 1)")
+                   help="ETDRK4 steps per sample (default simulation.substeps = 4) or per output "
+                        "step (open loop, default 1)")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
     p.set_defaults(handler=run)
@@ -136,12 +146,32 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
 
 
 def run(args: argparse.Namespace):
+    from flexmech.io.results import check_output_folder
+
+    check_output_folder(args.out)            # before anything is computed
     if args.controller:
+        if args.drive is not None:
+            raise ConfigError(field_error("--drive", "applies to the open loop, not with "
+                                          "--controller", args.drive,
+                                          "drop it: the closed loop drives the crank by its "
+                                          "controller"))
         return run_closed_loop(args)
+    loop_only = [flag for flag, value in (("--sample-time", args.sample_time),
+                                          ("--reference", args.reference),
+                                          ("--seed", args.seed), ("--predictor", args.predictor),
+                                          ("--no-pid-filter", args.no_pid_filter or None))
+                 if value is not None]
+    if loop_only:
+        raise ConfigError(field_error(loop_only[0], "applies to the closed loop (--controller)",
+                                      getattr(args, loop_only[0][2:].replace("-", "_")),
+                                      "add --controller noc-lqg or pid"))
     if args.plant:
         raise ConfigError(field_error("--plant", "applies to the closed loop (--controller)",
                                       args.plant, "add --controller noc-lqg or pid"))
-    backend = args.backend or "plain"
+    args.drive = args.drive or "prescribed"
+    # The compiled backend by default (the same numbers, 30-40 x faster); the rigid-body
+    # torque is a Python function of time, which only the plain backend can call.
+    backend = args.backend or ("plain" if args.drive == "rigid-torque" else "compiled")
     integrator = args.integrator or "dopri5"
     if integrator == "etdrk4" and backend != "compiled":
         raise ConfigError(field_error("--integrator", "etdrk4 runs on the compiled backend",

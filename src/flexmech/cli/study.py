@@ -28,6 +28,9 @@ def run(args: argparse.Namespace):
         rows = [{"name": s.name, "title": s.title, "model": s.model} for s in studies.values()]
         return {"studies": rows}, "\n".join(f"{r['name']:<12} {r['title']}" for r in rows)
     study = get_study(args.name)
+    from flexmech.io.results import check_output_folder
+
+    check_output_folder(args.out)            # before the study is computed
     config = None
     if study.model is not None:
         config = config_from_args(args, study.model,

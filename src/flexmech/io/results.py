@@ -27,15 +27,56 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
-        # mkstemp creates the file 0600; give the result the permissions of any new file.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        # mkstemp creates the file 0600: a replaced file keeps its mode, a new one gets the
+        # permissions of any new file (0666 less the umask).
+        try:
+            mode = os.stat(path).st_mode & 0o7777
+        except FileNotFoundError:
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = 0o666 & ~umask
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def check_output_folder(path: str | Path | None, option: str = "--out") -> Path | None:
+    """Refuse an output folder that cannot receive results, before anything is computed.
+
+    The folder may exist (its result files are replaced) or be created; it must not be a file,
+    lie under a file, be a dangling link, or be unwritable. ``None`` (no output) passes.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``option``, the rule and the value.
+    """
+    from flexmech.errors import ConfigError, field_error
+
+    if path is None:
+        return None
+    text = str(path)
+    if not text.strip():
+        raise ConfigError(field_error(option, "must name a folder", text,
+                                      "e.g. --out results, or leave the option out"))
+    folder = Path(text)
+    if folder.is_symlink() and not folder.exists():
+        raise ConfigError(field_error(option, "must not be a dangling symbolic link", text))
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(field_error(option, "must be a folder, not a file", text,
+                                      "choose a new folder name"))
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(field_error(option, f"must not lie under the file {existing}", text))
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(field_error(option, f"must be writable ({existing} is not)", text,
+                                      "choose a folder you can write to"))
+    return folder
 
 
 def write_text(path: str | Path, text: str) -> Path:

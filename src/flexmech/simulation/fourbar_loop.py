@@ -55,6 +55,10 @@ CONTROLLERS = ("noc-lqg", "pid")
 PID_INERTIAS = ("min", "mean")
 BACKENDS = ("plain", "compiled")
 
+#: [rad] The largest initial crank angle: beyond ~1e4 rad a double holds the angle to worse
+#: than 1e-12 rad, the encoder's quantization no longer means what it says.
+MAX_ANGLE = 1e4
+
 #: Start [s] of the window of the ``*_estimation_error_ratio`` metrics ("after 1 s").
 ESTIMATION_WINDOW_START_S = 1.0
 
@@ -479,6 +483,19 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                         ("simulation.saturation_limit", saturation_limit)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             problems.append(field_error(name, "must be a positive number", value))
+    for name, value in (("simulation.rtol", rtol), ("simulation.atol", atol)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            problems.append(field_error(name, "must be a positive number", value,
+                                        "e.g. rtol = 1e-6, atol = 1e-9"))
+    if all(isinstance(v, (int, float)) and v > 0 for v in (sample_time, duration)) and \
+            sample_time > duration:
+        problems.append(field_error("simulation.sample_time", f"must not exceed the duration "
+                                    f"{duration:g} s", sample_time))
+    start = reference(0.0)[0]
+    if not (math.isfinite(start) and abs(start) <= MAX_ANGLE):
+        problems.append(field_error("drive.initial_angle", f"must be a finite angle of at most "
+                                    f"{MAX_ANGLE:g} rad in magnitude", start,
+                                    "angles are periodic: use one in [-pi, pi]"))
     if backend not in BACKENDS:
         problems.append(field_error("simulation.backend", f"must be one of {BACKENDS}", backend))
     problems += integrator_problems(integrator, substeps, operator_points)

@@ -31,11 +31,10 @@ import numpy as np
 
 from flexmech.control.digital import SamplingWarning, resonances
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
-from flexmech.control.pid import RATE_SOURCES, CrankPID, tune_crank_pid
+from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
-from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.simulation.sampled_data import (
     OPERATOR_POINTS,
     SampledDataResult,
@@ -52,7 +51,6 @@ if TYPE_CHECKING:
     from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 
 CONTROLLERS = ("noc-lqg", "pid")
-PID_INERTIAS = ("min", "mean")
 BACKENDS = ("plain", "compiled")
 
 #: Start [s] of the window of the ``*_estimation_error_ratio`` metrics (issue 5: "after 1 s").
@@ -270,8 +268,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      controller: str = "noc-lqg", sensors: SensorSet | None = None,
                      sample_time: float = 0.005, duration: float = 5.0,
                      settling_time: float = 1.0, torque_limit: float = 5.0,
-                     noc_options: NocLqgOptions | None = None, pid_inertia: str = "min",
-                     pid_filter_cutoff_hz: float | None = None, seed: int = 0,
+                     noc_options: NocLqgOptions | None = None,
+                     pid_options: PIDOptions | None = None, seed: int = 0,
                      method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-9,
                      max_curvature: float = 10.0, backend: str = "compiled",
                      integrator: str = "dopri5", substeps: int = 1,
@@ -292,10 +290,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     torque_limit : float
         Actuator saturation [N m].
     noc_options : NocLqgOptions
-    pid_inertia : {"min", "mean"}
-        Rigid generalized inertia the ZN tuning uses (see :mod:`flexmech.control.pid`).
-    pid_filter_cutoff_hz : float or None
-        4th-order Butterworth on the PID's measured rate; None: no filter.
+    pid_options : PIDOptions
+        Tuning rule, inertia schedule, rate filter and anti-windup of the PID
+        (:func:`flexmech.control.pid.crank_pid`).
     seed : int
         Seed of the sensor noise.
     method, rtol, atol
@@ -345,9 +342,8 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     if sensors.crank_rate not in RATE_SOURCES:
         problems.append(field_error("sensors.crank_rate", f"must be one of {RATE_SOURCES}",
                                     sensors.crank_rate))
-    if pid_inertia not in PID_INERTIAS:
-        problems.append(field_error("controller.pid_inertia", f"must be one of {PID_INERTIAS}",
-                                    pid_inertia))
+    pid_options = pid_options or PIDOptions()
+    problems += pid_options.problems()
     for name, value in (("simulation.sample_time", sample_time),
                         ("simulation.duration", duration),
                         ("simulation.torque_limit", torque_limit),
@@ -414,19 +410,10 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         details["estimator"] = control.options.estimator
         details["predictor"] = control.options.predictor
     else:
-        rigid = RigidFourBar.from_fourbar(model.fourbar)
-        inertias = np.array([rigid.inertia_terms(a)[0]
-                             for a in np.linspace(0, 2 * math.pi, 361)[:-1]])
-        inertia = float(inertias.min() if pid_inertia == "min" else inertias.mean())
-        gains, filter_ba = tune_crank_pid(inertia, sample_time, rate_source=sensors.crank_rate,
-                                          filter_cutoff_hz=pid_filter_cutoff_hz)
-        control = CrankPID(gains, reference, sample_time, angle_channel=0,
-                           rate_channel=rate_channel, filter_ba=filter_ba,
-                           initial_angle=initial_angle)
-        details.update(pid_Kp=gains.Kp, pid_Ki=gains.Ki, pid_Kd=gains.Kd,
-                       pid_ultimate_gain=gains.ultimate.gain,
-                       pid_ultimate_period_s=gains.ultimate.period, pid_inertia_kg_m2=inertia,
-                       pid_filter_cutoff_hz=pid_filter_cutoff_hz)
+        control = crank_pid(model.fourbar, reference, sample_time, pid_options,
+                            rate_source=sensors.crank_rate, rate_channel=rate_channel,
+                            angle_channel=0, torque_limit=torque_limit)
+        details.update(pid_details(control, pid_options))
 
     names = coordinate_names(model)[1:r]
 
@@ -614,14 +601,12 @@ def run_from_config(config: dict, *, controller: str | None = None,
 
     model = model or FourBarModel(from_config(config))
     sim = config["simulation"]
-    ctl = config["controller"]
     return run_fourbar_loop(
         model, reference_from_config(config), controller=controller or sim["controller"],
         sensors=sensors_from_config(model, config), sample_time=sim["sample_time"],
         duration=sim["duration"], settling_time=sim["settling_time"],
         torque_limit=sim["torque_limit"], noc_options=noc_options_from_config(config),
-        pid_inertia=ctl["pid_inertia"],
-        pid_filter_cutoff_hz=ctl["pid_filter_cutoff_hz"] if ctl["pid_filter"] else None,
+        pid_options=PIDOptions.from_config(config),
         seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
         max_curvature=sim["divergence_curvature"], backend=sim["backend"],
         integrator=sim["integrator"], substeps=sim["substeps"], operator_points=sim["operator_points"])

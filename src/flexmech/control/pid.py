@@ -9,18 +9,22 @@ fourth-order Butterworth low-pass filter on it.
 
 Control law (per sample, on the crank speed)::
 
-    v_k = Kp e_w,k + z_k + Kd (e_w,k - e_w,k-1) / T,       u_k = sat(v_k),
-    z_k = z_k-1 + Ki (e_theta,k - e_theta,k-1) + (T / Tt) (u_k-1 - v_k-1),   z_0 = Ki e_theta,0,
-    e_w = theta2_r_dot - w_f,   e_theta = theta2_r - theta_meas,
+    v_k = u_ff,k + s_k (Kp e_w,k + z_k + Kd (e_w,k - e_w,k-1) / T),      u_k = sat(v_k),
+    z_k = z_k-1 + Ki (e_theta,k - e_theta,k-1) - (T / Tt) (v_k-1 - u_k-1) / s_k-1,
+    z_0 = Ki e_theta,0,   e_w = theta2_r_dot - w_f,   e_theta = theta2_r - theta_meas,
 
 ``w_f`` is the measured rate (tachometer, or the backward difference ``(theta_k - theta_k-1) / T``
 of the encoder) after the optional low-pass filter. The integral of the speed error is the
 encoder's angle error, exact (no drifting numerical integral), added up sample by sample so that
 the back-calculation term can unwind it while the torque is saturated (Astrom and Hagglund,
 *Advanced PID Control*, ISA 2006, Sec. 3.5, "back-calculation and tracking", tracking time
-``Tt``). Without saturation ``z_k = Ki e_theta,k`` exactly, the thesis' positional law. Where the
-gains are scheduled (``Kp, Ki, Kd`` proportional to the rigid inertia ``I(theta_meas)`` at the
-measured angle) the integral adds ``Ki(theta) d e_theta``, so a change of gain makes no bump.
+``Tt``). Without saturation ``z_k = Ki e_theta,k`` exactly, the thesis' positional law.
+``s_k = I(theta_meas) / I_0`` schedules the whole PID with the rigid generalized inertia at the
+measured angle (``s = 1``: fixed gains tuned for ``I_0``), so that ``s I_0 / I`` -- the loop gain
+of the rigid crank -- is the same at every angle. ``u_ff = I(theta_meas) theta2_r_ddot +
+I'(theta_meas)/2 theta2_r_dot^2`` is the optional rigid-body feedforward: the torque the rigid
+four-bar needs to follow the reference, the same term the NOC-LQG adds (eq. 6.22). Both use
+``RigidFourBar.inertia_terms`` tabulated over a turn.
 
 Two tuning rules, both on the *rigid* crank ``I(theta2) w_dot = u`` (the flexible links are what
 the baseline does not model):
@@ -34,8 +38,18 @@ the backward difference, and the low-pass filter's group delay at zero frequency
 half rule counts a lag of time constant ``tau`` as a delay ``tau``). ``tau_c = theta`` (the rule's
 "tight control") gives, for the continuous prototype, a gain margin 2.96 and a phase margin
 46.9 deg (Skogestad 2003, Table 3); ``closed_loop_time_ratio = tau_c / theta`` above 1 detunes.
-With ``inertia="scheduled"`` ``Kp`` follows ``I(theta_meas)``: the rigid loop has the same shape,
-crossover and margins at every crank angle although the inertia varies 25-fold over a turn.
+With ``inertia="scheduled"`` the gains follow ``I(theta_meas)``: the rigid loop has the same shape,
+crossover and margins at every crank angle although the inertia varies 24-fold over a turn.
+The preset detunes to ``tau_c = 2 theta`` (rigid loop: gain margin 4.4, phase margin 57 deg,
+crossover 33 rad/s at 200 Hz) and filters the rate by a third-order Butterworth at 43 Hz. The
+filter is what the rigid model cannot choose: the undamped second bending modes of coupler and
+rocker (55-63 Hz, above the 2 x crossover of any useful tuning but below Nyquist) are
+destabilized by rate feedback whose phase lag there lies between 90 and 270 deg (a first-order
+filter at 20 Hz: growth 0.75 /s). The cutoff was chosen by the eigenvalues of the sampled loop
+around the design model's linearization (``noc_lqg.linear_model``) frozen at 24 crank angles:
+all inside the unit circle for cutoffs of 41-45 Hz at ``tau_c = 2 theta``, the 43 Hz in the
+middle (the lag there passes 270 deg, which damps those modes; the 14-18 Hz first modes keep a lag
+below 90 deg). tests/control/test_pid.py checks both.
 The derivative-like term of this loop is the speed error itself (the law is PD on the angle,
 PI on the speed); the low-pass filter on the measured rate is its derivative filter (Astrom and
 Hagglund 2006, Sec. 3.3: ``Tf = Td / N``), needed because the backward difference of a

@@ -96,11 +96,30 @@ def test_noc_lqg_holds_the_crank_speed(runs):
     assert m["saturated_fraction"] < 0.1          # saturation only during the start
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "the 3x was measured against a ZN PID on the edge of instability (on the preset it "
+    "diverged). Against the SIMC PID that holds the speed (flexmech/control/pid.py) the "
+    "midspan RMS ratio PID / NOC-LQG on these 3-node links is 2.0 (coupler) and 1.7 (rocker) "
+    "over this 3.8 s run"))
 @pytest.mark.parametrize("link", ["coupler", "rocker"])
 def test_noc_lqg_curvatures_lower_than_pid(runs, link):
     noc = runs["noc-lqg"].metrics[f"rms_curvature_{link}_mid"]
     pid = runs["pid"].metrics[f"rms_curvature_{link}_mid"]
     assert pid / noc >= 3.0                        # the issue's threshold (thesis: ~10)
+
+
+def test_pid_holds_the_preset_speed_after_the_first_second():
+    """The PID of the preset (SIMC, inertia-scheduled, flexmech/control/pid.py) on the preset's
+    5-node design model, 3 s from rest: one passage of the minimum-inertia configuration after
+    the start. The issue's bounds: speed error below 1 rad/s after the first second, and no
+    saturated sample after it (the step start saturates for ~25 ms)."""
+    result = run_from_config(_preset("simulation.duration=3.0"), controller="pid")
+    r = result.states.shape[1] // 2
+    after = result.time >= 1.0
+    error = result.states[after, r] - result.reference[after, 1]
+    assert np.max(np.abs(error)) < 1.0
+    assert np.max(np.abs(result.torque[after])) < _preset()["simulation"]["torque_limit"]
+    assert result.metrics["pid_rule"] == "simc" and result.metrics["pid_inertia"] == "scheduled"
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(

@@ -32,7 +32,7 @@ from flexmech.control.pid import (
     ultimate_cycle,
     ziegler_nichols,
 )
-from flexmech.errors import ConfigError, SimulationError
+from flexmech.errors import ConfigError, DesignError, SimulationError
 
 INERTIA, T = 0.0072456, 0.005   # Table 7.1 crank's minimum rigid inertia [kg m^2], 200 Hz
 
@@ -136,6 +136,8 @@ def test_bad_options_are_reported_together():
                   "sensors.crank_rate"):
         assert f"`{field}`" in text
     assert "must be one of ('simc', 'ziegler-nichols') (got 'lqr')" in text
+    with pytest.raises(DesignError, match="inertia_table.*crank_pid.*tracking_time"):
+        CrankPID(PIDGains(1.0, 1.0, 0.0), None, T, scheduled=True, tracking_time=-1.0)
 
 
 def test_zn_on_the_smallest_inertia_holds_the_rigid_crank_and_the_mean_does_not():

@@ -381,6 +381,21 @@ class CrankPID:
     torque_limit: float = math.inf
     tracking_time: float | None = None
 
+    def __post_init__(self):
+        problems = []
+        if (self.scheduled or self.feedforward) and self.inertia_table is None:
+            problems.append(field_error("inertia_table", "is needed by a scheduled or "
+                                        "feedforward PID", None, "build it with crank_pid()"))
+        if self.scheduled and not (self.gains.inertia and self.gains.inertia > 0):
+            problems.append(field_error("gains.inertia", "must be the positive inertia the "
+                                        "gains were tuned for when scheduled",
+                                        self.gains.inertia))
+        if self.tracking_time is not None and not self.tracking_time > 0:
+            problems.append(field_error("tracking_time", "must be a positive time [s]",
+                                        self.tracking_time))
+        if problems:
+            raise DesignError("; ".join(problems))
+
     def reset(self, x0: np.ndarray):
         order = 0 if self.filter_ba is None else len(self.filter_ba[1]) - 1
         return (self.initial_angle, None, None, np.zeros(order), 0.0, 0.0)

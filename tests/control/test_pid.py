@@ -5,7 +5,7 @@ polynomials derived in flexmech/control/pid.py: tachometer ``z - 1 + K T / I``, 
 difference ``z^2 + (c - 1) z + c`` with ``c = K T / (2 I)``); an independent time-domain
 simulation of the proportional loop with scipy.signal.lfilter for the filtered case; the ZN
 table (Ziegler and Nichols 1942; Astrom and Hagglund 1995, Table 4.1); scipy.signal.lfilter for
-the per-sample Butterworth recursion; the SIMC formulas (Skogestad 2003, Table 1) and the
+the per-sample Butterworth recursion; the SIMC formulas (Skogestad 2003, integrating process) and the
 margins of its continuous prototype, recomputed here on a frequency grid; python-control's
 ``margin`` on the ZOH discretization (``control.c2d``) of the rigid crank for the loop margins;
 the closed-form fixed point of back-calculation under a blocked crank; the eigenvalues of the
@@ -179,7 +179,7 @@ def test_zn_on_the_smallest_inertia_holds_the_rigid_crank_and_the_mean_does_not(
 
 
 def test_simc_rule_for_an_integrating_process():
-    # Skogestad (2003), Table 1, k' e^{-theta s} / s: Kc = 1 / (k' (tau_c + theta)),
+    # Skogestad (2003), integrating process k' e^{-theta s} / s: Kc = 1 / (k' (tau_c + theta)),
     # tau_I = 4 (tau_c + theta); here k' = 1 / I.
     theta = 0.011
     for ratio in (1.0, 2.0):

@@ -17,8 +17,8 @@ Control law (per sample, on the crank speed)::
 of the encoder) after the optional low-pass filter. The integral of the speed error is the
 encoder's angle error, exact (no drifting numerical integral), added up sample by sample so that
 the back-calculation term can unwind it while the torque is saturated (Astrom and Hagglund,
-*Advanced PID Control*, ISA 2006, Sec. 3.5, "back-calculation and tracking", tracking time
-``Tt``). Without saturation ``z_k = Ki e_theta,k`` exactly, the thesis' positional law.
+*Advanced PID Control*, ISA 2006, Ch. 3, windup: "back-calculation and tracking", tracking
+time ``Tt``). Without saturation ``z_k = Ki e_theta,k`` exactly, the thesis' positional law.
 ``s_k = I(theta_meas) / I_0`` schedules the whole PID with the rigid generalized inertia at the
 measured angle (``s = 1``: fixed gains tuned for ``I_0``), so that ``s I_0 / I`` -- the loop gain
 of the rigid crank -- is the same at every angle. ``u_ff = I(theta_meas) theta2_r_ddot +
@@ -31,17 +31,18 @@ the baseline does not model):
 
 ``"simc"`` (default). Skogestad's SIMC rule for an integrating process with delay,
 ``G(s) = k' e^{-theta s} / s`` (S. Skogestad, "Simple analytic rules for model reduction and PID
-controller tuning", J. Process Control 13 (2003) 291-309, Table 1 and eq. (27)):
+controller tuning", J. Process Control 13 (2003) 291-309, the rule for integrating processes):
 ``Kp = 1 / (k' (tau_c + theta))``, ``Ti = 4 (tau_c + theta)``, no derivative. Here ``k' = 1 / I``
 and ``theta`` the effective delay of the sampled rate loop: ``T / 2`` of the hold, ``T / 2`` of
 the backward difference, and the low-pass filter's group delay at zero frequency (Skogestad's
 half rule counts a lag of time constant ``tau`` as a delay ``tau``). ``tau_c = theta`` (the rule's
 "tight control") gives, for the continuous prototype, a gain margin 2.96 and a phase margin
-46.9 deg (Skogestad 2003, Table 3); ``closed_loop_time_ratio = tau_c / theta`` above 1 detunes.
+46.9 deg (as Skogestad 2003 reports; recomputed in the tests);
+``closed_loop_time_ratio = tau_c / theta`` above 1 detunes.
 With ``inertia="scheduled"`` the gains follow ``I(theta_meas)``: the rigid loop has the same shape,
 crossover and margins at every crank angle although the inertia varies 24-fold over a turn.
 The preset detunes to ``tau_c = 2 theta`` (rigid loop: gain margin 4.4, phase margin 57 deg,
-crossover 33 rad/s at 200 Hz) and filters the rate by a third-order Butterworth at 43 Hz. The
+crossover 32 rad/s at 200 Hz) and filters the rate by a third-order Butterworth at 43 Hz. The
 filter is what the rigid model cannot choose: the undamped second bending modes of coupler and
 rocker (55-63 Hz, above the 2 x crossover of any useful tuning but below Nyquist) are
 destabilized by rate feedback whose phase lag there lies between 90 and 270 deg (a first-order
@@ -52,7 +53,7 @@ middle (the lag there passes 270 deg, which damps those modes; the 14-18 Hz firs
 below 90 deg). tests/control/test_pid.py checks both.
 The derivative-like term of this loop is the speed error itself (the law is PD on the angle,
 PI on the speed); the low-pass filter on the measured rate is its derivative filter (Astrom and
-Hagglund 2006, Sec. 3.3: ``Tf = Td / N``), needed because the backward difference of a
+Hagglund 2006, Ch. 3, filtering: ``Tf = Td / N``), needed because the backward difference of a
 4096-count encoder at 200 Hz has a quantum of ``2 pi / 4096 / T = 0.31`` rad/s.
 
 ``"ziegler-nichols"`` (the thesis). Ultimate-cycle method (Ziegler and Nichols 1942; Astrom and
@@ -235,7 +236,7 @@ def ziegler_nichols(ultimate: UltimateCycle, *, inertia: float | None = None) ->
 
 
 def simc(inertia: float, delay: float, *, closed_loop_time_ratio: float = 1.0) -> PIDGains:
-    """SIMC PI for the integrating process ``e^{-theta s} / (I s)`` (Skogestad 2003, Table 1).
+    """SIMC PI for the integrating process ``e^{-theta s} / (I s)`` (Skogestad 2003).
 
     ``Kp = I / (tau_c + theta)``, ``Ti = 4 (tau_c + theta)``, ``Kd = 0``, with
     ``tau_c = closed_loop_time_ratio * theta``.
@@ -359,7 +360,7 @@ class CrankPID:
     torque_limit : float
         [N m] The actuator's saturation, the ``sat`` of the back-calculation; ``inf``: none.
     tracking_time : float or None
-        ``Tt`` [s] of the back-calculation (Astrom and Hagglund 2006, Sec. 3.5); ``None``: no
+        ``Tt`` [s] of the back-calculation (Astrom and Hagglund 2006, Ch. 3); ``None``: no
         anti-windup (the integral keeps adding the angle error while saturated).
 
     The controller state is ``(previous angle, previous angle error, previous speed error,
@@ -497,7 +498,7 @@ class PIDOptions:
     filter_cutoff_hz : float
         [Hz], below the Nyquist frequency.
     anti_windup : bool
-        Back-calculation on the torque limit (Astrom and Hagglund 2006, Sec. 3.5).
+        Back-calculation on the torque limit (Astrom and Hagglund 2006, Ch. 3).
     tracking_time_ratio : float
         ``Tt / Ti`` of the back-calculation (Ti the integral time of the tuned gains).
     feedforward : bool

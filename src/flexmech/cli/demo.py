@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from flexmech.cli.common import add_json, table
 from flexmech.io.config import SCHEMA_PRESETS, load_config
@@ -49,9 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace):
-    from flexmech.studies.ch5 import published_gain_check
-
     from flexmech.io.results import check_output_folder
+    from flexmech.studies.ch5 import published_gain_check
 
     out = check_output_folder(args.out)      # before the studies are computed
     results = {}

@@ -319,6 +319,35 @@ class FourBarLoopResult:
         return cols, units
 
 
+def vibration_metrics(result: FourBarLoopResult, model: FourBarModel | None = None, *,
+                      settling_time: float, angles: int = 36) -> dict[str, float]:
+    """The midspan curvature split into what the motion imposes and what vibrates.
+
+    ``rms_quasi_static_<link>_mid``: the RMS after ``settling_time`` of the quasi-static
+    curvature at the set speed (:meth:`FourBarModel.quasi_static_deflection` of ``model``,
+    default the plant, tabulated at ``angles`` crank angles and interpolated periodically at
+    the true crank angle), the part no controller that holds the speed can remove;
+    ``rms_vibration_<link>_mid``: the RMS of the curvature less that part.
+    """
+    model = model or result.plant
+    speed = float(result.reference[-1, 1])
+    grid = np.arange(angles) * 2 * math.pi / angles
+    phi = np.array([np.concatenate([[a], model.quasi_static_deflection(a, speed)]) for a in grid])
+    flexible = [n for n, b in zip(LINK_NAMES, model.fourbar.beams, strict=True) if b is not None]
+    static = dict(zip(flexible, model.nodal_curvatures(phi), strict=True))
+    after = result.time >= settling_time
+    angle = np.mod(result.states[after, 0], 2 * math.pi)
+    out = {}
+    for link, node in result.midspan_nodes.items():
+        beam = model.fourbar.beams[LINK_NAMES.index(link)]
+        where = result.abscissae[link][node]
+        mid = np.array([np.interp(where, beam.x, row) for row in static[link]])
+        quasi = np.interp(angle, np.append(grid, 2 * math.pi), np.append(mid, mid[0]))
+        out[f"rms_quasi_static_{link}_mid"] = _rms(quasi)
+        out[f"rms_vibration_{link}_mid"] = _rms(result.curvatures[link][after, node] - quasi)
+    return out
+
+
 def _rms(values: np.ndarray) -> float:
     values = np.asarray(values, dtype=float)
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan

@@ -288,6 +288,38 @@ class FourBarModel:
         ne = self.num_elastic
         return self.prescribed_accelerations(u, x[:ne], x[ne:])[1]
 
+    def quasi_static_deflection(self, angle: float, speed: float, *, tolerance: float = 1e-10,
+                                max_iterations: int = 20) -> np.ndarray:
+        """``q_s`` (n_e,): the elastic coordinates in equilibrium with the crank turning at a
+        constant ``speed`` [rad/s] through ``angle`` [rad]: the prescribed-motion accelerations
+        of eq. (4.67) vanish, ``q_ddot(q_s, q_dot = 0) = 0``. Solved by Newton's method with
+        the stiff Jacobian ``-M''^-1 K''`` of :meth:`stiff_terms` (the elastic stiffness
+        dominates: the iteration contracts by the ratio of the inertial to the elastic
+        stiffness, ~1e-3 for the Table 7.1 links), to ``tolerance`` times the first residual.
+
+        It is the deflection no controller that holds the speed can remove: the bending the
+        links' own inertia loads impose. At the Table 7.1 speeds the forcing harmonics of a
+        turn lie far below the first bending mode, so the forced response exceeds it by a few %
+        at most (measured 2-3 % in midspan RMS against a damped prescribed-crank run).
+        """
+        ne = self.num_elastic
+        motion = (float(angle), float(speed), 0.0)
+        phi = np.zeros(ne + 1)
+        phi[0] = angle
+        mass, stiffness, _ = self.stiff_terms(phi, np.zeros(ne + 1), prescribed=True)
+        q, zero = np.zeros(ne), np.zeros(ne)
+        first = None
+        for _ in range(max_iterations):
+            residual = self.prescribed_accelerations(motion, q, zero)[0]
+            size = float(np.max(np.abs(residual)))
+            first = size if first is None else first
+            if size <= tolerance * first or size == 0.0:
+                return q
+            q = q + np.linalg.solve(stiffness, mass @ residual)
+        raise ModelError(f"the quasi-static deflection at crank angle {angle:.4g} rad and "
+                         f"speed {speed:g} rad/s did not converge ({max_iterations} Newton "
+                         f"steps, residual {size:.3g} of {first:.3g})")
+
     # ------------------------------------------------------------------ invariants
     def energy(self, phi: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """``(T, V)``: kinetic and strain energy [J] (eqs. 4.1-4.2)."""

@@ -55,6 +55,9 @@ def test_plant_fields_are_checked_like_the_design_fields():
         plant_config(_config("plant.error.flexural_rigidity=-1.0"))
     with pytest.raises(ConfigError, match=r"`plant\.coupler\.nodes`"):
         plant_from_config(_config("plant.coupler.nodes=2"), None)
+    with pytest.raises(ConfigError, match=r"`plant\.error\.joint_mass` applies to a plant that is "
+                                          r"not the design model"):
+        plant_from_config(_config('simulation.plant="design"', "plant.error.joint_mass=0.5"), None)
 
 
 def test_gauges_read_the_plant_at_the_design_abscissae():
@@ -129,7 +132,8 @@ def test_a_loop_that_lost_tracking_fails():
 def test_misplaced_gauges_read_the_plant_elsewhere():
     """``plant.error.gauge_position``: the plant's gauge sits a quarter-span distal of the
     design's midspan, so with no noise it reads the plant's curvature at the 3/4 node."""
-    config = _config('simulation.plant="design"', "sensors.gauge_noise=0.0",
+    config = _config("plant.coupler.nodes=5", "plant.rocker.nodes=5",
+                     "plant.mechanism.chord_shortening=false", "sensors.gauge_noise=0.0",
                      "simulation.duration=0.2", "simulation.settling_time=0.1",
                      "simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0",
                      f"plant.error.gauge_position={0.7169 / 4}")

@@ -22,6 +22,7 @@ every sample); nothing is returned then, so nothing half-done can be written.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -332,9 +333,7 @@ def vibration_metrics(result: FourBarLoopResult, model: FourBarModel | None = No
     model = model or result.plant
     speed = float(result.reference[-1, 1])
     grid = np.arange(angles) * 2 * math.pi / angles
-    phi = np.array([np.concatenate([[a], model.quasi_static_deflection(a, speed)]) for a in grid])
-    flexible = [n for n, b in zip(LINK_NAMES, model.fourbar.beams, strict=True) if b is not None]
-    static = dict(zip(flexible, model.nodal_curvatures(phi), strict=True))
+    static = _quasi_static_curvatures(model, speed, angles)
     after = result.time >= settling_time
     angle = np.mod(result.states[after, 0], 2 * math.pi)
     out = {}
@@ -346,6 +345,18 @@ def vibration_metrics(result: FourBarLoopResult, model: FourBarModel | None = No
         out[f"rms_quasi_static_{link}_mid"] = _rms(quasi)
         out[f"rms_vibration_{link}_mid"] = _rms(result.curvatures[link][after, node] - quasi)
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _quasi_static_curvatures(model: FourBarModel, speed: float, angles: int
+                             ) -> dict[str, np.ndarray]:
+    """Nodal curvatures (angles, n_i) of each flexible link in quasi-static equilibrium at
+    ``angles`` equally spaced crank angles (models are frozen, so a study that runs several
+    controllers on one plant computes the table once)."""
+    grid = np.arange(angles) * 2 * math.pi / angles
+    phi = np.array([np.concatenate([[a], model.quasi_static_deflection(a, speed)]) for a in grid])
+    flexible = [n for n, b in zip(LINK_NAMES, model.fourbar.beams, strict=True) if b is not None]
+    return dict(zip(flexible, model.nodal_curvatures(phi), strict=True))
 
 
 def _rms(values: np.ndarray) -> float:
@@ -901,6 +912,11 @@ def plant_from_config(config: dict, design: FourBarModel):
     if kind not in PLANTS:
         raise ConfigError(field_error("simulation.plant", f"must be one of {PLANTS}", kind))
     if kind == "design":
+        errors = [name for name, value in config["plant"]["error"].items() if value != 0]
+        if errors:
+            raise ConfigError(field_error(f"plant.error.{errors[0]}", "applies to a plant that is "
+                                          "not the design model", config["plant"]["error"][errors[0]],
+                                          'set simulation.plant = "flexmech" (or "exudyn-ancf")'))
         return design
     try:
         fourbar = from_config(plant_config(config))

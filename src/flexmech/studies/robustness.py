@@ -10,9 +10,12 @@ the design model itself (the consistency check the others are measured against).
 
 A run is *stable* when it neither diverged nor lost tracking
 (:func:`~flexmech.simulation.fourbar_loop.tracking_failure`); its performance is the RMS speed
-error and midspan curvatures after the settling time. The summary gives, for every plant and
-speed, the PID / NOC-LQG ratio of the midspan RMS (the thesis reports about 10 on the rig,
-Sec. 7.5.2) and the worst case over the envelope.
+error and midspan curvatures after the settling time, and the midspan curvature split into
+its quasi-static part (the bending the links' inertia imposes at the set speed, which no
+controller that holds the speed can remove) and its vibration
+(:func:`~flexmech.simulation.fourbar_loop.vibration_metrics`). The summary gives, for every
+plant and speed, the PID / NOC-LQG ratios of the midspan RMS (the thesis reports about 10 on
+the rig, Sec. 7.5.2) and of the vibration RMS, and the worst case over the envelope.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 
 from flexmech.errors import SimulationError
 from flexmech.io.config import load_config, with_overrides
-from flexmech.simulation.fourbar_loop import run_from_config
+from flexmech.simulation.fourbar_loop import run_from_config, vibration_metrics
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure, finish
 
@@ -48,7 +51,9 @@ PLANTS: dict[str, tuple[str, ...]] = {
     "no chord shortening": ("plant.mechanism.chord_shortening=false",),
 }
 METRICS = ("rms_speed_error_rad_s", "max_abs_speed_error_after_settling_rad_s",
-           "rms_curvature_coupler_mid", "rms_curvature_rocker_mid", "saturated_fraction")
+           "rms_curvature_coupler_mid", "rms_curvature_rocker_mid",
+           "rms_vibration_coupler_mid", "rms_vibration_rocker_mid",
+           "rms_quasi_static_coupler_mid", "rms_quasi_static_rocker_mid", "saturated_fraction")
 
 
 def envelope(config: dict | None = None, *, speeds: tuple[float, ...] = SPEEDS,
@@ -69,7 +74,12 @@ def envelope(config: dict | None = None, *, speeds: tuple[float, ...] = SPEEDS,
                 cfg["simulation"]["duration"] = float(duration)
                 cfg["simulation"]["settling_time"] = float(settling_time)
                 try:
-                    metrics = run_from_config(cfg, controller=controller).metrics
+                    result = run_from_config(cfg, controller=controller)
+                    # The quasi-static part from the plant model (for Exudyn: the [plant]
+                    # mechanism's spline model), the vibration the rest.
+                    model = result.plant or result.design
+                    metrics = {**result.metrics, **vibration_metrics(
+                        result, model, settling_time=settling_time)}
                     stable = True
                 except SimulationError as error:
                     metrics, stable = {}, False
@@ -85,13 +95,14 @@ def envelope(config: dict | None = None, *, speeds: tuple[float, ...] = SPEEDS,
     return StudyData({"envelope": table}, _summary(table, failures),
                      {"crank_speed": "rad/s", "rms_speed_error_rad_s": "rad/s",
                       "max_abs_speed_error_after_settling_rad_s": "rad/s",
-                      "rms_curvature_coupler_mid": "1/m", "rms_curvature_rocker_mid": "1/m",
+                      **{key: "1/m" for key in METRICS if key.endswith("_mid")},
                       "saturated_fraction": "-"})
 
 
 def _summary(table: dict[str, np.ndarray], failures: list[dict]) -> dict:
     runs = []
     ratios = {"coupler": [], "rocker": []}
+    vibration = {"coupler": [], "rocker": []}
     keys = sorted({(float(s), str(p)) for s, p in zip(table["crank_speed"], table["plant"],
                                                       strict=True)},
                   key=lambda k: (k[0], list(table["plant"]).index(k[1])))
@@ -109,11 +120,13 @@ def _summary(table: dict[str, np.ndarray], failures: list[dict]) -> dict:
             noc, pid = picked["noc-lqg"], picked["pid"]
             both = bool(table["stable"][noc] and table["stable"][pid])
             for link in ("coupler", "rocker"):
-                key = f"rms_curvature_{link}_mid"
-                ratio = float(table[key][pid] / table[key][noc]) if both else math.nan
-                entry[f"rms_ratio_pid_over_noc_lqg_{link}"] = ratio
-                if both:
-                    ratios[link].append(ratio)
+                for quantity, store in (("curvature", ratios), ("vibration", vibration)):
+                    key = f"rms_{quantity}_{link}_mid"
+                    ratio = float(table[key][pid] / table[key][noc]) if both else math.nan
+                    suffix = "" if quantity == "curvature" else "_vibration"
+                    entry[f"rms_ratio_pid_over_noc_lqg{suffix}_{link}"] = ratio
+                    if both:
+                        store[link].append(ratio)
         runs.append(entry)
     stable = {str(c): int(np.sum(table["stable"][table["controller"] == c]))
               for c in np.unique(table["controller"])}
@@ -122,6 +135,8 @@ def _summary(table: dict[str, np.ndarray], failures: list[dict]) -> dict:
             "stable_runs": {c: f"{stable[c]} of {total[c]}" for c in stable},
             "min_rms_ratio_pid_over_noc_lqg": {link: (min(v) if v else math.nan)
                                                for link, v in ratios.items()},
+            "min_rms_vibration_ratio_pid_over_noc_lqg": {link: (min(v) if v else math.nan)
+                                                         for link, v in vibration.items()},
             "thesis_ratio": "about 10 on the rig (Sec. 7.5.2)",
             "duration_s": DURATION_S, "settling_time_s": SETTLING_S}
 

@@ -197,7 +197,8 @@ def test_etdrk4_integrator_from_the_command_line(flexmech):
     for link, value in open_loop["dopri5"]["max_abs_midspan_curvature_per_m"].items():
         assert np.isclose(open_loop["etdrk4"]["max_abs_midspan_curvature_per_m"][link], value,
                           rtol=1e-3, atol=0), link
-    refused = flexmech("simulate", "--drive", "prescribed", "--integrator", "etdrk4", check=False)
+    refused = flexmech("simulate", "--drive", "prescribed", "--integrator", "etdrk4",
+                       "--backend", "plain", check=False)
     assert refused.returncode == 2 and "--backend compiled" in refused.stderr
 
 

@@ -28,13 +28,16 @@ HEADLINES = {
     "fig6.4": ("Euler bound zeta_e / zeta at T = 1e-6 s (Fig. 6.4)",
                lambda s: f"{s['zeta_e_over_zeta_at_smallest_T']:.5f}; sampling must be faster "
                          f"than T = {s['unacceptable_above_T_s'] * 1e3:.2f} ms"),
-    "fig7.9": ("rotating beam, hub angle + root gauge (Fig. 7.9)",
+    "fig7.9": ("rotating beam on a 17-node plant, hub angle + gauge (Fig. 7.9)",
                lambda s: f"tracking rms {s['hub_tracking_rms_error_rad']:.2e} rad, tip decay "
                          f"{s['tip_decay_time_to_5_percent_s']:.2f} s"),
-    "fig7.15": ("four-bar midspan rms, PID / NOC-LQG (Fig. 7.15)",
-                lambda s: f"coupler {s['rms_ratio_pid_over_noc_lqg_coupler']:.1f}x, rocker "
-                          f"{s['rms_ratio_pid_over_noc_lqg_rocker']:.1f}x (thesis ~10); NOC-LQG "
-                          f"speed error {s['noc_lqg']['rms_speed_error_rad_s']:.3f} rad/s rms"),
+    "fig7.15": ("four-bar on the truth plant, midspan rms PID / NOC-LQG (Fig. 7.15)",
+                lambda s: f"coupler {s['rms_ratio_pid_over_noc_lqg_coupler']:.2f}x, rocker "
+                          f"{s['rms_ratio_pid_over_noc_lqg_rocker']:.2f}x (thesis ~10); vibration "
+                          f"{s['rms_vibration_ratio_pid_over_noc_lqg_coupler']:.2f}x / "
+                          f"{s['rms_vibration_ratio_pid_over_noc_lqg_rocker']:.2f}x; speed error "
+                          f"NOC-LQG {s['noc_lqg']['rms_speed_error_rad_s']:.3f}, PID "
+                          f"{s['pid']['rms_speed_error_rad_s']:.3f} rad/s rms"),
 }
 
 

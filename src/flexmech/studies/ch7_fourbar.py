@@ -37,6 +37,7 @@ from flexmech.simulation.fourbar_loop import (
     FourBarLoopResult,
     midspan_node,
     run_from_config,
+    vibration_metrics,
 )
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure, finish, time_series
@@ -233,8 +234,20 @@ def comparison(config: dict | None = None) -> StudyData:
             units[f"{link}_mid_curvature_{name}"] = "1/m"
         key = f"rms_curvature_{link}_mid"
         summary[f"rms_ratio_pid_over_noc_lqg_{link}"] = pid.metrics[key] / noc.metrics[key]
+    # The curvature split into the quasi-static bending of the motion at the set speed, which
+    # neither controller can remove while it holds the speed, and the vibration about it.
+    settling = config["simulation"]["settling_time"]
+    parts = {name: vibration_metrics(result, result.plant or result.design,
+                                     settling_time=settling)
+             for name, result in (("noc_lqg", noc), ("pid", pid))}
+    for name, values in parts.items():
+        summary[name].update(values)
+    for link in noc.midspan_nodes:
+        key = f"rms_vibration_{link}_mid"
+        summary[f"rms_vibration_ratio_pid_over_noc_lqg_{link}"] = \
+            parts["pid"][key] / parts["noc_lqg"][key]
+    summary["plant"] = noc.metrics["plant"]
     summary["thesis_ratio"] = "about 10 (Sec. 7.5.2)"
-    summary["issue_threshold"] = 3.0
     return StudyData({"curvatures": table}, summary, units)
 
 

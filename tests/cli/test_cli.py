@@ -80,3 +80,12 @@ def test_demo(flexmech, tmp_path):
     fig715 = json.loads((tmp_path / "o" / "fig7.15.json").read_text())
     assert min(fig715["rms_ratio_pid_over_noc_lqg_coupler"],
                fig715["rms_ratio_pid_over_noc_lqg_rocker"]) >= 3.0
+
+
+def test_every_help_example_of_set_is_a_field_of_its_preset():
+    """The ``--set`` example each command's ``--help`` shows is valid for its default preset."""
+    from flexmech.cli.common import SET_EXAMPLES
+    from flexmech.io.config import load_config
+
+    for preset, example in SET_EXAMPLES.items():
+        load_config(preset=preset, overrides=[example])

@@ -11,15 +11,23 @@ def add_json(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
 
 
+#: A valid ``--set`` example for each preset's model (shown in ``--help``).
+SET_EXAMPLES = {"cho1995-fourbar": "coupler.nodes=9",
+                "cho1995-rotating-beam": "discretization.nodes=9",
+                "cho1995-rotating-beam-experiment": "discretization.nodes=9",
+                "kane1987-spinup": "discretization.nodes=9"}
+
+
 def add_config_options(parser: argparse.ArgumentParser, default_preset: str) -> None:
+    example = SET_EXAMPLES.get(default_preset, "discretization.nodes=9")
     group = parser.add_argument_group("configuration")
     group.add_argument("--preset", help=f"shipped preset to start from (default {default_preset}; "
                        "see `flexmech preset list`)")
     group.add_argument("--config", metavar="FILE", help="TOML config file (fields of the preset; "
                        "`preset = NAME` chooses the base)")
     group.add_argument("--set", dest="overrides", action="append", default=[],
-                       metavar="PATH=VALUE", help="override one field, e.g. --set beam.nodes=9 "
-                       "(repeatable)")
+                       metavar="PATH=VALUE", help=f"override one field, e.g. --set {example} "
+                       "(repeatable; `flexmech preset show NAME` lists the fields)")
 
 
 def config_from_args(args: argparse.Namespace, model: str, default_preset: str,

@@ -9,6 +9,20 @@ from flexmech.io.config import load_config
 
 def add_json(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress lines on the terminal (none are shown with --json or "
+                             "when stderr is not a terminal)")
+
+
+def progress(args: argparse.Namespace, text: str) -> None:
+    """One progress line on stderr, for a person at a terminal: overwritten by the next, silent
+    under ``--json`` or ``--quiet`` and when stderr is not a terminal."""
+    import sys
+
+    if getattr(args, "json", False) or getattr(args, "quiet", False) or not sys.stderr.isatty():
+        return
+    sys.stderr.write("\r\033[K" + text[:119])
+    sys.stderr.flush()
 
 
 #: A valid ``--set`` example for each preset's model (shown in ``--help``).

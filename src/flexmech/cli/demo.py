@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from flexmech.cli.common import add_json, table
+from flexmech.cli.common import add_json, progress, table
 from flexmech.io.config import SCHEMA_PRESETS, load_config
 from flexmech.studies import get_study, write_study
 
@@ -56,14 +56,17 @@ def run(args: argparse.Namespace):
 
     out = check_output_folder(args.out)      # before the studies are computed
     results = {}
-    for name in args.only or DEMO_STUDIES:
+    names = args.only or DEMO_STUDIES
+    for i, name in enumerate(names, 1):
         study = get_study(name)
+        progress(args, f"[{i}/{len(names)}] {name}: {study.title}")
         config = (load_config(preset=study.preset, model=study.model) if study.model else None)
         start = time.perf_counter()
         data = study.compute(config)
         paths = write_study(study, data, study.plot(data), out)
         results[name] = {"summary": data.summary, "files": [str(p) for p in paths],
                          "seconds": time.perf_counter() - start}
+    progress(args, "")
     check = published_gain_check(load_config(preset=SCHEMA_PRESETS["rotating-beam"]))
     rows = [("spline LQ gain vs eq. (5.35)",
              f"max relative error {check['max_relative_error']:.2e}")]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args
+from flexmech.cli.common import add_config_options, add_json, config_from_args, progress
 from flexmech.io.config import SCHEMA_PRESETS
 from flexmech.studies import all_studies, get_study, write_study
 
@@ -35,7 +35,9 @@ def run(args: argparse.Namespace):
     if study.model is not None:
         config = config_from_args(args, study.model,
                                   study.preset or SCHEMA_PRESETS[study.model])
+    progress(args, f"{study.name}: computing {study.title}")
     data = study.compute(config)
+    progress(args, "")
     paths = write_study(study, data, study.plot(data), args.out)
     payload = {"study": study.name, "files": [str(p) for p in paths], "summary": data.summary}
     return payload, f"{study.name}: {study.title}\n" + "\n".join(f"  wrote {p}" for p in paths)

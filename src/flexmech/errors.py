@@ -27,6 +27,11 @@ class ConfigError(FlexmechError, ValueError):
         super().__init__("; ".join(self.problems))
 
 
+class FlexmechWarning(UserWarning):
+    """Base class of the warnings flexmech emits: an expected condition a result should note
+    (the command line reports them as notes of the result, without a source line)."""
+
+
 class ModelError(FlexmechError, ValueError):
     """A model cannot be built from the given parameters (e.g. a loop that cannot close)."""
 

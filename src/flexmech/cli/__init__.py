@@ -12,9 +12,10 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
-from flexmech.errors import FlexmechError
+from flexmech.errors import FlexmechError, FlexmechWarning
 
 #: Command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampling",
@@ -66,7 +67,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        data, text = args.handler(args)
+        with warnings.catch_warnings(record=True) as caught:
+            # Expected conditions the library warns about (sampling slower than a modelled
+            # resonance, as in the thesis' own 200 Hz) are notes of the result, not Python
+            # warnings with a source line.
+            warnings.simplefilter("always", FlexmechWarning)
+            data, text = args.handler(args)
+        notes = list(dict.fromkeys(str(w.message) for w in caught
+                                   if issubclass(w.category, FlexmechWarning)))
+        for w in caught:
+            if not issubclass(w.category, FlexmechWarning):
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        if notes:
+            if isinstance(data, dict):
+                data = {**data, "notes": list(dict.fromkeys(data.get("notes", []) + notes))}
+            text = text + "\n" + "\n".join(f"note: {note}" for note in notes)
     except FlexmechError as exc:
         print(f"flexmech {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

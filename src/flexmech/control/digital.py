@@ -63,12 +63,12 @@ from flexmech.control.sampling import (
     process_noise_covariance,
     zoh,
 )
-from flexmech.errors import DesignError, field_error
+from flexmech.errors import DesignError, FlexmechWarning, field_error
 
 OPERATORS = ("shift", "euler")
 
 
-class SamplingWarning(UserWarning):
+class SamplingWarning(FlexmechWarning):
     """The sampling interval is slower than twice an open-loop resonance (Sec. 6.4.3)."""
 
 

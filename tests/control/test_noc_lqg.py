@@ -5,7 +5,9 @@ References: the rigid four-bar's inverse dynamics by the power balance
 Lagrange-multiplier formulation) for the NOC-filtered feedforward; the generalized symmetric
 eigenproblem ``K'' x = w^2 M'' x`` (scipy.linalg.eigh) for the design model; SciPy's shift-form
 DARE against the Euler Riccati iteration (``S_e = S_q``, ``H_e = H_q / T``, eq. 6.16); the
-discrete-time stability criterion (spectral radius < 1) for the frozen LQG loops.
+discrete-time stability criterion (spectral radius < 1) for the frozen LQG loops, and the
+separation principle (the loop on its own design model has the eigenvalues of the LQ loop and of
+the estimator) for the frozen loop on another plant.
 """
 
 import math
@@ -15,12 +17,17 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from flexmech.control.compensator import sampled_closed_loop
 from flexmech.control.digital import SamplingWarning, digital_kalman, digital_lqr, resonances
 from flexmech.control.noc_lqg import (
     NocLqgOptions,
     bryson_weights,
     design_noc_lqg,
     linear_model,
+)
+from flexmech.control.noc_robustness import (
+    frozen_compensator,
+    frozen_plant,
 )
 from flexmech.errors import ConfigError, DesignError
 from flexmech.io.config import load_config
@@ -151,3 +158,26 @@ def test_options_report_every_problem():
     text = str(info.value)
     assert "controller.max_torque" in text and "controller.estimator" in text
     assert "controller.schedule_points" in text
+
+
+# ---------------------------------------------------------------- robustness to parameter errors
+@pytest.fixture(scope="module")
+def model5():
+    return _model(5)
+
+
+def test_frozen_loop_on_its_design_model_separates(model5):
+    # Separation principle: on the design model the frozen loop's eigenvalues are those of
+    # 1 + T (A_e - B_e K) and of 1 + T (A_e - H_e C); both sets computed here independently.
+    controller = _design(model5, 5, schedule_points=1)
+    compensator = frozen_compensator(controller, 0)
+    plant = frozen_plant(model5, float(controller.angles[0]), controller.C)
+    loop = np.linalg.eigvals(sampled_closed_loop(plant, compensator))
+    n = controller.num_states
+    A_e, B_e, K, H = compensator.A_e, compensator.B_e, compensator.K, compensator.H_e
+    expected = np.concatenate([np.linalg.eigvals(np.eye(n) + T * (A_e - B_e @ K)),
+                               np.linalg.eigvals(np.eye(n) + T * (A_e - H @ controller.C))])
+    # Sorted on the real then imaginary part; 1e-9 allows the eigensolver's rounding on a
+    # 28 x 28 matrix whose entries span 1e-6 to 1e3 (ZOH exactly equals 1 + T A_e on a model).
+    key = lambda z: np.lexsort((np.round(z.imag, 6), np.round(z.real, 6)))
+    assert loop[key(loop)] == pytest.approx(expected[key(expected)], abs=1e-9)

@@ -24,17 +24,19 @@ from flexmech.control.noc_lqg import (
     bryson_weights,
     design_noc_lqg,
     linear_model,
+    process_noise_input,
 )
 from flexmech.control.noc_robustness import (
     frozen_compensator,
     frozen_plant,
+    frozen_spectral_radii,
 )
 from flexmech.errors import ConfigError, DesignError
-from flexmech.io.config import load_config
+from flexmech.io.config import load_config, plant_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.fourbar_loop import curvature_row
+from flexmech.simulation.fourbar_loop import LINK_NAMES, curvature_row, curvature_row_at
 from flexmech.simulation.trajectories import CrankSpeedReference
 
 T = 0.005
@@ -161,6 +163,25 @@ def test_options_report_every_problem():
 
 
 # ---------------------------------------------------------------- robustness to parameter errors
+def _plant(mass_error, stiffness_error):
+    """The 5-node plant of the issue: the design model's links with mass per length and EI off."""
+    config = load_config(preset="cho1995-fourbar", overrides=[
+        "plant.coupler.nodes=5", "plant.rocker.nodes=5",
+        "plant.mechanism.chord_shortening=false",
+        f"plant.error.mass_per_length={mass_error}",
+        f"plant.error.flexural_rigidity={stiffness_error}"])
+    return FourBarModel(from_config(plant_config(config)))
+
+
+def _measurements_on(design, plant):
+    """The controller's channels (encoder, midspan gauges of the design's node 2) on ``plant``."""
+    rows = [np.eye(2 * plant.num_dof)[0]]
+    for link in ("coupler", "rocker"):
+        beam = design.fourbar.beams[LINK_NAMES.index(link)]
+        rows.append(curvature_row_at(plant, link, beam.x[2]))
+    return np.array(rows)
+
+
 @pytest.fixture(scope="module")
 def model5():
     return _model(5)
@@ -181,3 +202,44 @@ def test_frozen_loop_on_its_design_model_separates(model5):
     # 28 x 28 matrix whose entries span 1e-6 to 1e3 (ZOH exactly equals 1 + T A_e on a model).
     key = lambda z: np.lexsort((np.round(z.imag, 6), np.round(z.real, 6)))
     assert loop[key(loop)] == pytest.approx(expected[key(expected)], abs=1e-9)
+
+
+def test_torque_noise_enters_the_rigid_body_mode_or_the_actuator(model3):
+    # The rigid-body mode of M'' v_dot + diag(0, Omega) phi = p tau is e_0, so a torque d gives
+    # it the acceleration d / M''_00; through the actuator it is M''^-1 p d (linear_model's B).
+    r = model3.num_dof
+    angle = 1.3
+    phi = np.zeros(r)
+    phi[0] = angle
+    inertia = model3.coupled(phi, np.zeros(r)).mass[0, 0]
+    rigid = process_noise_input(model3, angle, NocLqgOptions())
+    assert rigid[:, 0] == pytest.approx(np.eye(2 * r)[r] / inertia, rel=1e-12)
+    actuator = process_noise_input(model3, angle, NocLqgOptions(torque_noise_input="actuator"))
+    assert actuator[:, 0] == pytest.approx(linear_model(model3, angle)[1], rel=1e-12)
+    assert rigid[:, 1:] == pytest.approx(actuator[:, 1:])
+    assert rigid[r + 1:, 1:] == pytest.approx(np.eye(model3.num_elastic))
+
+
+@pytest.mark.parametrize("mass_error, stiffness_error",
+                         [(0.1, 0.1), (0.1, -0.1), (-0.1, 0.1), (-0.1, -0.1)])
+def test_frozen_loops_hold_ten_percent_mass_and_stiffness_errors(model5, mass_error,
+                                                                   stiffness_error):
+    """The preset's design (torque disturbance on the rigid-body mode) is stable at every
+    scheduling angle on the 5-node plant with mass per length and EI each 10 % off; the earlier
+    design (the disturbance through the actuator, i.e. into every elastic mode) is not where the
+    two errors move the frequencies (``sqrt(EI / m)``: -9.5 % and +10.6 %).
+
+    Measured at 12 angles (largest radius): preset design 0.9929 / 0.9977 / 0.9975 / 0.9929,
+    earlier 0.9913 / 1.0375 / 1.0502 / 0.9908 for (m, EI) = (+, +), (+, -), (-, +), (-, -).
+    The criterion is the discrete-time one itself (< 1); the 10 s simulations of the same plants
+    (control/noc_lqg.py notes) agree: the earlier design loses tracking on (+, -) and (-, +).
+    """
+    plant = _plant(mass_error, stiffness_error)
+    measurements = _measurements_on(model5, plant)
+    chosen = frozen_spectral_radii(_design(model5, 5, schedule_points=12), plant, measurements)
+    assert chosen.max() < 1.0
+    earlier = frozen_spectral_radii(
+        _design(model5, 5, schedule_points=12, torque_noise_input="actuator"), plant,
+        measurements)
+    if mass_error * stiffness_error < 0:      # the frequencies move: the earlier design fails
+        assert earlier.max() > 1.0

@@ -63,6 +63,16 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
 
   Either way ``u_k`` is clipped at the actuator limit the controller is told about, so the
   estimator sees the torque the motor really applied.
+* **The filter's torque disturbance acts on the rigid-body mode.** The thesis' process noise
+  enters through the actuator's column ``B = [0; M''^-1 p]``, which claims a white torque that
+  drives every elastic mode up to the Nyquist frequency as hard as the rigid body. The Riccati
+  solution then has the filter chase the gauges' reading of modes 1-6 with gains fitted to the
+  design model's exact frequencies, and a plant whose frequencies are 1-10 % off is unstable.
+  The torque disturbances of a rig (friction, motor ripple, a feedforward that misjudges the
+  inertia) are slow against the 14.6 Hz first mode: they accelerate the linkage as a rigid body
+  and bend it only quasi-statically. ``torque_noise_input = "rigid-body"`` (default) projects the
+  disturbance on the rigid-body mode, ``e_0 / M''_00`` (:func:`process_noise_input`);
+  ``"actuator"`` keeps the thesis' column. See *Robustness to parameter errors* below.
 
 What the scheme achieves (Table 7.1 linkage, 2.4166 rad/s step from rest, encoder + midspan
 gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py):
@@ -74,10 +84,16 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   rigid motion itself forces (about 0.006 1/m RMS, the quasi-static bending of a prescribed
   rigid motion): essentially no free vibration is left.
 * The curvature-rate estimate (issue 5: error RMS over signal RMS of all curvature-rate
-  coordinates after 1 s below 10 %, encoder + two midspan gauges) misses with the preset's
-  settings and is met with three changes together. Measured over one turn after 1 s (3.8 s
-  runs, seed 0 unless a range over seeds is given; the rate of the midspan curvature of coupler
-  / rocker in the last column; tests/simulation/test_fourbar_loop.py, study fig7.6)::
+  coordinates after 1 s below 10 %, encoder + two midspan gauges). The table and the three
+  points after it were measured with the torque disturbance through the actuator
+  (``torque_noise_input = "actuator"``, the design before the robustness change); with the
+  default rigid-body input the issue's setup gives 0.183 (midspan rates 0.106 / 0.117; 10 s,
+  5-node design model as plant), the matched filter 0.149 (0.057 / 0.108), and on 3-node links
+  and with quarter-point gauges at 500 Hz the preset's filter now meets 10 %. With the
+  actuator input it misses with the preset's settings and is met with three changes together.
+  Measured over one turn after 1 s (3.8 s runs, seed 0 unless a range over seeds is given; the
+  rate of the midspan curvature of coupler / rocker in the last column;
+  tests/simulation/test_fourbar_loop.py, study fig7.6)::
 
       setup (5-node links unless stated)                        all rates     midspan rates
       issue's: midspan gauges, 200 Hz, torque_noise = 1e-6      0.711         0.467 / 0.442
@@ -132,6 +148,39 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   (the phase error of the 142 Hz mode), at 500 Hz 0.083 to 0.080. The curvatures themselves are
   estimated to 0.058 with the preset's settings and 0.006 with the closing change.
 
+Robustness to parameter errors (5-node plant without chord shortening unless stated, mass per
+length and EI each off by 10 %, the frequencies moving as ``sqrt(EI / m)``; frozen-angle loops
+of :mod:`flexmech.control.noc_robustness` at the 36 scheduling angles, largest spectral radius;
+10 s runs at 2.4166 rad/s, speed error RMS / max after 1 s [rad/s])::
+
+    plant (m, EI)        actuator input:  radius  10 s run      rigid-body input:  radius  10 s run
+    design model                          0.9967  0.167/0.86                       0.9970  0.167/0.86
+    (+10 %, +10 %)                        0.9968  0.125/0.66                       0.9970  0.123/0.64
+    (+10 %, -10 %)                        1.0375  lost tracking                    0.9981  0.124/0.64
+    (-10 %, +10 %)                        1.0527  torque saturated                 0.9985  0.215/1.11
+    (-10 %, -10 %)                        0.9967  0.211/1.07                       0.9970  0.215/1.11
+    17-node truth plant                   1.0104  0.183/1.02                       0.9970  0.167/0.87
+    17-node truth, (+10 %, -10 %)         1.0997  lost tracking                    0.9981  0.125/0.64
+
+The same-sign errors change the rigid inertia by 10 % but not the frequencies, and the earlier
+design held them: the cause was the frequency error, not the speed loop. Its unstable poles (m
++10 %, EI -10 %, crank at 5.24 rad) sit at 12.8 Hz (plant modes 1-2 at 13.2-15.9 Hz), 49.7 Hz
+(mode 3) and 89 Hz (a mix of the rigid body, mode 2 and mode 5, which folds to 80 Hz). Keeping
+the actuator input only on the rigid body and modes 1-2 is not enough (17-node truth plant with
+m +10 %, EI -10 %: 1.045). Over EI errors alone (mass exact) the actuator-input design is
+unstable from -2 % and from +5 %; the rigid-body input holds -20 % to +30 % (1.0016 at -30 %).
+Larger elastic process noise (1e-2 to 1e2) did not help (1.03-1.10); a smaller torque noise with
+the actuator input holds the 5-node plants from 1e-8 down (a disturbance of 1 mN m rms, a tenth
+of the allowance) but not the 17-node truth plant with m +10 %, EI -10 % (1.009 at 1e-8).
+Projecting the LQ gain off modes 5-6 (above Nyquist) stabilizes the state feedback alone but not
+the loop (1.03-1.06): the estimator is what must change. The midspan curvatures stay at the
+rigid motion's quasi-static level (0.0057-0.0089 1/m on these plants, 0.0104 / 0.0084 on the
+17-node truth plant with m +10 %, EI -10 %); on the nominal plants nothing is lost: design model
+0.167/0.863 rad/s, 0.0069/0.0065 1/m with either input, 17-node truth plant 0.167/0.865 against
+0.183/1.017 with the actuator input (curvatures 0.0065/0.0067 against 0.0067/0.0071). Frozen
+analysis is a guide: it gives the earlier design 1.010 on the nominal 17-node truth plant, which
+the simulation holds.
+
 Weights follow Bryson's rule (``Q_ii = 1 / x_i,max^2``, ``R = 1 / tau_max^2``); noise
 intensities follow the sensors (encoder quantization ``(2 pi / counts)^2 / 12``, gauge noise
 variance, each times ``T`` so that ``R_q = V / T`` is the per-sample variance). Defaults are in
@@ -176,6 +225,9 @@ from flexmech.mechanisms.fourbar.noc import noc
 CrankReference = Callable[[float], tuple[float, float, float]]
 
 ESTIMATORS = ("nonlinear", "linear")
+#: Where the Kalman design's torque disturbance enters (:class:`NocLqgOptions`): on the
+#: rigid-body mode only, or through the actuator's column ``M''^-1 p`` (every mode).
+TORQUE_NOISE_INPUTS = ("rigid-body", "actuator")
 #: How the nonlinear estimator integrates the coupled equations over a sample: classical RK4
 #: with ``h w_max <= 0.5`` substeps, or one ETDRK4 step (exponential: the design model's linear
 #: elastic part exactly, :func:`flexmech.control.sampling.etdrk4_operators`).
@@ -214,11 +266,23 @@ class NocLqgOptions:
         setting decides the curvature-rate estimate: it dominates the filter's Riccati solution,
         and 0 (a filter matched to a simulated plant without disturbance) is part of the change
         that meets issue 5's 10 % (module notes); 1e-6 stays the default as the allowance a real
-        rig (friction, motor ripple) needs.
+        rig (friction, motor ripple) needs. These measurements are of the torque entering
+        through the actuator (``torque_noise_input = "actuator"``); on the rigid-body mode
+        (default) 1e-4 changes the 10 s speed error RMS by less than 0.03 rad/s and the frozen
+        loops on the +-10 % plants stay stable (<= 0.9996).
     elastic_noise : float
         Intensity of the process noise on each curvature acceleration [1/(m^2 s^3)], the
         model error of the linear model: 1e-4 (the estimate barely depends on it once the
         nonlinear predictor removes the model error).
+    torque_noise_input : {"rigid-body", "actuator"}
+        Where the torque disturbance enters the Kalman design (:func:`process_noise_input`):
+        ``"rigid-body"`` (default), on the rigid-body mode only (``e_0 / M''_00``); ``"actuator"``,
+        through the motor's column ``M''^-1 p`` into every elastic mode (the thesis). The
+        actuator input makes the filter fit the design model's frequencies: on the 5-node plant
+        with mass and EI 10 % off in opposite directions the loop loses tracking (frozen
+        spectral radius 1.038 and 1.053), the rigid-body input holds all four sign combinations
+        (<= 0.9985; speed error RMS 0.12-0.22 rad/s, midspan curvature <= 0.0089 1/m over 10 s)
+        at no cost on the nominal plants (module notes).
     schedule_points : int
         Crank angles of the gain schedule (>= 1): 36, every 10 degrees.
     estimator : {"nonlinear", "linear"}
@@ -249,6 +313,7 @@ class NocLqgOptions:
     schedule_points: int = 36
     estimator: str = "nonlinear"
     predictor: str = "rk4"
+    torque_noise_input: str = "rigid-body"
 
     def __post_init__(self) -> None:
         problems = []
@@ -272,6 +337,10 @@ class NocLqgOptions:
         if self.predictor not in PREDICTORS:
             problems.append(field_error("controller.predictor",
                                         f"must be one of {PREDICTORS}", self.predictor))
+        if self.torque_noise_input not in TORQUE_NOISE_INPUTS:
+            problems.append(field_error("controller.torque_noise_input",
+                                        f"must be one of {TORQUE_NOISE_INPUTS}",
+                                        self.torque_noise_input))
         if problems:
             raise ConfigError(problems)
 
@@ -493,6 +562,33 @@ def linear_model(model: FourBarModel, angle: float) -> tuple[np.ndarray, np.ndar
     return A, B
 
 
+def process_noise_input(model: FourBarModel, angle: float, options: NocLqgOptions
+                        ) -> np.ndarray:
+    """``G`` (2 r, 1 + n_e): how the Kalman design's process noises enter ``x = [phi, v]``.
+
+    Column 0 is the torque disturbance (intensity ``options.torque_noise``), the others the
+    noise on each curvature acceleration (``options.elastic_noise``). With
+    ``torque_noise_input = "actuator"`` the torque enters like the motor's, through
+    ``B = [0; M''^-1 p]``, and so drives every elastic mode as hard as white noise up to the
+    Nyquist frequency would. With ``"rigid-body"`` it is projected on the rigid-body mode of
+    ``M'' v_dot + K'' phi = p tau``: ``K'' = diag(0, Omega)`` has the null vector ``e_0`` (the
+    crank angle with undeformed links), so the mode's acceleration under a torque ``d`` is
+    ``e_0 d / M''_00`` -- a slow disturbance (friction, ripple, a feedforward that misjudges the
+    inertia) accelerates the linkage as a rigid body and bends it only quasi-statically.
+    """
+    r = model.num_dof
+    ne = model.num_elastic
+    G = np.zeros((2 * r, 1 + ne))
+    if options.torque_noise_input == "actuator":
+        G[:, 0] = linear_model(model, angle)[1]
+    else:
+        phi = np.zeros(r)
+        phi[0] = angle
+        G[r, 0] = 1.0 / model.coupled(phi, np.zeros(r)).mass[0, 0]
+    G[r + 1:, 1:] = np.eye(ne)
+    return G
+
+
 def bryson_weights(model: FourBarModel, options: NocLqgOptions) -> tuple[np.ndarray, float]:
     """``(Q, R)`` by Bryson's rule on ``[theta2, q, theta2_dot, q_dot]`` and the torque."""
     ne = model.num_elastic
@@ -566,9 +662,7 @@ def design_noc_lqg(model: FourBarModel, reference: CrankReference, C: np.ndarray
     operators = np.zeros((S, 7, n, n)) if options.etdrk4_predictor else None
     for s, angle in enumerate(angles):
         A, B = linear_model(model, float(angle))
-        G = np.zeros((n, 1 + ne))
-        G[:, 0] = B
-        G[r + 1:, 1:] = np.eye(ne)
+        G = process_noise_input(model, float(angle), options)
         where = f"at the scheduling crank angle {angle:.4g} rad"
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", SamplingWarning)

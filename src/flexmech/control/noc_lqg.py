@@ -88,9 +88,10 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   points after it were measured with the torque disturbance through the actuator
   (``torque_noise_input = "actuator"``, the design before the robustness change); with the
   default rigid-body input the issue's setup gives 0.183 (midspan rates 0.106 / 0.117; 10 s,
-  5-node design model as plant), the matched filter 0.149 (0.057 / 0.108), and on 3-node links
-  and with quarter-point gauges at 500 Hz the preset's filter now meets 10 %. With the
-  actuator input it misses with the preset's settings and is met with three changes together.
+  5-node design model as plant; 0.169 over the 3.8 s of the table), the matched filter 0.149
+  (0.057 / 0.108), and the preset's filter now meets 10 % on 3-node links (0.074 against 0.132)
+  and with quarter-point gauges at 500 Hz (0.097 against 0.508). With the actuator input it
+  misses with the preset's settings and is met with three changes together.
   Measured over one turn after 1 s (3.8 s runs, seed 0 unless a range over seeds is given; the
   rate of the midspan curvature of coupler / rocker in the last column;
   tests/simulation/test_fourbar_loop.py, study fig7.6)::

@@ -238,8 +238,6 @@ def test_frozen_loops_hold_ten_percent_mass_and_stiffness_errors(model5, mass_er
     measurements = _measurements_on(model5, plant)
     chosen = frozen_spectral_radii(_design(model5, 5, schedule_points=12), plant, measurements)
     assert chosen.max() < 1.0
-    earlier = frozen_spectral_radii(
-        _design(model5, 5, schedule_points=12, torque_noise_input="actuator"), plant,
-        measurements)
     if mass_error * stiffness_error < 0:      # the frequencies move: the earlier design fails
-        assert earlier.max() > 1.0
+        earlier = _design(model5, 5, schedule_points=12, torque_noise_input="actuator")
+        assert frozen_spectral_radii(earlier, plant, measurements).max() > 1.0

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from flexmech.control.digital import SamplingWarning, digital_kalman
-from flexmech.control.noc_lqg import linear_model
+from flexmech.control.noc_lqg import linear_model, process_noise_input
 from flexmech.errors import ConfigError, SimulationError
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -127,15 +127,11 @@ def test_pid_holds_the_preset_speed_after_the_first_second():
     assert result.metrics["pid_rule"] == "simc" and result.metrics["pid_inertia"] == "scheduled"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "issue 5's 10 % is not met by the preset's filter tuning on 3-node links: 0.132 (one turn "
-    "after 1 s; coupler / rocker midspan rates 0.127 / 0.138). The Kalman design assumes a white "
-    "torque disturbance (controller.torque_noise = 1e-6) that the simulated plant does not have, "
-    "so the filter follows the gauge noise; matched to the plant (0) the same sensors give 0.042 "
-    "(test_matched_kalman_filter_meets_it_on_3_node_links)."))
 def test_kalman_curvature_rates_converge(runs):
     # Encoder + two midspan gauges: after 1 s the curvature-rate estimate error is below
-    # 10 % of the curvature-rate RMS (the issue's threshold).
+    # 10 % of the curvature-rate RMS (the issue's threshold). Measured 0.074 with the filter's
+    # torque disturbance on the rigid-body mode (controller.torque_noise_input, the default);
+    # 0.132 with it through the actuator column, which assumed a white torque shaking every mode.
     m = runs["noc-lqg"].metrics
     assert m["curvature_rate_estimation_error_ratio"] < 0.10
 
@@ -150,8 +146,8 @@ def test_matched_kalman_filter_meets_it_on_3_node_links():
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "issue 5's literal setup on the preset (5-node links, encoder + midspan gauges, 200 Hz, "
-    "default filter): 0.711 (midspan rates 0.467 coupler / 0.442 rocker). The filter follows the "
-    "gauge noise (its assumed torque disturbance), midspan gauges see the antisymmetric modes 3-4 "
+    "default filter): 0.169 (midspan rates 0.111 coupler / 0.156 rocker; 0.711 with the filter's "
+    "torque noise through the actuator column). Midspan gauges see the antisymmetric modes 3-4 "
     "(55-63 Hz) at 1-13 % of their peak curvature, and at 200 Hz modes 5-6 (129-143 Hz) alias to "
     "within 0.5 Hz of modes 3-4. See flexmech/control/noc_lqg.py."))
 def test_kalman_curvature_rates_converge_on_the_preset(preset_runs):
@@ -160,14 +156,17 @@ def test_kalman_curvature_rates_converge_on_the_preset(preset_runs):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "one ingredient of the closing change alone does not close it on 5-node links: the matched "
-    "filter with the issue's sensors at 200 Hz gives 0.150 (seeds 0-2: 0.150, 0.111, 0.144; the "
-    "error is in modes 3 and 6), the quarter-point gauges and 500 Hz with the preset's filter "
-    "0.508"))
-@pytest.mark.parametrize("change", ["matched filter", "sensors"])
-def test_kalman_curvature_rates_need_sensors_and_filter(preset_runs, change):
-    extra = MATCHED_FILTER if change == "matched filter" else QUARTER_AND_MID + FAST
-    assert preset_runs(*extra).metrics["curvature_rate_estimation_error_ratio"] < 0.10
+    "the matched filter alone with the issue's sensors at 200 Hz gives 0.150 (midspan rates "
+    "0.053 coupler / 0.152 rocker): the rocker's modes 3 and 6 stay unseen"))
+def test_kalman_curvature_rates_need_the_sensors_with_the_matched_filter(preset_runs):
+    assert preset_runs(*MATCHED_FILTER).metrics["curvature_rate_estimation_error_ratio"] < 0.10
+
+
+def test_kalman_curvature_rates_converge_with_quarter_point_gauges_at_500_hz(preset_runs):
+    # With the default filter: 0.097 (midspan rates 0.047 / 0.111; 0.508 with the torque noise
+    # through the actuator column). Deterministic (seed 0), but only 3 % under the threshold.
+    assert preset_runs(*QUARTER_AND_MID, *FAST).metrics[
+        "curvature_rate_estimation_error_ratio"] < 0.10
 
 
 def _design_rate_error_rms(config, angles=12):
@@ -187,10 +186,8 @@ def _design_rate_error_rms(config, angles=12):
     W = np.diag(np.concatenate([[options.torque_noise], np.full(ne, options.elastic_noise)]))
     variances = []
     for angle in np.arange(angles) * 2 * math.pi / angles:
-        A, B = linear_model(model, float(angle))
-        G = np.zeros((n, 1 + ne))
-        G[:, 0] = B
-        G[r + 1:, 1:] = np.eye(ne)
+        A, _ = linear_model(model, float(angle))
+        G = process_noise_input(model, float(angle), options)
         P = digital_kalman(A, C, W, np.diag(std**2) * T, T, G=G, operator="shift", check=False).P
         variances.append(np.mean(np.diag(P)[r + 1:]))
     return math.sqrt(np.mean(variances))

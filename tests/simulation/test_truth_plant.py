@@ -113,20 +113,15 @@ def test_tracking_failure_needs_sustained_loss():
 
 
 def test_a_loop_that_lost_tracking_fails():
-    """The 10 % mass and stiffness error of the five-node plant that drives the untuned loop
-    bang-bang (70 % of the samples saturated over 3 s in the first experiment): a failure that
-    names what was lost, not a success."""
+    """The earlier NOC-LQG design (the filter's torque noise through the actuator column) on
+    the five-node plant with mass +10 % and EI -10 %: its loop goes bang-bang (70 % of the
+    samples saturated over 3 s when first tried); that run fails, naming what was lost."""
     config = _config("plant.coupler.nodes=5", "plant.rocker.nodes=5",
                      "plant.mechanism.chord_shortening=false", "plant.error.mass_per_length=0.1",
                      "plant.error.flexural_rigidity=-0.1", "simulation.duration=3.0",
-                     "controller.torque_noise=1e-6")
-    try:
-        result = run_from_config(config, controller="noc-lqg")
-    except SimulationError as error:
-        assert "lost tracking" in str(error) or "diverged" in str(error)
-    else:
-        pytest.skip(f"the design holds this plant (speed error RMS "
-                    f"{result.metrics['rms_speed_error_rad_s']:.3g} rad/s)")
+                     'controller.torque_noise_input="actuator"')
+    with pytest.raises(SimulationError, match="lost tracking|diverged"):
+        run_from_config(config, controller="noc-lqg")
 
 
 def test_misplaced_gauges_read_the_plant_elsewhere():

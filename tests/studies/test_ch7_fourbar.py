@@ -17,8 +17,12 @@ from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.studies import ch7_fourbar, get_study, write_study
 
+#: The studies' machinery on a tiny design model as the plant, runs shorter than the start-up
+#: transient (so not checked for tracking); the truth plant runs in the demo test.
 TINY = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
-        "simulation.duration=0.5", "simulation.settling_time=0.25", "controller.schedule_points=12"]
+        "simulation.duration=0.5", "simulation.settling_time=0.25", "controller.schedule_points=12",
+        'simulation.plant="design"', 'simulation.integrator="dopri5"', "simulation.substeps=1",
+        "simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0"]
 
 
 @pytest.fixture(scope="module")

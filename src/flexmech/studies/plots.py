@@ -1,22 +1,24 @@
-"""Shared plotting helpers: a headless backend and consistent figure styling.
+"""Shared plotting helpers: headless figures and consistent figure styling.
 
 Plot functions take a :class:`~flexmech.studies.StudyData` and return the Figure, so tests can
-inspect axes, labels and scales; nothing here computes.
+inspect axes, labels and scales; nothing here computes. Figures are Matplotlib's object API
+(:class:`~matplotlib.figure.Figure` on an Agg canvas), not pyplot: they render and save without
+a display, and the user's Matplotlib backend and pyplot figures are left alone.
 """
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 
 def figure(rows: int = 1, cols: int = 1, *, width: float = 7.0, height: float = 4.5,
            **kwargs) -> tuple[Figure, object]:
-    fig, axes = plt.subplots(rows, cols, figsize=(width, height), squeeze=True, **kwargs)
+    """A ``width`` x ``height`` [in] figure on an Agg canvas and its ``rows`` x ``cols`` axes
+    (one ``Axes`` when both are 1); ``kwargs`` go to :meth:`Figure.subplots`."""
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, squeeze=True, **kwargs)
     return fig, axes
 
 

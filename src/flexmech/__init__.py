@@ -2,14 +2,15 @@
 
 The curated public API; see the README for the command line. The names are imported on first
 use (PEP 562), so that ``import flexmech`` -- and every ``flexmech`` command, which imports this
-package first -- does not pay for SciPy submodules a command does not need (issue 6, B6).
+package first -- does not pay for SciPy submodules a command does not need. Importing flexmech
+changes nothing in the importing process: no environment variable, BLAS thread count, Numba
+setting or Matplotlib backend (the ``flexmech`` command limits BLAS to one thread around its own
+work: :func:`flexmech._environment.command_settings`).
 """
 
 from __future__ import annotations
 
 import importlib
-
-import flexmech._environment  # noqa: F401  (first: BLAS threads, Numba opt level; see there)
 
 __version__ = "0.1.0"
 

@@ -1,42 +1,57 @@
-"""Process defaults flexmech sets unless the user chose otherwise; imported first by
-``flexmech/__init__``, so that they are in place before NumPy and Numba read them. If NumPy
-was imported first, the BLAS threads are already fixed (set the variables in the environment);
-if Numba was, its configuration is reloaded here, before flexmech defines its kernels.
+"""Where flexmech caches its compiled kernels, and the settings of flexmech's own command.
 
-``OPENBLAS_NUM_THREADS=1`` / ``MKL_NUM_THREADS=1``: flexmech's matrices are small
-(n <= ~130): a threaded BLAS only adds synchronisation, and when the cores are shared (pytest
-workers, parameter sweeps, several runs at once) its spinning threads make small kernels
-10-100 times slower. Measured on the 2-core CI machine under load: ``scipy.linalg.expm`` of a
-28x28 matrix 0.05 ms with one thread against 7.8 ms with two, ``solve_discrete_are`` 3.0 ms
-against 16.9 ms; tests/control on two pytest workers 13.4 s against 19.5 s.
+Nothing here runs when flexmech is imported: the cache folder is chosen when the first kernel
+is defined (:func:`flexmech._kernels.kernel`), and :func:`command_settings` applies only
+inside the ``flexmech`` command, while it works.
 
-``NUMBA_OPT=1``: the level of LLVM's per-function passes and of the entry points' module
-passes. The loops are scalar code that level 1 already optimizes, and higher levels cost
-compile time. Measured on the first ``flexmech simulate --controller noc-lqg --backend
-compiled`` in a fresh cache: before callees skipped the module passes (``flexmech._kernels``,
-"One optimization per entry point"), 44.9 s at Numba's default level 3 against 32.8 s at 1
-(30.3 s at 0), with the compiled closed loop then running 2 s in 0.107 s at level 1 against
-0.131 s at 3 (nonlinear predictor), 0.061 against 0.056 s (linear) and the four-bar right-hand
-side in 2.96 against 3.28 us; level 0 runs 20 times slower. Since then (before the workspace
-views became intrinsics), 15.1-16.5 s at level 1, 16.1-16.3 s at 2 and 17.7-18.7 s at 3.
+The cache folder (:func:`kernel_cache_dir`) is ``<root>/<stamp>``, ``<stamp>`` a hash of the
+path and content of every module of the package (:func:`source_stamp`, ~1 ms). Numba checks
+only the file of a cached kernel, yet a kernel's cached machine code contains every kernel it
+calls, from other files too: edit ``mechanisms/fourbar/compiled.py`` and the cached closed
+loop of ``simulation/compiled_loop.py`` would still run the old right-hand side. With the
+stamp, any edit, install or upgrade starts a new folder. All modules count, not only those
+that use Numba: kernels also compile plain functions of other modules. ``<root>`` is, in
+order:
 
-``NUMBA_CACHE_DIR=<user cache>/flexmech/numba/<stamp>``, ``<stamp>`` a hash of the path and
-content of every module of the package (~1 ms): Numba checks only the file of a cached kernel,
-yet a kernel's cached machine code contains every kernel it calls, from other files too. Edit
-``mechanisms/fourbar/compiled.py`` and the cached closed loop of ``simulation/compiled_loop.py``
-would still run the old right-hand side (it did, once, while measuring issue 6). With the
-stamp, any edit, install or upgrade starts a new cache. All modules count, not only those that
-import Numba: kernels also compile plain functions of other modules (``spinning_beam.spin_up``
-in ``simulation/integrators.py``). The folder is
-``$XDG_CACHE_HOME`` (default ``~/.cache``), else the temporary folder if that cannot be
-written. Old stamps are not pruned: ``rm -rf
-~/.cache/flexmech/numba`` clears them.
+1. ``$NUMBA_CACHE_DIR/flexmech`` if the user set Numba's cache folder (Numba's setting);
+   ignored, as flexmech says, when it names something that is not a folder (Numba would
+   then cache inside the installed package);
+2. ``$XDG_CACHE_HOME/flexmech/numba`` (default ``~/.cache/flexmech/numba``);
+3. ``<temporary folder>/flexmech-<uid>/numba``, when the home cache cannot be written.
+
+Every folder flexmech makes there is made with mode 0700, and a folder is used only if it is
+a real folder (not a link) owned by the user and writable by nobody else: Numba unpickles
+what it finds in its cache, so a folder another local user can write is a way to run code as
+this user. A folder that fails the check is refused, as flexmech says once on stderr, and
+the next is tried; with none left, the kernels are compiled in every process and not cached.
+
+Before the folder is used, the cache indexes Numba left there are read as Numba reads them,
+and an entry that cannot be read (an empty or truncated index or data file, e.g. from a disk
+that filled up) is deleted, so that Numba compiles that kernel again instead of failing on
+every run; flexmech says so once. Old stamps are not pruned: ``rm -rf ~/.cache/flexmech``
+clears them.
 """
 
+from __future__ import annotations
+
+import contextlib
+import functools
 import hashlib
 import os
+import pickle
+import stat
 import sys
 import tempfile
+
+#: Messages already shown in this process (:func:`say_once`).
+_SAID: set = set()
+
+
+def say_once(message: str) -> None:
+    """Print ``message`` on stderr, once per process."""
+    if message not in _SAID:
+        _SAID.add(message)
+        print(message, file=sys.stderr)
 
 
 def source_stamp(package: str) -> str:
@@ -53,28 +68,165 @@ def source_stamp(package: str) -> str:
     return stamp.hexdigest()[:16]
 
 
-def _numba_cache_dir() -> str | None:
+class UnsafeFolder(OSError):
+    """A cache folder that another user could write (or that is not a plain folder)."""
+
+
+def _private_folder(path: str) -> None:
+    """Make ``path`` (mode 0700) unless it exists; raise :class:`UnsafeFolder` unless it is
+    a folder, not a link, owned by this user and writable by nobody else."""
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    info = os.lstat(path)
+    if not stat.S_ISDIR(info.st_mode):
+        raise UnsafeFolder(f"{path} is not a folder")
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        raise UnsafeFolder(f"{path} belongs to user id {info.st_uid}, not to this user")
+    if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise UnsafeFolder(f"{path} can be written by other users "
+                           f"(mode {stat.S_IMODE(info.st_mode):04o})")
+
+
+def _usable(base: str, parts: tuple[str, ...]) -> str | None:
+    """``base/parts...`` with every folder of ``parts`` private (:func:`_private_folder`) and
+    the last one writable; None if it cannot be made or written (an unsafe folder is refused
+    aloud)."""
+    path = base
+    try:
+        os.makedirs(base, mode=0o700, exist_ok=True)
+        for part in parts:
+            path = os.path.join(path, part)
+            _private_folder(path)
+        tempfile.TemporaryFile(dir=path).close()
+    except UnsafeFolder as exc:
+        say_once(f"flexmech: not caching compiled kernels in {path}: {exc}")
+        return None
+    except OSError:
+        return None
+    return path
+
+
+def _cache_candidates(stamp: str) -> list[tuple[str, tuple[str, ...]]]:
+    """``(base, parts)`` of the folders to try, in order (module notes)."""
+    import numba
+
+    candidates = []
+    user = numba.config.CACHE_DIR
+    if user:
+        if os.path.exists(user) and not os.path.isdir(user):
+            say_once(f"flexmech: NUMBA_CACHE_DIR={user} is not a folder; flexmech caches its "
+                     "kernels in its default folder instead")
+        else:
+            candidates.append((user, ("flexmech", stamp)))
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    homes = [xdg] if os.path.isabs(xdg) else []           # a relative one is ignored (XDG)
+    homes.append(os.path.join(os.path.expanduser("~"), ".cache"))
+    candidates += [(home, ("flexmech", "numba", stamp)) for home in homes]
+    user_id = str(os.getuid()) if hasattr(os, "getuid") else "user"
+    candidates.append((tempfile.gettempdir(), (f"flexmech-{user_id}", "numba", stamp)))
+    return candidates
+
+
+def _readable_index(path: str, version: str) -> bool:
+    """Whether Numba can read the cache index ``path`` (its ``_load_index``: the Numba version,
+    then ``(source stamp, {key: data file})``) and the data files it names end as a pickle
+    ends. An index of another Numba version is left to Numba (it skips the rest)."""
+    try:
+        with open(path, "rb") as f:
+            if pickle.load(f) != version:
+                return True
+            _, overloads = pickle.loads(f.read())
+        for name in overloads.values():
+            data = os.path.join(os.path.dirname(path), name)
+            if os.path.exists(data):
+                with open(data, "rb") as f:
+                    f.seek(-1, os.SEEK_END)
+                    if f.read(1) != pickle.STOP:
+                        return False
+        return True
+    except Exception:          # anything an unreadable file raises in pickle makes it unreadable
+        return False
+
+
+def _discard_unreadable(folder: str) -> int:
+    """Delete the cache indexes under ``folder`` that Numba could not read, with their data
+    files (Numba names them ``<index stem>.<n>.nbc``); the number deleted."""
+    import numba
+
+    discarded = 0
+    for where, _, files in os.walk(folder):
+        for name in files:
+            if name.endswith(".nbi") and not _readable_index(os.path.join(where, name),
+                                                              numba.__version__):
+                stem = name[:-len(".nbi")] + "."
+                for other in files:
+                    if other == name or (other.startswith(stem) and other.endswith(".nbc")):
+                        with contextlib.suppress(FileNotFoundError):
+                            os.remove(os.path.join(where, other))
+                discarded += 1
+    return discarded
+
+
+def _has_index(folder: str) -> bool:
+    return any(name.endswith(".nbi") for _, _, files in os.walk(folder) for name in files)
+
+
+@functools.cache
+def kernel_cache_dir() -> str | None:
+    """The folder flexmech's kernels are cached in (module notes), checked and cleaned of
+    unreadable entries once per process; None when no safe folder can be written."""
     stamp = source_stamp(os.path.dirname(os.path.abspath(__file__)))
-    user = str(os.getuid()) if hasattr(os, "getuid") else "user"
-    roots = (os.environ.get("XDG_CACHE_HOME", ""), os.path.join(os.path.expanduser("~"), ".cache"),
-             os.path.join(tempfile.gettempdir(), f"flexmech-{user}"))
-    for root in roots:
-        if not os.path.isabs(root):          # unset, or relative (the XDG rule: ignore it)
-            continue
-        path = os.path.join(root, "flexmech", "numba", stamp)
-        try:
-            os.makedirs(path, exist_ok=True)
-        except OSError:
-            continue
-        if os.access(path, os.W_OK):
-            return path
+    for base, parts in _cache_candidates(stamp):
+        folder = _usable(base, parts)
+        if folder is not None:
+            discarded = _discard_unreadable(folder)
+            if discarded:
+                say_once(f"flexmech: discarded {discarded} unreadable compiled-kernel cache "
+                         f"entr{'y' if discarded == 1 else 'ies'} in {folder}; compiling them again")
+            _CACHED[folder] = _has_index(folder)
+            return folder
+    say_once("flexmech: no private folder to cache compiled kernels in; they are compiled "
+             "again in every process")
     return None
 
 
-for _variable, _value in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"),
-                          ("NUMBA_OPT", "1")):
-    os.environ.setdefault(_variable, _value)
-if "NUMBA_CACHE_DIR" not in os.environ and (_cache := _numba_cache_dir()) is not None:
-    os.environ["NUMBA_CACHE_DIR"] = _cache
-if "numba.core.config" in sys.modules:   # Numba was imported first: it reads the variables now
-    sys.modules["numba.core.config"].reload_config()
+#: folder -> whether it held a cache index when it was chosen (:func:`kernels_cached`).
+_CACHED: dict = {}
+
+
+def kernels_cached() -> bool:
+    """Whether flexmech's cache folder held compiled kernels when this process chose it."""
+    folder = kernel_cache_dir()
+    return folder is not None and _CACHED.get(folder, False)
+
+
+@contextlib.contextmanager
+def command_settings():
+    """The settings of the ``flexmech`` command, around its work and lifted after it.
+
+    * One BLAS thread. flexmech's matrices are small (n <= ~130): a threaded BLAS only adds
+      synchronisation, and when the cores are shared (parameter sweeps, several runs at once)
+      its spinning threads make small kernels 10-100 times slower. Measured on a 2-core
+      machine under load: ``scipy.linalg.expm`` of a 28x28 matrix 0.05 ms with one thread
+      against 7.8 ms with two, ``solve_discrete_are`` 3.0 ms against 16.9 ms. SciPy's BLAS is
+      loaded first, so that the limit (threadpoolctl's) covers it as well as NumPy's.
+    * ``NUMBA_OPT=1`` unless the environment sets it: the level of LLVM's passes for the
+      kernels the command compiles (Numba reads its environment again at each compile). The
+      kernels are scalar loops that level 1 already optimizes; level 3 costs compile time
+      (measured in ``bench/README.md``). Kernels compiled in a library user's process keep
+      Numba's level.
+    """
+    import scipy.linalg  # noqa: F401  (loads SciPy's BLAS, so that the limit reaches it)
+    from threadpoolctl import threadpool_limits
+
+    opt_set = "NUMBA_OPT" not in os.environ
+    if opt_set:
+        os.environ["NUMBA_OPT"] = "1"
+    try:
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
+    finally:
+        if opt_set:
+            os.environ.pop("NUMBA_OPT", None)

@@ -46,8 +46,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
+    from flexmech._environment import command_settings
+
     try:
-        data, text = args.handler(args)
+        with command_settings():
+            data, text = args.handler(args)
     except FlexmechError as exc:
         print(f"flexmech {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

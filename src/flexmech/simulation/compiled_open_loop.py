@@ -25,8 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from flexmech._kernels import kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
 from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
@@ -36,7 +36,7 @@ from flexmech.simulation.integrators import SpinUpDrive, spin_up_motion, status_
 from flexmech.simulation.sampled_data import OPERATOR_POINTS, integrator_problems
 
 
-@njit(cache=True)
+@kernel(error_model="python", boundscheck=None)   # Numba's defaults, in flexmech's cache
 def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats, h_etd,
          table, etd_work):
     """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the

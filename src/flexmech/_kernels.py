@@ -41,8 +41,8 @@ OVERLOAD_OPTIONS = {"error_model": "numpy", "boundscheck": False}
 
 #: Shown once, on a terminal only, when the kernels are about to be compiled into an empty
 #: cache (the first run of a version of flexmech).
-COMPILING_NOTICE = ("flexmech: compiling its kernels on first use (first run of this version, "
-                    "~20-30 s once; cached afterwards)...")
+COMPILING_NOTICE = ("flexmech: compiling its kernels (first run of this version: 30-45 CPU-seconds "
+                    "for the compiled closed loop; cached afterwards)...")
 
 #: Held while ``numba.config.CACHE_DIR`` points at flexmech's folder (:func:`kernel`).
 _CACHE_DIR_LOCK = threading.Lock()

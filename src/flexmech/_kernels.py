@@ -19,8 +19,19 @@ otherwise):
 Callers add ``inline="always"``, ``fastmath=...`` or ``no_cpython_wrapper=True`` (a kernel that
 only compiled code calls) in their own decorators.
 
-:func:`c_view` and :func:`table_view` cut the workspace views the kernels work in: a slice of
-the 1-D workspace, reshaped when the view has more than one dimension.
+:func:`c_view` and :func:`table_view` cut the workspace views the kernels work in. ``c_view`` is
+an ``@intrinsic`` that fills the view's array structure from the base's (the target context's
+``make_array`` and ``make_tuple``, the struct proxy's ``_getvalue`` as in Numba's extension
+examples): ``base[a:b].reshape(shape)`` calls Numba's C reshape helper for every view, and the
+closed loop of B1 (10 s, linear predictor, ETDRK4) took 219 ms that way against 110 ms with the
+intrinsic, same numbers (one measurement each, machine under load).
+
+What Numba as shipped costs against the former patched Numba (same hour, 2-core machine at
+load ~4): the cold NOC-LQG ``flexmech simulate`` 33.4 CPU-seconds against 13.4, the B1 loop
+above 59-61 ms against 27-47 ms (best of 9). Not measured apart here; earlier sessions
+(``bench/README.md``) put most of it in Numba's reference counting in the kernels
+(``_nrt=False`` is a private option), in runtime loop unrolling and in every callee being
+optimized and emitted as machine code on its own.
 """
 
 from __future__ import annotations

@@ -66,8 +66,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return EXIT_USAGE
+    from flexmech._environment import command_settings
+
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with command_settings(), warnings.catch_warnings(record=True) as caught:
             # Expected conditions the library warns about (sampling slower than a modelled
             # resonance, as in the thesis' own 200 Hz) are notes of the result, not Python
             # warnings with a source line.

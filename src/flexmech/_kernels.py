@@ -10,6 +10,12 @@ otherwise):
   fixes where a function is cached; Numba's setting is put back at once, so functions of
   other packages are cached where Numba would cache them. When no safe folder exists the
   kernels are compiled in every process (``cache=False``), as flexmech says once on stderr.
+  Only entry points are cached, not a kernel that only compiled code calls
+  (``no_cpython_wrapper=True``): an entry point's cached code holds its callees, linked in.
+  A callee loaded from the cache that another process wrote, linked into a caller compiled
+  afresh, crashed LLVM's JIT (segmentation fault in ``finalize_object``) when the two workers
+  of the test suite shared one cache: reproduced with the folder they left, and gone with
+  callees compiled into each caller.
 * ``error_model="numpy"``: a division by zero gives ``inf``/``nan`` as in NumPy instead of
   raising; the kernels report failures by status codes and check for non-finite values
   themselves, and Numba then needs no zero test before each division.
@@ -72,7 +78,10 @@ def kernel(function=None, /, **options):
         return lambda function: kernel(function, **options)
     folder = kernel_cache_dir()
     _announce_first_compile()
-    options = {"cache": folder is not None, **OVERLOAD_OPTIONS, **options}
+    # Only entry points are cached (module notes): a kernel that only compiled code calls is
+    # compiled into each entry point that calls it, never loaded from the cache on its own.
+    entry = not options.get("no_cpython_wrapper", False)
+    options = {"cache": folder is not None and entry, **OVERLOAD_OPTIONS, **options}
     if not options["cache"]:
         return njit(**options)(function)
     # Numba's locator reads the folder when the dispatcher enables caching, inside njit.

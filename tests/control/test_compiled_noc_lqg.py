@@ -22,6 +22,7 @@ from flexmech.control.compiled_noc_lqg import (
     compile_controller,
     noc_lqg_step,
     reference_rows,
+    row_width,
 )
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
@@ -96,7 +97,7 @@ def test_reference_rows_hold_the_terms_of_the_reference_alone(model):
     r = model.num_dof
     times = np.array([0.0, 0.2, 0.37, 1.3])
     rows = fast.references(times)
-    assert rows.shape == (4, ROW_ACCEL + r)
+    assert rows.shape == (4, row_width(r))
     starts = np.cumsum([0] + [3 + link.num_elastic for link in model.links])[:3]
     for t, row in zip(times, rows, strict=True):
         angle, rate, acc = controller.reference(t)
@@ -107,8 +108,9 @@ def test_reference_rows_hold_the_terms_of_the_reference_alone(model):
         phi[0], v[0] = angle, rate
         terms = model.coupled(phi, v)
         forcing = terms.rhs + row[ROW_TORQUE] * np.eye(r)[0]
-        np.testing.assert_allclose(row[ROW_ACCEL:], np.linalg.solve(terms.mass, forcing),
-                                   rtol=1e-9, atol=1e-9 * np.max(np.abs(row[ROW_ACCEL:])))
+        accel = row[ROW_ACCEL:ROW_ACCEL + r]
+        np.testing.assert_allclose(accel, np.linalg.solve(terms.mass, forcing),
+                                   rtol=1e-9, atol=1e-9 * np.max(np.abs(accel)))
         x_ref = np.zeros(2 * r)
         x_ref[0], x_ref[r] = angle, rate
         w_plain, _, _ = controller.reference_terms(x_ref, acc)
@@ -116,6 +118,35 @@ def test_reference_rows_hold_the_terms_of_the_reference_alone(model):
             np.testing.assert_allclose(row[ROW_FORCES + 3 * i:ROW_FORCES + 3 * i + 3],
                                        w_plain[start:start + 3], rtol=1e-10, atol=1e-12)
     assert np.all(fast.references(times, terms=False)[:, ROW_STATUS:] == 0.0)
+
+
+def test_reference_rows_of_the_quasi_static_reference(model):
+    """With ``reference_deflection = "quasi-static"`` the rows carry the elastic reference at
+    ``t`` and ``t + T`` (the plain :meth:`reference_state`, the same NumPy code: equal) and the
+    accelerations of the plain coupled equations (eq. 4.67) at the deformed reference under the
+    rigid torque (tolerance as for the undeformed accelerations above). The elastic columns:
+    the same NumPy series, evaluated for all rows at once or for one: the matrix products sum
+    in another order, equal to a few ulp of the largest entry (1e-13 relative)."""
+    controller = _design(model, reference_deflection="quasi-static")
+    fast = compile_controller(controller)
+    r, ne = model.num_dof, model.num_elastic
+    times = np.array([0.0, 0.2, 0.37, 1.3])
+    rows = fast.references(times)
+    assert rows.shape == (4, row_width(r))
+    start = ROW_ACCEL + r
+    for t, row in zip(times, rows, strict=True):
+        x_ref, _ = controller.reference_state(t)
+        x_next, _ = controller.reference_state(t + T)
+        for columns, x in ((slice(start, start + 2 * ne), x_ref),
+                           (slice(start + 2 * ne, None), x_next)):
+            elastic = np.concatenate([x[1:r], x[r + 1:]])
+            np.testing.assert_allclose(row[columns], elastic, rtol=1e-13,
+                                       atol=1e-13 * np.max(np.abs(elastic)))
+        assert row[ROW_STATUS] == 0
+        accel = model.accelerations(x_ref[:r], x_ref[r:], row[ROW_TORQUE])
+        np.testing.assert_allclose(row[ROW_ACCEL:ROW_ACCEL + r], accel, rtol=1e-9,
+                                   atol=1e-9 * np.max(np.abs(accel)))
+    assert np.any(rows[1:, start:] != 0.0)           # deformed once the spin-up has speed
 
 
 def test_a_reference_that_cannot_close_is_flagged_and_stops_the_step(model):
@@ -151,10 +182,12 @@ def test_crank_column_of_the_noc(model):
             assert np.all(N[starts[i] + 3:starts[i + 1], 0] == 0.0)   # curvature rows
 
 
-@pytest.mark.parametrize("estimator, predictor", [("nonlinear", "rk4"), ("nonlinear", "etdrk4"),
-                                                  ("linear", "rk4")])
-def test_compiled_step_matches_the_plain_step(model, estimator, predictor):
-    controller = _design(model, estimator=estimator, predictor=predictor)
+@pytest.mark.parametrize("estimator, predictor, deflection", [
+    ("nonlinear", "rk4", "zero"), ("nonlinear", "etdrk4", "zero"), ("linear", "rk4", "zero"),
+    ("nonlinear", "rk4", "quasi-static"), ("linear", "rk4", "quasi-static")])
+def test_compiled_step_matches_the_plain_step(model, estimator, predictor, deflection):
+    controller = _design(model, estimator=estimator, predictor=predictor,
+                         reference_deflection=deflection)
     fast = compile_controller(controller)
     r = model.num_dof
     rng = np.random.default_rng(7)

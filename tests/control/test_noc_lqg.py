@@ -8,6 +8,7 @@ DARE against the Euler Riccati iteration (``S_e = S_q``, ``H_e = H_q / T``, eq. 
 discrete-time stability criterion (spectral radius < 1) for the frozen LQG loops.
 """
 
+import dataclasses
 import math
 import warnings
 
@@ -147,7 +148,52 @@ def test_slow_sampling_warns_and_aliasing_is_refused(model3):
 
 def test_options_report_every_problem():
     with pytest.raises(ConfigError) as info:
-        NocLqgOptions(max_torque=-1.0, estimator="oracle", schedule_points=0)
+        NocLqgOptions(max_torque=-1.0, estimator="oracle", schedule_points=0,
+                      reference_deflection="static")
     text = str(info.value)
     assert "controller.max_torque" in text and "controller.estimator" in text
-    assert "controller.schedule_points" in text
+    assert "controller.schedule_points" in text and "controller.reference_deflection" in text
+
+
+def test_quasi_static_reference_is_the_quasi_static_deflection(model3):
+    """The elastic reference state of ``reference_deflection = "quasi-static"`` against
+    :meth:`FourBarModel.quasi_static_deflection` (a Newton solve, checked here by its defining
+    residual: the prescribed-motion accelerations of eq. 4.67 vanish).
+
+    Tolerances: at the scheduling angles the table is the solve itself and the trigonometric
+    interpolant reproduces its samples to round-off (FFT and inverse of 36 values: 1e-12).
+    ``q_r_dot`` against the central difference of ``quasi_static_deflection`` (step 1e-4 rad:
+    truncation ~1e-8 relative) times the speed: the interpolant's derivative from 36 samples
+    errs by 0.65 % of the largest rate over the turn (measured; 1e-3 and 1e-4 rad steps agree to 2e-6), so
+    2 %. The speed^2 scaling against the solve at 1.45 and 3.38 rad/s: measured 0.07 % / 0.11 %
+    of the largest deflection (the geometric and kinematic nonlinearity of the load), so 0.5 %."""
+    W = 2.4166
+    controller = _design(model3, 3, reference_deflection="quasi-static")
+    zero = _design(model3, 3, schedule_points=4)
+    r = model3.num_dof
+    assert controller.deflection_speed == W
+    h = 1e-4
+    rates = np.array([(model3.quasi_static_deflection(a + h, W)
+                       - model3.quasi_static_deflection(a - h, W)) / (2 * h) * W
+                      for a in controller.angles])
+    for angle, rate in zip(controller.angles[::5], rates[::5], strict=True):
+        x, acc = controller.reference_state(angle / W)   # step from theta2 = 0: theta2_r = W t
+        assert x[0] == pytest.approx(angle, rel=1e-12) and x[r] == W and acc == 0.0
+        q_s = model3.quasi_static_deflection(angle, W)
+        np.testing.assert_allclose(x[1:r], q_s, rtol=1e-12, atol=1e-12 * np.max(np.abs(q_s)))
+        residual = model3.prescribed_accelerations((angle, W, 0.0), x[1:r], np.zeros(r - 1))[0]
+        undeformed = model3.prescribed_accelerations((angle, W, 0.0), np.zeros(r - 1),
+                                                     np.zeros(r - 1))[0]
+        assert np.max(np.abs(residual)) < 1e-8 * np.max(np.abs(undeformed))
+        np.testing.assert_allclose(x[r + 1:], rate, atol=2e-2 * np.max(np.abs(rates)))
+        # The thesis' reference: undeformed links.
+        x_zero, _ = zero.reference_state(angle / W)
+        assert np.all(x_zero[1:r] == 0.0) and np.all(x_zero[r + 1:] == 0.0)
+    for speed in (1.45, 3.38):
+        angles = controller.angles
+        q, _ = controller.reference_deflection(angles, np.full(angles.size, speed),
+                                               np.zeros(angles.size))
+        exact = np.array([model3.quasi_static_deflection(a, speed) for a in angles])
+        np.testing.assert_allclose(q, exact, atol=5e-3 * np.max(np.abs(exact)))
+    with pytest.raises(ConfigError, match="deflection_table"):
+        dataclasses.replace(zero, deflection_table=controller.deflection_table)

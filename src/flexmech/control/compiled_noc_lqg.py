@@ -69,8 +69,15 @@ from flexmech.simulation.exponential import scratch as exponential_scratch
 REFERENCE_CANNOT_CLOSE = 1
 #: Columns of a reference row after the six of the reference (:func:`reference_rows`): its
 #: status, the rigid torque, the decoupled forces ``w_r`` (3 x 3, row-major), the reference
-#: accelerations (r).
+#: accelerations (r); then, from ``ROW_ACCEL + r`` (:func:`row_width`), the elastic reference
+#: ``[q_r(t), q_r_dot(t), q_r(t + T), q_r_dot(t + T)]`` (4 n_e; zeros unless
+#: ``options.reference_deflection = "quasi-static"``, :meth:`NocLqgController.reference_deflection`).
 ROW_STATUS, ROW_TORQUE, ROW_FORCES, ROW_ACCEL = 6, 7, 8, 17
+
+
+def row_width(r: int) -> int:
+    """Columns of a reference row for ``r`` independent coordinates: ``17 + r + 4 (r - 1)``."""
+    return ROW_ACCEL + r + 4 * (r - 1)
 
 
 @dataclass(frozen=True)
@@ -93,16 +100,25 @@ class CompiledNocLqg:
         return self.controller.reset(x0)
 
     def references(self, times: np.ndarray, *, terms: bool = True) -> np.ndarray:
-        """The reference rows of :func:`noc_lqg_step` for every ``t`` in ``times``: ``(K, 17 +
-        r)``, ``[angle, rate, acc]`` at ``t`` and at ``t + T``, then the terms of the step that
-        depend on the reference alone (:func:`reference_rows`; zeros with ``terms=False``, for
-        compiled code that computes them itself)."""
+        """The reference rows of :func:`noc_lqg_step` for every ``t`` in ``times``: ``(K,
+        row_width(r))``, ``[angle, rate, acc]`` at ``t`` and at ``t + T``, then the terms of
+        the step that depend on the reference alone (:func:`reference_rows`; zeros with
+        ``terms=False``, for compiled code that computes them itself), then the elastic
+        reference at ``t`` and ``t + T`` (computed here, in NumPy, either way)."""
         T = self.controller.sample_time
         reference = self.controller.reference
-        out = np.zeros((np.size(times), ROW_ACCEL + self.plant.num_dof))
+        r = self.plant.num_dof
+        ne = r - 1
+        out = np.zeros((np.size(times), row_width(r)))
         for k, t in enumerate(np.ravel(times)):
             out[k, :3] = reference(float(t))
             out[k, 3:6] = reference(float(t) + T)
+        if self.controller.deflection_coefficients is not None:
+            start = ROW_ACCEL + r
+            for offset, motion in ((start, out[:, 0:3]), (start + 2 * ne, out[:, 3:6])):
+                q, qdot = self.controller.reference_deflection(*motion.T)
+                out[:, offset:offset + ne] = q
+                out[:, offset + ne:offset + 2 * ne] = qdot
         if terms:
             reference_rows(out, self.data, self.plant.data)
         return out
@@ -140,7 +156,8 @@ def compile_controller(controller: NocLqgController,
     n = controller.num_states
     p = controller.C.shape[0]
     ints = np.array([controller.angles.size, controller.predictor_substeps,
-                     ESTIMATORS.index(controller.options.estimator)], dtype=np.int64)
+                     ESTIMATORS.index(controller.options.estimator),
+                     int(controller.deflection_coefficients is not None)], dtype=np.int64)
     floats = np.array([controller.sample_time, controller.input_limit])
     # Rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column,
     # 4 the drift, 5-8 the RK4 stages k1..k4, 9 the RK4 stage state.
@@ -174,8 +191,10 @@ def reference_rows(rows, ctrl, plant):
     """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
     :func:`~flexmech.simulation.integrators.dopri5` says); refuses rows too short for the
     terms (the kernel checks no bounds)."""
-    if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + ctrl[9].shape[0]:
-        raise ValueError("rows must be (K, 17 + r), as CompiledNocLqg.references makes them")
+    r = ctrl[9].shape[0]
+    if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):
+        raise ValueError("rows must be (K, 17 + r + 4 (r - 1)), as CompiledNocLqg.references "
+                         "makes them")
     reference_rows_kernel(rows, ctrl, plant)
 
 
@@ -184,20 +203,36 @@ def reference_rows_kernel(rows, ctrl, plant):
     """Item 1 of the module notes for every row of ``rows`` (the references' ``[angle, rate,
     acc]`` in its first three columns), into its columns from :data:`ROW_STATUS` on: status
     (0, or :data:`REFERENCE_CANNOT_CLOSE`), the rigid torque ``p^T N^T w_r``, ``w_r`` and the
-    reference accelerations ``M''^-1 (rhs + tau_r e_0)`` of eq. (4.61)."""
-    work, mass = ctrl[8], ctrl[9]
+    reference accelerations ``M''^-1 (rhs + tau_r e_0)`` of eq. (4.61) -- with the
+    quasi-static reference (the row's elastic columns, ``ctrl[0][3] == 1``) those of the
+    coupled equations at the deformed reference state under ``tau_r`` (``torque_rhs``, the
+    plain ``reference_terms``)."""
+    ints, work, mass = ctrl[0], ctrl[8], ctrl[9]
     r = mass.shape[0]
+    ne = r - 1
+    deformed = ints[3] == 1
+    elastic = ROW_ACCEL + r
     w_ref, rhs = c_view(work[2], 0, (3, 3)), work[4, :r]
+    state, rate_of = work[5, :2 * r], work[6, :2 * r]
     for k in range(rows.shape[0]):
         row = rows[k]
         status, torque_ref = rigid_motion_forces(row[0], row[1], row[2], plant, w_ref, mass, rhs)
-        row[ROW_STATUS] = REFERENCE_CANNOT_CLOSE if status != 0 else 0
         row[ROW_TORQUE] = torque_ref
         for a in range(3):
             for b in range(3):
                 row[ROW_FORCES + 3 * a + b] = w_ref[a, b]
-        rhs[0] += torque_ref
-        cholesky_solve(mass, rhs, r, row[ROW_ACCEL:ROW_ACCEL + r])
+        if deformed and status == 0:
+            state[0], state[r] = row[0], row[1]
+            for a in range(ne):
+                state[1 + a] = row[elastic + a]
+                state[r + 1 + a] = row[elastic + ne + a]
+            status = torque_rhs(state, torque_ref, plant, rate_of)
+            for a in range(r):
+                row[ROW_ACCEL + a] = rate_of[r + a]
+        elif status == 0:
+            rhs[0] += torque_ref
+            cholesky_solve(mass, rhs, r, row[ROW_ACCEL:ROW_ACCEL + r])
+        row[ROW_STATUS] = REFERENCE_CANNOT_CLOSE if status != 0 else 0
 
 
 @kernel
@@ -205,8 +240,10 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     """:func:`noc_lqg_step_kernel` from Python; refuses a reference row too short for the terms
     (the kernel checks no bounds; a check in the kernel itself cost 0.14 us a step in the
     compiled loop)."""
-    if ref.size < ROW_ACCEL + xhat.size // 2:
-        raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r entries)")
+    r = xhat.size // 2
+    if ref.size < ROW_ACCEL + r + 4 * (r - 1):
+        raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r + 4 (r - 1) "
+                         "entries)")
     return noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next)
 
 
@@ -223,9 +260,10 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
 
     Parameters
     ----------
-    ref : (17 + r,) array
+    ref : (row_width(r),) array
         Reference row (:meth:`CompiledNocLqg.references`): ``[angle, rate, acc]`` at ``t`` and
-        at ``t + T`` and the terms that depend on them alone (:func:`reference_rows`).
+        at ``t + T``, the terms that depend on them alone (:func:`reference_rows`) and the
+        elastic reference at ``t`` and ``t + T``.
     y : (p,) array
         Measurements.
     xhat : (n,) array
@@ -241,6 +279,8 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     T, limit = floats[0], floats[1]
     n = xhat.size
     r = n // 2
+    ne = r - 1
+    elastic = ROW_ACCEL + r                    # q_r, q_r_dot at t, then at t + T
     p = y.size
     e, innovation = work[0, :n], work[1, :p]
     col = c_view(work[3], 0, (3, 3))
@@ -255,6 +295,9 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
         e[a] = xhat[a]
     e[0] -= angle
     e[r] -= rate
+    for a in range(ne):
+        e[1 + a] -= ref[elastic + a]
+        e[r + 1 + a] -= ref[elastic + ne + a]
     # Schedule: indices and weights of the linear (periodic) interpolation.
     i, j, wi, wj = 0, 0, 1.0, 0.0
     if S > 1:
@@ -291,11 +334,14 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
         _matvec_add(H[j], innovation, T * wj, xhat_next)
         return 0, u
     # Linear predictor (eq. 6.10): e + T (A_e e + E_e (B (u - tau_r) + c) + H (y - C xhat)),
-    # the drift c from the reference accelerations.
+    # the drift c from the reference accelerations less the reference's own (the elastic
+    # q_r_ddot as the difference over the sample, as in the plain reference_terms).
     for a in range(r):
         drift[a] = 0.0
         drift[r + a] = ref[ROW_ACCEL + a]
     drift[r] -= acc
+    for a in range(ne):
+        drift[r + 1 + a] -= (ref[elastic + 3 * ne + a] - ref[elastic + ne + a]) / T
     du = applied - torque_ref
     for a in range(n):
         drift[a] += (wi * B[i, a] + wj * B[j, a]) * du
@@ -309,6 +355,9 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     _matvec_add(H[j], innovation, T * wj, xhat_next)
     xhat_next[0] += ref[3]
     xhat_next[r] += ref[4]
+    for a in range(ne):
+        xhat_next[1 + a] += ref[elastic + 2 * ne + a]
+        xhat_next[r + 1 + a] += ref[elastic + 3 * ne + a]
     return 0, u
 
 

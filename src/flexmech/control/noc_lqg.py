@@ -180,6 +180,10 @@ ESTIMATORS = ("nonlinear", "linear")
 #: with ``h w_max <= 0.5`` substeps, or one ETDRK4 step (exponential: the design model's linear
 #: elastic part exactly, :func:`flexmech.control.sampling.etdrk4_operators`).
 PREDICTORS = ("rk4", "etdrk4")
+#: The elastic part of the reference state ``x_r``: ``"zero"``, undeformed links (the thesis,
+#: Sec. 6.1), or ``"quasi-static"``, the deflection the reference motion's inertial loads
+#: impose (:meth:`NocLqgController.reference_deflection`).
+REFERENCE_DEFLECTIONS = ("zero", "quasi-static")
 
 
 @dataclass(frozen=True)
@@ -249,6 +253,7 @@ class NocLqgOptions:
     schedule_points: int = 36
     estimator: str = "nonlinear"
     predictor: str = "rk4"
+    reference_deflection: str = "zero"
 
     def __post_init__(self) -> None:
         problems = []
@@ -272,6 +277,10 @@ class NocLqgOptions:
         if self.predictor not in PREDICTORS:
             problems.append(field_error("controller.predictor",
                                         f"must be one of {PREDICTORS}", self.predictor))
+        if self.reference_deflection not in REFERENCE_DEFLECTIONS:
+            problems.append(field_error("controller.reference_deflection",
+                                        f"must be one of {REFERENCE_DEFLECTIONS}",
+                                        self.reference_deflection))
         if problems:
             raise ConfigError(problems)
 
@@ -314,6 +323,14 @@ class NocLqgController:
     predictor_operators : (S, 7, n, n) array or None
         ETDRK4 operators of ``A`` at each scheduling angle for the step ``sample_time``
         (``options.predictor = "etdrk4"``; :func:`flexmech.control.sampling.etdrk4_operators`).
+    deflection_speed : float
+        [rad/s] the crank speed of ``deflection_table``: the reference's set speed
+        (``reference.speed``) unless given.
+    deflection_table : (P, n_e) array or None
+        ``options.reference_deflection = "quasi-static"``: the design model's quasi-static
+        deflection :meth:`FourBarModel.quasi_static_deflection` at ``deflection_speed`` at the
+        ``P`` equally spaced crank angles ``2 pi j / P`` (the scheduling angles; 36 when the
+        design is frozen at one angle), computed here when not given. ``None`` otherwise.
     """
 
     model: FourBarModel
@@ -332,8 +349,13 @@ class NocLqgController:
     open_loop_resonances: np.ndarray = field(default_factory=lambda: np.zeros(0))
     predictor_substeps: int = 1
     predictor_operators: np.ndarray | None = None
+    deflection_speed: float = math.nan
+    deflection_table: np.ndarray | None = None
+    #: Trigonometric-interpolation coefficients of ``deflection_table`` (``rfft / P``).
+    deflection_coefficients: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
+        self._tabulate_deflection()
         # The compiled step selects the predictor by whether the operators exist; the options
         # must say the same (a controller whose options were replaced after the design does not).
         wants = self.options.etdrk4_predictor
@@ -346,16 +368,88 @@ class NocLqgController:
                 None if self.predictor_operators is None else np.shape(self.predictor_operators),
                 "design the controller with design_noc_lqg and these options"))
 
+    def _tabulate_deflection(self) -> None:
+        """Fill ``deflection_table`` (and its Fourier coefficients) for the quasi-static
+        reference; refuse a table given for the other option."""
+        if self.options.reference_deflection != "quasi-static":
+            if self.deflection_table is not None:
+                raise ConfigError(field_error(
+                    "deflection_table", "must be None unless options.reference_deflection "
+                    "is 'quasi-static'", np.shape(self.deflection_table)))
+            return
+        speed = self.deflection_speed
+        if not math.isfinite(speed):
+            speed = float(getattr(self.reference, "speed", math.nan))
+        if not (math.isfinite(speed) and speed != 0.0):
+            raise ConfigError(field_error(
+                "deflection_speed", "must be a finite non-zero crank speed [rad/s] for "
+                "options.reference_deflection = 'quasi-static'", speed,
+                "give it, or a reference with a `speed` attribute (CrankSpeedReference)"))
+        table = self.deflection_table
+        if table is None:
+            points = self.angles.size if self.angles.size > 1 else 36
+            grid = np.arange(points) * 2 * math.pi / points
+            table = np.array([self.model.quasi_static_deflection(float(a), speed)
+                              for a in grid])
+        table = np.asarray(table, dtype=float)
+        if table.ndim != 2 or table.shape[1] != self.model.num_elastic or table.shape[0] < 2:
+            raise ConfigError(field_error(
+                "deflection_table", f"must be (P >= 2, {self.model.num_elastic})",
+                np.shape(table)))
+        object.__setattr__(self, "deflection_speed", float(speed))
+        object.__setattr__(self, "deflection_table", table)
+        object.__setattr__(self, "deflection_coefficients",
+                           np.fft.rfft(table, axis=0) / table.shape[0])
+
     # ------------------------------------------------------------------ helpers
     @property
     def num_states(self) -> int:
         return 2 * self.model.num_dof
 
+    def reference_deflection(self, angle: np.ndarray, rate: np.ndarray, acc: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """``(q_r, q_r_dot)``, each (m, n_e): the elastic part of the reference state at the
+        reference motions ``(angle [rad], rate [rad/s], acc [rad/s^2])``, each (m,).
+
+        ``"zero"``: zeros (the thesis). ``"quasi-static"``: ``q_r = (rate / W)^2 g(angle)`` with
+        ``g`` the trigonometric interpolant of ``deflection_table`` (exact at its angles, every
+        derivative continuous) and ``W = deflection_speed``; ``q_r_dot`` its time derivative
+        ``(rate / W)^2 g'(angle) rate + 2 rate acc / W^2 g(angle)`` (``dq_s/dtheta theta_dot``
+        at constant speed). The ``(rate / W)^2`` scaling: at constant speed the inertial loads
+        are quadratic in the speed and the deflection is linear in them (small deflections);
+        against :meth:`FourBarModel.quasi_static_deflection` at 1.45 and 3.38 rad/s of a table
+        at 2.4166 rad/s (Table 7.1 links, 36 angles) it errs by 0.041 % / 0.061 % (Frobenius,
+        relative), 0.09 % / 0.14 % at the worst angle. During a speed change it is the
+        constant-speed deflection at the reference's own speed: the load of the crank's
+        angular acceleration is left out (none after the step of the ``"step"`` profile)."""
+        angle = np.atleast_1d(np.asarray(angle, dtype=float))
+        ne = self.model.num_elastic
+        c = self.deflection_coefficients
+        if c is None:
+            return np.zeros((angle.size, ne)), np.zeros((angle.size, ne))
+        rate = np.atleast_1d(np.asarray(rate, dtype=float))
+        acc = np.atleast_1d(np.asarray(acc, dtype=float))
+        P = self.deflection_table.shape[0]
+        k = np.arange(c.shape[0])
+        weight = np.where((k == 0) | (2 * k == P), 1.0, 2.0)   # the real form of the series
+        phase = np.exp(1j * np.multiply.outer(angle, k)) * weight
+        g = np.real(phase @ c)
+        g_prime = np.real((phase * (1j * k)) @ c)
+        W = self.deflection_speed
+        scale = (rate / W) ** 2
+        q = scale[:, None] * g
+        qdot = (scale * rate)[:, None] * g_prime + (2 * rate * acc / W**2)[:, None] * g
+        return q, qdot
+
     def reference_state(self, t: float) -> tuple[np.ndarray, float]:
-        """``(x_r, theta2_r_ddot)`` at ``t``: rigid crank motion, undeformed links."""
+        """``(x_r, theta2_r_ddot)`` at ``t``: the crank reference and the elastic reference
+        of ``options.reference_deflection`` (:meth:`reference_deflection`)."""
         angle, rate, acc = self.reference(t)
+        r = self.model.num_dof
         x = np.zeros(self.num_states)
-        x[0], x[self.model.num_dof] = angle, rate
+        x[0], x[r] = angle, rate
+        q, qdot = self.reference_deflection(angle, rate, acc)
+        x[1:r], x[r + 1:] = q[0], qdot[0]
         return x, float(acc)
 
     def schedule(self, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -367,22 +461,35 @@ class NocLqgController:
                 b * self.B[i] + a * self.B[j], b * self.K[i] + a * self.K[j],
                 b * self.H[i] + a * self.H[j])
 
-    def reference_terms(self, x_ref: np.ndarray, acc: float
+    def reference_terms(self, x_ref: np.ndarray, acc: float,
+                        next_state: np.ndarray | None = None
                         ) -> tuple[np.ndarray, float, np.ndarray]:
         """Decoupled forces of the reference motion and what they imply.
+
+        ``next_state``: ``x_r`` one sample later, needed by the quasi-static reference
+        (``options.reference_deflection``) for the elastic reference accelerations.
 
         Returns
         -------
         w_ref : (N,) array
-            ``M(Z_r) Z_r_ddot + h(Z_r, Z_r_dot)`` (eq. 4.46 with rigid links, ``f = 0``).
+            ``M(Z_r) Z_r_ddot + h(Z_r, Z_r_dot)`` (eq. 4.46 with rigid links, ``f = 0``) of
+            the crank motion of ``x_ref`` with undeformed links, whatever its elastic part:
+            the feedforward stays the rigid motion's.
         torque_ref : float
             ``p^T N_r^T w_ref`` [N m]: the rigid inverse-dynamics torque.
         drift : (n,) array
             ``c = f(x_r, tau_r) - x_r_dot``: the accelerations the reference's inertial loads
-            give the undeformed flexible mechanism beyond the reference's own.
+            give the flexible mechanism (at ``x_ref``) beyond the reference's own. For the
+            quasi-static reference the elastic ``q_r_ddot`` is the difference
+            ``(q_r_dot(t + T) - q_r_dot(t)) / T``, what the Euler-form predictor needs.
         """
         r = self.model.num_dof
-        phi, v = x_ref[:r], x_ref[r:]
+        deformed = self.deflection_coefficients is not None     # the quasi-static reference
+        if deformed and next_state is None:
+            raise ValueError("reference_terms of the quasi-static reference needs next_state")
+        rigid = np.zeros(self.num_states)
+        rigid[0], rigid[r] = x_ref[0], x_ref[r]
+        phi, v = rigid[:r], rigid[r:]
         terms = self.model.coupled(phi, v)
         vdot = np.zeros(r)
         vdot[0] = acc
@@ -390,10 +497,14 @@ class NocLqgController:
         M, h, f = self.model.decoupled(terms.config.Z, terms.N @ v)
         w_ref = M @ Zdd + h + f
         torque_ref = float(terms.N[:, 0] @ w_ref)
-        rhs = terms.rhs.copy()
-        rhs[0] += torque_ref
-        accel = np.linalg.solve(terms.mass, rhs)
         drift = np.zeros(self.num_states)
+        if deformed:
+            accel = self.model.accelerations(x_ref[:r], x_ref[r:], torque_ref)
+            vdot[1:] = (next_state[r + 1:] - x_ref[r + 1:]) / self.sample_time
+        else:
+            rhs = terms.rhs.copy()
+            rhs[0] += torque_ref
+            accel = np.linalg.solve(terms.mass, rhs)
         drift[r:] = accel - vdot
         return w_ref, torque_ref, drift
 
@@ -447,9 +558,11 @@ class NocLqgController:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One sample of Fig. 6.1: control from ``xhat_k`` (a-priori), then the prediction."""
         r = self.model.num_dof
+        T = self.sample_time
         x_ref, acc = self.reference_state(t)
+        x_ref_next, _ = self.reference_state(t + T)
         A_e, E_e, B, K, H = self.schedule(x_ref[0])
-        w_ref, torque_ref, drift = self.reference_terms(x_ref, acc)
+        w_ref, torque_ref, drift = self.reference_terms(x_ref, acc, x_ref_next)
         # NOC filter at the estimated configuration (eq. 6.3): the crank column of N(xhat).
         try:
             N = noc(self.model.fourbar, configuration(self.model.fourbar, xhat[:r]))
@@ -460,7 +573,6 @@ class NocLqgController:
         u = feedforward - float(K @ e)                                    # eq. 6.22
         applied = min(max(u, -self.input_limit), self.input_limit)
         innovation = np.asarray(y, dtype=float) - self.C @ xhat
-        T = self.sample_time
         if self.options.estimator == "nonlinear":
             try:
                 predicted = self._propagate(t, xhat, applied,
@@ -471,7 +583,6 @@ class NocLqgController:
                 return np.array([u]), predicted + T * (H @ innovation), xhat
         e_next = e + T * (A_e @ e + E_e @ (B * (applied - torque_ref) + drift)
                           + H @ innovation)                               # eq. 6.10
-        x_ref_next, _ = self.reference_state(t + T)
         return np.array([u]), x_ref_next + e_next, xhat
 
 

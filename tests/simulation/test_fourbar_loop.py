@@ -42,6 +42,7 @@ from flexmech.simulation.fourbar_loop import (
     noc_options_from_config,
     run_from_config,
     sensors_from_config,
+    vibration_metrics,
 )
 from flexmech.simulation.trajectories import (
     CrankSpeedReference,
@@ -57,8 +58,14 @@ TRANSIENT = ["simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0"]
 SMALL = ["coupler.nodes=3", "rocker.nodes=3", "sensors.gauge_nodes=[1, 1]",
          "simulation.duration=3.8", "simulation.settling_time=1.0"] + ON_DESIGN
 COMPILED = 'simulation.backend="compiled"'
-#: The preset (5-node links, midspan gauges, 200 Hz), one turn after the 1 s of the metric.
-PRESET = ["simulation.duration=3.8", "simulation.settling_time=1.0", COMPILED] + ON_DESIGN
+#: The preset (5-node links, midspan gauges, 200 Hz), one turn after the 1 s of the metric, with
+#: the thesis' undeformed reference state: issue 5's numbers below were measured with it. The
+#: preset's quasi-static reference leaves the estimator's error as it is but halves the signal the
+#: 10 % is measured against (it removes most of the vibration): with the closing change the
+#: curvature-rate error RMS is 5.32e-3 against 5.46e-3 1/(m s), the signal 0.040 against 0.079, the
+#: ratio 0.133 against 0.069 (3.8 s, seed 0).
+PRESET = ["simulation.duration=3.8", "simulation.settling_time=1.0", COMPILED,
+          'controller.reference_deflection="zero"'] + ON_DESIGN
 #: A Kalman filter whose torque-disturbance intensity matches the simulated plant (none).
 MATCHED_FILTER = ["controller.torque_noise=0.0"]
 #: Gauges at the quarter point (node 1) and the midspan (node 2) of coupler and rocker.
@@ -111,6 +118,28 @@ def test_noc_lqg_curvatures_lower_than_pid(runs, link):
     noc = runs["noc-lqg"].metrics[f"rms_curvature_{link}_mid"]
     pid = runs["pid"].metrics[f"rms_curvature_{link}_mid"]
     assert pid / noc >= 3.0                        # the issue's threshold (thesis: ~10)
+
+
+def test_quasi_static_reference_lowers_vibration_and_speed_error_on_the_design_model():
+    """``controller.reference_deflection``: with the quasi-static deflection in ``x_r`` the
+    curvature gains no longer fight the bending the motion imposes. Preset (5-node links), the
+    design model as the plant, 2.5 s from rest, RMS after 1 s. Measured with the compiled
+    ETDRK4 plant: vibration at midspan (:func:`vibration_metrics`, the curvature less the
+    quasi-static one) 0.00032 / 0.00030 1/m against 0.00134 / 0.00121 with ``"zero"``
+    (ratios 0.24 / 0.25), speed error 0.0085 against 0.067 rad/s (0.13); over 6 and 10 s the
+    ratios are 0.16-0.18 and 0.08 (flexmech/control/noc_lqg.py). The bound 0.5 leaves a factor of
+    two on every ratio; it is the sign and rough size of the effect that is tested."""
+    metrics = {}
+    for option in ("quasi-static", "zero"):
+        result = run_from_config(_preset("simulation.duration=2.5",
+                                         f'controller.reference_deflection="{option}"'),
+                                 controller="noc-lqg")
+        metrics[option] = {**result.metrics, **vibration_metrics(result, settling_time=1.0)}
+    quasi, zero = metrics["quasi-static"], metrics["zero"]
+    for link in ("coupler", "rocker"):
+        key = f"rms_vibration_{link}_mid"
+        assert quasi[key] < 0.5 * zero[key]
+    assert quasi["rms_speed_error_rad_s"] < 0.5 * zero["rms_speed_error_rad_s"]
 
 
 def test_pid_holds_the_preset_speed_after_the_first_second():

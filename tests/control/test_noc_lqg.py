@@ -22,6 +22,7 @@ from flexmech.control.noc_lqg import (
     bryson_weights,
     design_noc_lqg,
     linear_model,
+    table_points,
 )
 from flexmech.errors import ConfigError, DesignError
 from flexmech.io.config import load_config
@@ -160,18 +161,21 @@ def test_quasi_static_reference_is_the_quasi_static_deflection(model3):
     :meth:`FourBarModel.quasi_static_deflection` (a Newton solve, checked here by its defining
     residual: the prescribed-motion accelerations of eq. 4.67 vanish).
 
-    Tolerances: at the scheduling angles the table is the solve itself and the trigonometric
-    interpolant reproduces its samples to round-off (FFT and inverse of 36 values: 1e-12).
+    Tolerances: the scheduling angles are among the table's (``table_points``), where the table
+    is the solve itself and the trigonometric interpolant reproduces its samples to round-off
+    (FFT and inverse of 72 values: 1e-12).
     ``q_r_dot`` against the central difference of ``quasi_static_deflection`` (step 1e-4 rad:
-    truncation ~1e-8 relative) times the speed: the interpolant's derivative from 36 samples
-    errs by 0.65 % of the largest rate over the turn (measured; 1e-3 and 1e-4 rad steps agree to 2e-6), so
-    2 %. The speed^2 scaling against the solve at 1.45 and 3.38 rad/s: measured 0.07 % / 0.11 %
+    truncation ~1e-8 relative) times the speed: the derivative of the interpolant of the 72
+    table samples differs by 1.5e-6 of the largest rate over the turn (measured; 36 samples
+    gave 6.5e-3), so 1e-4. The speed^2 scaling against the solve at 1.45 and 3.38 rad/s: measured 0.07 % / 0.11 %
     of the largest deflection (the geometric and kinematic nonlinearity of the load), so 0.5 %."""
     W = 2.4166
     controller = _design(model3, 3, reference_deflection="quasi-static")
     zero = _design(model3, 3, schedule_points=4)
     r = model3.num_dof
     assert controller.deflection_speed == W
+    assert controller.deflection_table.shape == (72, r - 1)
+    assert [table_points(S) for S in (1, 12, 36, 50, 144)] == [72, 72, 72, 100, 144]
     h = 1e-4
     rates = np.array([(model3.quasi_static_deflection(a + h, W)
                        - model3.quasi_static_deflection(a - h, W)) / (2 * h) * W
@@ -185,7 +189,7 @@ def test_quasi_static_reference_is_the_quasi_static_deflection(model3):
         undeformed = model3.prescribed_accelerations((angle, W, 0.0), np.zeros(r - 1),
                                                      np.zeros(r - 1))[0]
         assert np.max(np.abs(residual)) < 1e-8 * np.max(np.abs(undeformed))
-        np.testing.assert_allclose(x[r + 1:], rate, atol=2e-2 * np.max(np.abs(rates)))
+        np.testing.assert_allclose(x[r + 1:], rate, atol=1e-4 * np.max(np.abs(rates)))
         # The thesis' reference: undeformed links.
         x_zero, _ = zero.reference_state(angle / W)
         assert np.all(x_zero[1:r] == 0.0) and np.all(x_zero[r + 1:] == 0.0)

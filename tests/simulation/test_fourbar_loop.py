@@ -125,8 +125,8 @@ def test_quasi_static_reference_lowers_vibration_and_speed_error_on_the_design_m
     curvature gains no longer fight the bending the motion imposes. Preset (5-node links), the
     design model as the plant, 2.5 s from rest, RMS after 1 s. Measured with the compiled
     ETDRK4 plant: vibration at midspan (:func:`vibration_metrics`, the curvature less the
-    quasi-static one) 0.00032 / 0.00030 1/m against 0.00134 / 0.00121 with ``"zero"``
-    (ratios 0.24 / 0.25), speed error 0.0085 against 0.067 rad/s (0.13); over 6 and 10 s the
+    quasi-static one) 0.00033 / 0.00030 1/m against 0.00134 / 0.00121 with ``"zero"``
+    (ratios 0.25 / 0.25), speed error 0.0086 against 0.067 rad/s (0.13); over 6 and 10 s the
     ratios are 0.16-0.18 and 0.08 (flexmech/control/noc_lqg.py). The bound 0.5 leaves a factor of
     two on every ratio; it is the sign and rough size of the effect that is tested."""
     metrics = {}

@@ -72,8 +72,9 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   controller holding the speed can remove; the feedback then spends torque on it, which costs
   speed tracking and excites vibration. ``"quasi-static"`` puts the design model's
   :meth:`FourBarModel.quasi_static_deflection` ``q_s(theta2_r)`` at the set speed into ``x_r``
-  (tabulated at the scheduling angles, scaled by ``(theta2_r_dot / W)^2`` at other speeds,
-  :meth:`NocLqgController.reference_deflection`), with its rate ``dq_s/dtheta2 theta2_r_dot``.
+  (tabulated at the scheduling angles and between them, :func:`table_points`, scaled by
+  ``(theta2_r_dot / W)^2`` at other speeds, :meth:`NocLqgController.reference_deflection`),
+  with its rate ``dq_s/dtheta2 theta2_r_dot``.
   The feedforward stays the rigid motion's; the linear predictor's drift ``c`` is evaluated at
   the deformed reference. Measured (5-node design, 200 Hz, 2.4166 rad/s step, RMS after 1 s;
   compiled loop, ETDRK4 x 4 plant; "vibration" is the midspan curvature less the quasi-static
@@ -81,16 +82,16 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
 
       plant, run    reference     speed error RMS / max  midspan coupler / rocker  vibration c. / r.  saturated
                                   [rad/s]                [1/m]                     [1/m]
-      truth, 6 s    quasi-static  0.031 / 0.170          0.00610 / 0.00595         0.00077 / 0.00098  0.25 %
+      truth, 6 s    quasi-static  0.031 / 0.172          0.00610 / 0.00595         0.00077 / 0.00097  0.25 %
                     zero          0.200 / 1.017          0.00721 / 0.00772         0.00353 / 0.00476  0.08 %
                     (PID)         0.039 / 0.15           0.00734 / 0.00789         0.00418 / 0.00534
-      truth, 10 s   quasi-static  0.028 / 0.170          0.00569 / 0.00546         0.00071 / 0.00088  0.15 %
+      truth, 10 s   quasi-static  0.028 / 0.172          0.00569 / 0.00546         0.00071 / 0.00088  0.15 %
                     zero          0.183 / 1.017          0.00668 / 0.00707         0.00321 / 0.00434  0.05 %
                     (PID)         0.039 / 0.153          0.00686 / 0.00734         0.00391 / 0.00505  0.50 %
-      design, 6 s   quasi-static  0.015 / 0.064          0.00642 / 0.00596         0.00060 / 0.00058  0.25 %
+      design, 6 s   quasi-static  0.015 / 0.062          0.00642 / 0.00596         0.00060 / 0.00057  0.25 %
                     zero          0.182 / 0.863          0.00746 / 0.00710         0.00331 / 0.00356  0.25 %
                     (PID)         0.052 / 0.251          0.01227 / 0.01042         0.01052 / 0.00860  0.83 %
-      design, 10 s  quasi-static  0.014 / 0.064          0.00598 / 0.00547         0.00055 / 0.00052  0.15 %
+      design, 10 s  quasi-static  0.014 / 0.062          0.00598 / 0.00547         0.00054 / 0.00051  0.15 %
                     zero          0.167 / 0.863          0.00691 / 0.00651         0.00302 / 0.00325  0.15 %
 
   (Truth plant: the preset's 17-node, chord-shortening, 0.5 % damped ``[plant]``. Saturation
@@ -286,7 +287,7 @@ class NocLqgOptions:
         as :class:`~flexmech.simulation.trajectories.CrankSpeedReference` has). The zero
         reference makes the curvature gains fight the bending the motion imposes. Measured at
         2.4166 rad/s on the preset's truth plant, 6 s, RMS after 1 s (module notes): speed error
-        0.031 against 0.200 rad/s (PID 0.039), midspan vibration 0.00077 / 0.00098 against
+        0.031 against 0.200 rad/s (PID 0.039), midspan vibration 0.00077 / 0.00097 against
         0.00353 / 0.00476 1/m (PID 0.00418 / 0.00534). The preset therefore sets
         ``"quasi-static"``; the default here stays the thesis' so that designs on references
         without a set speed, and the numbers measured before the option, are unchanged.
@@ -378,8 +379,9 @@ class NocLqgController:
     deflection_table : (P, n_e) array or None
         ``options.reference_deflection = "quasi-static"``: the design model's quasi-static
         deflection :meth:`FourBarModel.quasi_static_deflection` at ``deflection_speed`` at the
-        ``P`` equally spaced crank angles ``2 pi j / P`` (the scheduling angles; 36 when the
-        design is frozen at one angle), computed here when not given. ``None`` otherwise.
+        ``P`` equally spaced crank angles ``2 pi j / P`` (:func:`table_points`: the scheduling
+        angles and as many between them as make ``P >= 72``), computed here when not given.
+        ``None`` otherwise.
     """
 
     model: FourBarModel
@@ -436,7 +438,7 @@ class NocLqgController:
                 "give it, or a reference with a `speed` attribute (CrankSpeedReference)"))
         table = self.deflection_table
         if table is None:
-            points = self.angles.size if self.angles.size > 1 else 36
+            points = table_points(self.angles.size)
             grid = np.arange(points) * 2 * math.pi / points
             table = np.array([self.model.quasi_static_deflection(float(a), speed)
                               for a in grid])
@@ -467,7 +469,7 @@ class NocLqgController:
         at constant speed). The ``(rate / W)^2`` scaling: at constant speed the inertial loads
         are quadratic in the speed and the deflection is linear in them (small deflections);
         against :meth:`FourBarModel.quasi_static_deflection` at 1.45 and 3.38 rad/s of a table
-        at 2.4166 rad/s (Table 7.1 links, 36 angles) it errs by 0.041 % / 0.061 % (Frobenius,
+        at 2.4166 rad/s (Table 7.1 links, 5 nodes, 36 angles) it errs by 0.041 % / 0.061 % (Frobenius,
         relative), 0.09 % / 0.14 % at the worst angle. During a speed change it is the
         constant-speed deflection at the reference's own speed: the load of the crank's
         angular acceleration is left out (none after the step of the ``"step"`` profile)."""
@@ -633,6 +635,16 @@ class NocLqgController:
         e_next = e + T * (A_e @ e + E_e @ (B * (applied - torque_ref) + drift)
                           + H @ innovation)                               # eq. 6.10
         return np.array([u]), x_ref_next + e_next, xhat
+
+
+def table_points(schedule_points: int) -> int:
+    """Crank angles of the quasi-static reference table: the smallest multiple of
+    ``schedule_points`` that is >= 72 (every 5 degrees or finer), so the scheduling angles are
+    among them. The trigonometric interpolant of ``q_s`` (Table 7.1 links, 2.4166 rad/s, 3 and
+    5 nodes alike, against 360 solves over the turn) errs by 40 % of the largest deflection from
+    12 samples, 0.18 % from 36 and < 0.005 % from 72: ``q_s`` changes quickly near the
+    high-inertia configuration, and coarser tables alias it."""
+    return schedule_points * math.ceil(72 / schedule_points)
 
 
 def linear_model(model: FourBarModel, angle: float) -> tuple[np.ndarray, np.ndarray]:

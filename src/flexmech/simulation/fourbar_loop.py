@@ -589,6 +589,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         details["schedule_points"] = control.angles.size
         details["estimator"] = control.options.estimator
         details["predictor"] = control.options.predictor
+        details["reference_deflection"] = control.options.reference_deflection
     else:
         control = crank_pid(model.fourbar, reference, sample_time, pid_options,
                             rate_source=sensors.crank_rate, rate_channel=rate_channel,

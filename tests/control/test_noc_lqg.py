@@ -162,17 +162,7 @@ def test_options_report_every_problem():
                       reference_deflection="static")
     text = str(info.value)
     assert "controller.max_torque" in text and "controller.estimator" in text
-    assert "controller.schedule_points" in text
-
-
-# ---------------------------------------------------------------- robustness to parameter errors
-def _plant(mass_error, stiffness_error):
-    """The 5-node plant of the issue: the design model's links with mass per length and EI off."""
-    config = load_config(preset="cho1995-fourbar", overrides=[
-        "plant.coupler.nodes=5", "plant.rocker.nodes=5",
-        "plant.mechanism.chord_shortening=false",
-        f"plant.error.mass_per_length={mass_error}",
-        f"plant.error.flexural_rigidity={stiffness_error}"]    assert "controller.schedule_points" in text and "controller.reference_deflection" in text
+    assert "controller.schedule_points" in text and "controller.reference_deflection" in text
 
 
 def test_quasi_static_reference_is_the_quasi_static_deflection(model3):
@@ -189,23 +179,47 @@ def test_quasi_static_reference_is_the_quasi_static_deflection(model3):
     gave 6.5e-3), so 1e-4. The speed^2 scaling against the solve at 1.45 and 3.38 rad/s: measured 0.07 % / 0.11 %
     of the largest deflection (the geometric and kinematic nonlinearity of the load), so 0.5 %."""
     W = 2.4166
-    controller = _design(model3, 3, reference_deflection="quasi-static"    zero = _design(model3, 3, schedule_points=4    r = model3.num_dof
+    controller = _design(model3, 3, reference_deflection="quasi-static")
+    zero = _design(model3, 3, schedule_points=4)
+    r = model3.num_dof
     assert controller.deflection_speed == W
-    assert controller.deflection_table.shape == (72, r - 1    assert [table_points(S) for S in (1, 12, 36, 50, 144)] == [72, 72, 72, 100, 144]
+    assert controller.deflection_table.shape == (72, r - 1)
+    assert [table_points(S) for S in (1, 12, 36, 50, 144)] == [72, 72, 72, 100, 144]
     h = 1e-4
-    rates = np.array([(model3.quasi_static_deflection(a + h, W                       - model3.quasi_static_deflection(a - h, W)) / (2 * h) * W
-                      for a in controller.angles]    for angle, rate in zip(controller.angles[::5], rates[::5], strict=True):
+    rates = np.array([(model3.quasi_static_deflection(a + h, W)
+                       - model3.quasi_static_deflection(a - h, W)) / (2 * h) * W
+                      for a in controller.angles])
+    for angle, rate in zip(controller.angles[::5], rates[::5], strict=True):
         x, acc = controller.reference_state(angle / W)   # step from theta2 = 0: theta2_r = W t
         assert x[0] == pytest.approx(angle, rel=1e-12) and x[r] == W and acc == 0.0
-        q_s = model3.quasi_static_deflection(angle, W        np.testing.assert_allclose(x[1:r], q_s, rtol=1e-12, atol=1e-12 * np.max(np.abs(q_s))        residual = model3.prescribed_accelerations((angle, W, 0.0), x[1:r], np.zeros(r - 1))[0]
+        q_s = model3.quasi_static_deflection(angle, W)
+        np.testing.assert_allclose(x[1:r], q_s, rtol=1e-12, atol=1e-12 * np.max(np.abs(q_s)))
+        residual = model3.prescribed_accelerations((angle, W, 0.0), x[1:r], np.zeros(r - 1))[0]
         undeformed = model3.prescribed_accelerations((angle, W, 0.0), np.zeros(r - 1),
                                                      np.zeros(r - 1))[0]
-        assert np.max(np.abs(residual)) < 1e-8 * np.max(np.abs(undeformed)        np.testing.assert_allclose(x[r + 1:], rate, atol=1e-4 * np.max(np.abs(rates))        # The thesis' reference: undeformed links.
-        x_zero, _ = zero.reference_state(angle / W        assert np.all(x_zero[1:r] == 0.0) and np.all(x_zero[r + 1:] == 0.0    for speed in (1.45, 3.38):
+        assert np.max(np.abs(residual)) < 1e-8 * np.max(np.abs(undeformed))
+        np.testing.assert_allclose(x[r + 1:], rate, atol=1e-4 * np.max(np.abs(rates)))
+        # The thesis' reference: undeformed links.
+        x_zero, _ = zero.reference_state(angle / W)
+        assert np.all(x_zero[1:r] == 0.0) and np.all(x_zero[r + 1:] == 0.0)
+    for speed in (1.45, 3.38):
         angles = controller.angles
         q, _ = controller.reference_deflection(angles, np.full(angles.size, speed),
-                                               np.zeros(angles.size)        exact = np.array([model3.quasi_static_deflection(a, speed) for a in angles]        np.testing.assert_allclose(q, exact, atol=5e-3 * np.max(np.abs(exact))    with pytest.raises(ConfigError, match="deflection_table"):
+                                               np.zeros(angles.size))
+        exact = np.array([model3.quasi_static_deflection(a, speed) for a in angles])
+        np.testing.assert_allclose(q, exact, atol=5e-3 * np.max(np.abs(exact)))
+    with pytest.raises(ConfigError, match="deflection_table"):
         dataclasses.replace(zero, deflection_table=controller.deflection_table)
+
+
+# ---------------------------------------------------------------- robustness to parameter errors
+def _plant(mass_error, stiffness_error):
+    """The 5-node plant of the issue: the design model's links with mass per length and EI off."""
+    config = load_config(preset="cho1995-fourbar", overrides=[
+        "plant.coupler.nodes=5", "plant.rocker.nodes=5",
+        "plant.mechanism.chord_shortening=false",
+        f"plant.error.mass_per_length={mass_error}",
+        f"plant.error.flexural_rigidity={stiffness_error}"])
     return FourBarModel(from_config(plant_config(config)))
 
 

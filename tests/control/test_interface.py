@@ -27,7 +27,8 @@ def _replay(digital: DigitalController, run) -> np.ndarray:
 
 
 def test_pid_wrapper_reproduces_the_functional_loop():
-    # The rigid four-bar under today's PID, the torque saturating at the start (5 N m).
+    # The rigid four-bar under the PID, the torque saturating at the start: a 1 N m limit
+    # (the preset's PID with its feedforward and anti-windup stays inside 5 N m).
     config, model, reference, digital, sensors, _ = setup(SMALL, controller="pid")
     rigid = RigidFourBar.from_fourbar(model.fourbar)
     channels = [linear_sensor("crank_angle", np.array([1.0, 0.0]),
@@ -35,8 +36,8 @@ def test_pid_wrapper_reproduces_the_functional_loop():
     pid = digital.controller
     plant = scipy_advance(lambda t, x, u, p: rigid.dynamics(t, x, float(u[0])), None)
     run = run_sampled_loop(plant, np.array([0.0, 0.0]), pid,
-                           channels, sample_time=0.005, duration=0.5, input_limit=5.0)
-    wrapper = DigitalController(pid, ["crank_angle"], input_limit=5.0)
+                           channels, sample_time=0.005, duration=0.5, input_limit=1.0)
+    wrapper = DigitalController(pid, ["crank_angle"], input_limit=1.0)
     torques = _replay(wrapper, run)
     assert run.saturated_fraction > 0               # the saturation path is exercised
     np.testing.assert_array_equal(torques, run.inputs[:, 0])

@@ -12,11 +12,10 @@ import numpy as np
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.interface import DigitalController, noc_lqg_controller
 from flexmech.control.noc_lqg import design_noc_lqg
-from flexmech.control.pid import CrankPID, tune_crank_pid
+from flexmech.control.pid import PIDOptions, crank_pid
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES, from_config
-from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.plants.loop import PlantSensor, encoder_sensor
 from flexmech.simulation.fourbar_loop import (
     curvature_row,
@@ -62,11 +61,9 @@ def setup(overrides: tuple[str, ...] = (), *, controller: str = "noc-lqg",
                                     input_limit=limit)
         digital = noc_lqg_controller(design, names, compiled=compiled)
     else:
-        rigid = RigidFourBar.from_fourbar(model.fourbar)
-        inertia = min(rigid.inertia_terms(a)[0] for a in np.linspace(0, 2 * math.pi, 361)[:-1])
-        gains, filter_ba = tune_crank_pid(inertia, T, rate_source=sensor_set.crank_rate)
-        pid = CrankPID(gains, reference, T, angle_channel=0, rate_channel=None,
-                       filter_ba=filter_ba, initial_angle=float(reference(0.0)[0]))
+        pid = crank_pid(model.fourbar, reference, T, PIDOptions.from_config(config),
+                        rate_source=sensor_set.crank_rate, rate_channel=None, angle_channel=0,
+                        torque_limit=limit)
         digital = DigitalController(pid, names, input_limit=limit)
     record = {name: model.fourbar.beams[LINK_NAMES.index(name)].x for name in ("coupler", "rocker")}
     return config, model, reference, digital, sensors, record

@@ -143,6 +143,10 @@ def _loop_config(integrator, substeps=1, extra=()):
         "simulation.settling_time=0.3", "simulation.rtol=1e-10", "simulation.atol=1e-13",
         f'simulation.integrator="{integrator}"', f"simulation.substeps={substeps}",
         "controller.schedule_points=12", 'simulation.plant="design"',
+        # The thesis' zero reference deflection: with 12 scheduling angles on 3-node links the
+        # quasi-static reference saturates the start-up step longer, and the saturated loop
+        # amplifies the integrators' differences; the comparison is of the integrators.
+        'controller.reference_deflection="zero"',
         "simulation.tracking_limit=1e9", "simulation.saturation_limit=1.0", *extra])
 
 

@@ -173,11 +173,11 @@ def plot_envelope(data: StudyData):
         ax.set_xscale("log")
         ax.set_yticks(y, plants)
         ax.invert_yaxis()
-        finish(fig, ax, title=f"crank speed {speed:g} rad/s (x: failed)", xlabel="",
-               ylabel="", legend=speed == speeds[0])
+        title = f"crank speed {speed:g} rad/s (x: failed)"
+        if speed == speeds[0]:
+            title = "NOC-LQG and PID on plants they were not designed on\n" + title
+        finish(fig, ax, title=title, xlabel="", ylabel="", legend=speed == speeds[0])
     axes[-1].set_xlabel("midspan curvature RMS after settling [1/m]")
-    fig.suptitle("Robustness envelope: NOC-LQG and PID on plants they were not designed on",
-                 y=0.995)
     return fig
 
 

@@ -258,10 +258,7 @@ def _summary(model, response, columns, config, drive_name) -> dict:
 
 
 def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
-    """NetCDF, CSV, the effective config and the summary JSON, all or nothing (each written to
-    a temporary file, the four renamed into place once all are complete)."""
-    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
-
+    """The open loop's result files (:func:`_write_set`)."""
     time = columns["time"]
     variables = {name: ("time", values, {"units": units[name]})
                  for name, values in columns.items() if name != "time" and
@@ -281,13 +278,23 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
     record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive_name,
              "preset": summary["preset"], **netcdf_attributes(record)}
+    return _write_set(out, variables, coords, attrs, columns, units, summary)
+
+
+def _write_set(out: Path, variables: dict, coords: dict, attrs: dict, columns: dict,
+               units: dict, summary: dict) -> list[str]:
+    """``fourbar.nc``, ``fourbar.csv``, ``config.toml`` (the effective config) and
+    ``summary.json``, all or nothing: each is written to a temporary file, and the four are
+    renamed into place only once all are complete."""
+    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
+
     names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
             atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
         write_netcdf(nc, variables, coords, attrs)
         write_csv(csv, columns, units)
-        toml.write_text(dumps(record["config"]))
+        toml.write_text(dumps(summary["provenance"]["config"]))
         write_json(js, {**summary, "files": names})
     return names
 
@@ -336,9 +343,7 @@ def run_closed_loop(args: argparse.Namespace):
 
 
 def _write_loop(out: Path, result, summary: dict) -> list[str]:
-    """NetCDF, CSV, the effective config and the summary JSON, all or nothing (as :func:`_write`)."""
-    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
-
+    """The closed loop's result files (:func:`_write_set`)."""
     columns, units = result.columns()
     time = columns["time"]
     variables = {name: ("time", values, {"units": units[name]})
@@ -355,12 +360,4 @@ def _write_loop(out: Path, result, summary: dict) -> list[str]:
              "controller": result.controller, "preset": summary["preset"],
              "plant": json.dumps(summary["plant"]), "design": json.dumps(summary["design"]),
              **netcdf_attributes(record)}
-    names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
-            atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
-        write_netcdf(nc, variables, coords, attrs)
-        write_csv(csv, columns, units)
-        toml.write_text(dumps(record["config"]))
-        write_json(js, {**summary, "files": names})
-    return names
+    return _write_set(out, variables, coords, attrs, columns, units, summary)

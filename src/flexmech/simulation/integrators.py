@@ -100,7 +100,9 @@ class SpinUpDrive(NamedTuple):
 #: ``(angle, rate, acceleration)`` of the spin-up profile at ``t`` [s] in compiled code: the very
 #: function behind :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile` (Kane, Ryan and
 #: Banerjee 1987, eq. 61), compiled.
-spin_up_motion = njit(cache=True)(spin_up)
+# Not cached: a cache entry of a function defined in another module lands next to that module
+# (inside the installed package); the kernels that call it carry its code in their own entries.
+spin_up_motion = njit(spin_up)
 
 
 def rhs_call(rhs, t, x, u, data, out):

@@ -9,15 +9,19 @@ equations (eq. 4.67) of :class:`~flexmech.mechanisms.fourbar.dynamics.FourBarMod
   reading the nodal curvature with noise, offset and gain error (default: the midspans of
   coupler and rocker, as in the experiment);
 * the actuator: a held crank torque, saturated at ``torque_limit``;
-* the controller: the NOC-LQG of :mod:`flexmech.control.noc_lqg` or the ZN-tuned PID of
-  :mod:`flexmech.control.pid`.
+* the controller: the NOC-LQG of :mod:`flexmech.control.noc_lqg` or the PID of
+  :mod:`flexmech.control.pid`, both designed on the *design model*;
+* the plant: the design model itself, another flexmech model (the ``[plant]`` truth model,
+  :func:`plant_from_config`) or a :class:`~flexmech.plants.Plant` such as Exudyn's ANCF
+  four-bar, driven through :class:`~flexmech.control.interface.DigitalController`.
 
-Before the run the sampling rate is compared with the highest resonance of the plant model
+Before the run the sampling rate is compared with the highest resonance of the design model
 (its linearization at 12 crank angles): a rate slower than twice it is flagged with a
-:class:`~flexmech.control.digital.SamplingWarning` and in the result. A run that diverges
-raises :class:`~flexmech.errors.SimulationError` naming the time and the quantity (a curvature
-beyond ``max_curvature``, a non-finite state, a loop that cannot close, a torque saturated at
-every sample); nothing is returned then, so nothing half-done can be written.
+:class:`~flexmech.control.digital.SamplingWarning` and in the result. A run that diverges or
+loses tracking raises :class:`~flexmech.errors.SimulationError` naming the time and the
+quantity (a curvature beyond ``divergence_curvature``, a non-finite state, a loop that cannot
+close, sustained saturation or speed error, :func:`tracking_failure`); nothing is returned
+then, so nothing half-done can be written.
 """
 
 from __future__ import annotations

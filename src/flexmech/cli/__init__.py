@@ -19,7 +19,7 @@ from flexmech.errors import FlexmechError, FlexmechWarning
 
 #: Command modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampling",
-                   "fourbar", "simulate")
+                   "fourbar", "simulate", "animate", "report")
 
 EXIT_USAGE = 2
 

@@ -293,12 +293,14 @@ class LinkModel:
         if not self.axial_shortening:
             return 0.0
         q = np.asarray(q, dtype=float)
+        return 0.5 * float(q @ self._shortening_matrix_at(x) @ q)
+
+    def _shortening_matrix_at(self, x: float) -> np.ndarray:
+        """``S(x)`` of eq. (4.10), (nq, nq); ``Upsilon`` at the distal joint."""
         if x >= self.length:
-            S = self._tip_S
-        else:
-            S = _cumulative_shortening(self.beam, np.array([float(x)]),
-                                       nodal=self.shortening_profile == "nodal")[0]
-        return 0.5 * float(q @ S @ q)
+            return self._tip_S
+        return _cumulative_shortening(self.beam, np.array([float(x)]),
+                                      nodal=self.shortening_profile == "nodal")[0]
 
     def deflection(self, x: float, q: np.ndarray) -> float:
         """Transverse deflection ``u(x, q) = Phi(x) q`` in the link frame [m]."""
@@ -308,7 +310,37 @@ class LinkModel:
 
     def local_position(self, x: float, q: np.ndarray) -> np.ndarray:
         """``r(x) = [x - s(x, q), u(x, q)]`` in the link frame, (2,) [m]."""
-        return np.array([x - self.shortening(x, q), self.deflection(x, q)])
+        return self.local_positions(np.array([float(x)]), q)[0]
+
+    def local_positions(self, xs: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """:meth:`local_position` at many abscissae and many states at once.
+
+        Parameters
+        ----------
+        xs : (P,) array
+            Abscissae in ``[0, length]`` [m].
+        q : (..., nq) array
+            Curvature coordinates [1/m], any leading (e.g. time) dimensions.
+
+        Returns
+        -------
+        (..., P, 2) array
+            ``r(x_k) = [x_k - s(x_k, q), Phi(x_k) q]`` [m] (eqs. 3.68-3.69, 4.10), the same
+            ``Phi`` and ``S(x)`` as :meth:`shortening` and :meth:`deflection`.
+        """
+        xs = np.asarray(xs, dtype=float)
+        q = np.asarray(q, dtype=float)
+        lead = q.shape[:-1]
+        if self.beam is None:
+            along = np.broadcast_to(xs, (*lead, xs.size))
+            return np.stack([along, np.zeros_like(along)], axis=-1)
+        u = q @ self.beam.shape(xs).T                                   # (..., P)
+        if self.axial_shortening:
+            S = np.stack([self._shortening_matrix_at(x) for x in xs])   # (P, nq, nq)
+            s = 0.5 * np.einsum("...i,kij,...j->...k", q, S, q)
+        else:
+            s = np.zeros_like(u)
+        return np.stack([xs - s, u], axis=-1)
 
     def point_position(self, x: float, z: np.ndarray) -> np.ndarray:
         """Inertial position ``rho(x) = p + R(theta) r(x)`` of the point at ``x``, (2,) [m]."""

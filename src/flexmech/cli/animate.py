@@ -7,8 +7,9 @@ functions, to scale (metres, equal axes), each link coloured by its curvature, w
 the crank angle and the exaggeration factor on every frame. The deflection (millimetres) is
 drawn magnified by K about each link's chord, the joints where they are (K = 1: the true
 shape). ``.gif`` needs only Pillow; ``.mp4`` needs ffmpeg (on the PATH, or
-``pip install 'flexmech[video]'``); ``.html`` is one self-contained page (frames embedded,
-no network needed). Frames are the recorded samples nearest to ``--speed / --fps`` apart.
+``pip install 'flexmech[video]'``); ``.html`` is one self-contained interactive page (plotly,
+inlined: play/pause, a time slider, hover values; no network needed). Frames are the recorded
+samples nearest to ``--speed / --fps`` apart.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="simulated seconds per second of playback (default 1: real time)")
     p.add_argument("--max-frames", type=int, default=400, metavar="N",
                    help="at most N frames, spread over the run (default 400)")
-    p.add_argument("--dpi", type=int, default=100, help="resolution of GIF/MP4/HTML frames "
+    p.add_argument("--dpi", type=int, default=100, help="resolution of GIF and MP4 frames "
                    "(default 100: 800 x 560 pixels)")
     add_json(p)
     p.set_defaults(handler=run)
@@ -75,8 +76,14 @@ def run(args: argparse.Namespace):
     drawn = exaggerated(shapes, factor)
     title = _title(recorded)
     progress(args, f"writing {output}")
-    animation = mechanism_animation(drawn, fps=args.fps, title=title)
-    write_animation(animation, output, fps=args.fps, dpi=args.dpi)
+    if output.suffix.lower() == ".html":
+        from flexmech.io.results import write_text
+        from flexmech.viz.report import mechanism_page
+
+        write_text(output, mechanism_page(drawn, title=title, fps=args.fps))
+    else:
+        animation = mechanism_animation(drawn, fps=args.fps, title=title)
+        write_animation(animation, output, fps=args.fps, dpi=args.dpi)
     progress(args, "")
     data = {"output": str(output), "frames": int(indices.size), "exaggeration": factor,
             "fps": args.fps, "speed": args.speed, "kind": recorded.kind,

@@ -184,7 +184,10 @@ def check_output_file(path: str | Path, option: str = "-o",
 
 
 def write_animation(animation, path: str | Path, *, fps: float = 25.0, dpi: int = 100) -> Path:
-    """Save ``animation`` atomically; the format follows the suffix (:data:`FORMATS`)."""
+    """Save ``animation`` atomically as ``.gif`` or ``.mp4`` (the suffix says which).
+
+    An ``.html`` animation is the plotly page of :func:`flexmech.viz.report.mechanism_page`
+    (matplotlib's own HTML loads its button icons from the network)."""
     import matplotlib
     from matplotlib.animation import FFMpegWriter, PillowWriter
 
@@ -192,10 +195,9 @@ def write_animation(animation, path: str | Path, *, fps: float = 25.0, dpi: int 
 
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"`path` must end in .gif or .mp4 (got {str(path)!r})")
     with atomic_path(path) as tmp:
-        if suffix == ".html":
-            tmp.write_text(animation.to_jshtml(fps=fps, embed_frames=True, default_mode="loop"))
-            return path
         # The writers pick the format from the file name: write under the real suffix,
         # then move it onto the temporary file that atomic_path renames into place.
         work = tmp.with_name(tmp.name + suffix)

@@ -91,54 +91,64 @@ def time_series_figure(run: RecordedRun):
     return figure
 
 
-def _frame_data(shapes: MechanismShapes, k: int, limit: float) -> list[dict]:
+#: Every MARKER_STRIDE-th drawn point of a link carries a curvature-coloured marker.
+MARKER_STRIDE = 4
+
+
+def _frame_data(shapes: MechanismShapes, k: int) -> list[dict]:
+    """The trace updates of frame ``k``, in the order of :func:`mechanism_figure`'s traces."""
     traces = []
     for name, pts in shapes.points.items():
-        traces.append({"x": pts[k, :, 0], "y": pts[k, :, 1],
-                       "marker": {"color": shapes.curvature[name][k]}})
-    joints = shapes.joints[k]
-    traces.append({"x": joints[:, 0], "y": joints[:, 1]})
+        traces.append({"x": pts[k, :, 0], "y": pts[k, :, 1]})
+        marked = slice(0, None, MARKER_STRIDE)
+        traces.append({"x": pts[k, marked, 0], "y": pts[k, marked, 1],
+                       "marker": {"color": shapes.curvature[name][k, marked]}})
+    traces.append({"x": shapes.joints[k, :, 0], "y": shapes.joints[k, :, 1]})
     return traces
 
 
-def mechanism_figure(shapes: MechanismShapes, *, title: str = ""):
+def mechanism_figure(shapes: MechanismShapes, *, title: str = "", fps: float = 25.0):
     """The animated mechanism: one plotly frame per shape frame, play/pause buttons and a
-    time slider; the links' markers coloured by curvature."""
+    time slider; each link a line in its colour with markers coloured by its curvature."""
     import plotly.graph_objects as go
 
     from flexmech.viz.animation import curvature_limit, frame_label, view_box
 
     limit = curvature_limit(shapes)
     xmin, xmax, ymin, ymax = view_box(shapes)
+    first = _frame_data(shapes, 0)
     data = []
-    first = True
-    for name, pts in shapes.points.items():
+    for i, name in enumerate(shapes.points):
+        line, marks = first[2 * i], first[2 * i + 1]
+        data.append(go.Scatter(x=line["x"], y=line["y"], mode="lines", name=name,
+                               legendgroup=name, line={"color": LINK_COLOURS[name], "width": 4},
+                               hoverinfo="skip"))
         data.append(go.Scatter(
-            x=pts[0, :, 0], y=pts[0, :, 1], mode="lines+markers", name=name,
-            line={"color": LINK_COLOURS[name], "width": 3},
-            marker={"size": 7, "color": shapes.curvature[name][0], "colorscale": CURVATURE_SCALE,
-                    "cmin": -limit, "cmax": limit, "showscale": first,
+            x=marks["x"], y=marks["y"], mode="markers", name=f"{name} curvature",
+            legendgroup=name, showlegend=False,
+            marker={"size": 9, "color": marks["marker"]["color"], "colorscale": CURVATURE_SCALE,
+                    "cmin": -limit, "cmax": limit, "showscale": i == 0,
+                    "line": {"color": "#333333", "width": 0.8},
                     "colorbar": {"title": {"text": "u'' [1/m]"}}},
             hovertemplate=f"{name}<br>x=%{{x:.4f}} m, y=%{{y:.4f}} m<br>u''=%{{marker.color:.4g}}"
                           " 1/m<extra></extra>"))
-        first = False
-    data.append(go.Scatter(x=shapes.joints[0, :, 0], y=shapes.joints[0, :, 1], mode="markers",
+    data.append(go.Scatter(x=first[-1]["x"], y=first[-1]["y"], mode="markers",
                            name="joints O2, A, B, O4",
                            marker={"size": 10, "color": "white",
                                    "line": {"color": "black", "width": 2}}))
-    frames = [go.Frame(name=str(k), data=_frame_data(shapes, k, limit),
+    frames = [go.Frame(name=str(k), data=_frame_data(shapes, k),
                        layout={"title": {"text": f"{title}<br><sub>{frame_label(shapes, k)}"
                                                  "</sub>"}})
               for k in range(shapes.time.size)]
-    step_ms = 40
+    step_ms = 1000.0 / fps
     play = {"label": "Play", "method": "animate",
-            "args": [None, {"frame": {"duration": step_ms, "redraw": False}, "fromcurrent": True,
+            "args": [None, {"frame": {"duration": step_ms, "redraw": True}, "fromcurrent": True,
                             "transition": {"duration": 0}, "mode": "immediate"}]}
     pause = {"label": "Pause", "method": "animate",
-             "args": [[None], {"frame": {"duration": 0, "redraw": False}, "mode": "immediate",
+             "args": [[None], {"frame": {"duration": 0, "redraw": True}, "mode": "immediate",
                                "transition": {"duration": 0}}]}
     steps = [{"label": f"{shapes.time[k]:.2f}", "method": "animate",
-              "args": [[str(k)], {"frame": {"duration": 0, "redraw": False},
+              "args": [[str(k)], {"frame": {"duration": 0, "redraw": True},
                                   "mode": "immediate", "transition": {"duration": 0}}]}
              for k in range(shapes.time.size)]
     figure = go.Figure(data=data, frames=frames)
@@ -147,7 +157,7 @@ def mechanism_figure(shapes: MechanismShapes, *, title: str = ""):
         xaxis={"range": [xmin, xmax], "title": "x [m]", "constrain": "domain"},
         yaxis={"range": [ymin, ymax], "title": "y [m]", "scaleanchor": "x", "scaleratio": 1},
         height=620, template="plotly_white", margin={"l": 60, "r": 20, "t": 80, "b": 40},
-        legend={"orientation": "h", "y": -0.25},
+        legend={"orientation": "h", "x": 1.0, "xanchor": "right", "y": 1.0, "yanchor": "bottom"},
         updatemenus=[{"type": "buttons", "direction": "left", "showactive": False,
                       "x": 0.0, "y": -0.08, "xanchor": "left", "yanchor": "top",
                       "buttons": [play, pause]}],
@@ -155,6 +165,21 @@ def mechanism_figure(shapes: MechanismShapes, *, title: str = ""):
                   "currentvalue": {"prefix": "t = ", "suffix": " s"},
                   "transition": {"duration": 0}}])
     return figure
+
+
+def mechanism_page(shapes: MechanismShapes, *, title: str = "", fps: float = 25.0) -> str:
+    """A self-contained HTML page holding only the animated mechanism (plotly inlined)."""
+    figure = mechanism_figure(shapes, title=title, fps=fps)
+    body = figure.to_html(full_html=False, include_plotlyjs=True, div_id="mechanism",
+                          auto_play=False, post_script=COUNTER_SCRIPT)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title or "flexmech")}</title>
+<style>{STYLE}</style></head><body>
+<p><span id="frame-status">frame <span id="frame-counter">0</span> of
+{shapes.time.size - 1}</span></p>
+{body}
+</body></html>
+"""
 
 
 def report_figures(run: RecordedRun, *, max_frames: int = 150,
@@ -194,8 +219,15 @@ pre { background: #f6f6f6; padding: 10px; font-size: 0.8em; max-height: 420px; o
 #frame-status { font-family: monospace; color: #555; }
 """
 
-# Keeps a visible frame counter in step with the animation (and exposes it to tests).
+# Keeps a visible frame counter in step with the animation (and exposes it to tests), and
+# keeps plotly's signal for an interrupted animation out of the console: Plotly.animate rejects
+# the promise of an animation that Pause or the slider interrupts, with no reason, on purpose
+# (plotly.js issue 2438), and its buttons do not catch it. Only that reason-less rejection is
+# silenced; any other error still reaches the console.
 COUNTER_SCRIPT = """
+window.addEventListener('unhandledrejection', function (event) {
+  if (event.reason === undefined) { event.preventDefault(); }
+});
 var gd = document.getElementById('{plot_id}');
 var counter = document.getElementById('frame-counter');
 function show(name) { counter.textContent = name; }

@@ -158,7 +158,7 @@ def frame_indices(time: np.ndarray, *, fps: float, speed: float = 1.0,
     if time.size == 1:
         return np.array([0])
     step = speed / fps
-    count = int(math.floor((time[-1] - time[0]) / step)) + 1
+    count = int(math.floor((time[-1] - time[0]) / step * (1 + 1e-12))) + 1   # 0.3 / 0.05 = 5.99..
     if max_frames is not None:
         count = min(count, max_frames)
     wanted = np.linspace(time[0], time[-1], max(count, 2))

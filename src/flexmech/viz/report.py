@@ -100,7 +100,8 @@ def _frame_data(shapes: MechanismShapes, k: int) -> list[dict]:
     traces = []
     for name, pts in shapes.points.items():
         traces.append({"x": pts[k, :, 0], "y": pts[k, :, 1]})
-        marked = slice(0, None, MARKER_STRIDE)
+        # A link that never bends (a rigid one) carries no curvature markers.
+        marked = slice(0, None, MARKER_STRIDE) if np.any(shapes.curvature[name]) else slice(0)
         traces.append({"x": pts[k, marked, 0], "y": pts[k, marked, 1],
                        "marker": {"color": shapes.curvature[name][k, marked]}})
     traces.append({"x": shapes.joints[k, :, 0], "y": shapes.joints[k, :, 1]})

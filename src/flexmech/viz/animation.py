@@ -78,7 +78,7 @@ def mechanism_figure(shapes: MechanismShapes, frame: int = 0, *, title: str | No
             zorder=1)
     ax.plot(ground[:, 0], ground[:, 1], linestyle="none", marker="^", markersize=13,
             color="0.3", zorder=4)
-    artists = {"chords": {}, "links": {}}
+    artists = {"chords": {}, "links": {}, "size": max(xmax - xmin, ymax - ymin)}
     for name, pts in shapes.points.items():
         (chord,) = ax.plot([], [], color="0.6", linewidth=0.8, linestyle=":", zorder=2)
         artists["chords"][name] = chord
@@ -120,12 +120,19 @@ def draw_frame(shapes: MechanismShapes, artists: dict, frame: int) -> list:
         artists["links"][name].set_array(_segment_values(shapes.curvature[name][frame]))
         ends = current[[0, -1]]
         artists["chords"][name].set_data(ends[:, 0], ends[:, 1])
-        middle = current[current.shape[0] // 2]
+        # The label beside the link, on the side away from the mechanism's centre, at a third
+        # of the coupler (which crosses the rocker near their middles) and half of the others.
+        anchor = current[int((current.shape[0] - 1) * (0.3 if name == "coupler" else 0.5))]
         chord = ends[1] - ends[0]
-        normal = np.array([-chord[1], chord[0]]) / max(np.linalg.norm(chord), 1e-12)
-        side = 1.0 if name != "coupler" else -1.0
-        artists["labels"][name].set_position(middle + side * 0.045 * normal *
-                                             np.linalg.norm(chord) / 0.7)
+        normal = np.array([-chord[1], chord[0]]) / max(float(np.linalg.norm(chord)), 1e-12)
+        if np.dot(anchor - shapes.joints[frame].mean(axis=0), normal) < 0:
+            normal = -normal
+        label = artists["labels"][name]
+        label.set_position(anchor + 0.025 * artists["size"] * normal)
+        label.set_horizontalalignment("left" if normal[0] > 0.3 else
+                                      "right" if normal[0] < -0.3 else "center")
+        label.set_verticalalignment("bottom" if normal[1] > 0.3 else
+                                    "top" if normal[1] < -0.3 else "center")
         changed += [artists["links"][name], artists["outlines"][name], artists["chords"][name],
                     artists["labels"][name]]
     joints = shapes.joints[frame]

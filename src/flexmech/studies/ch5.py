@@ -73,15 +73,19 @@ def plot_open_loop(data: StudyData):
 
 
 # ----------------------------------------------------------------------------- fig 5.4 / 5.5
+def _loops(config: dict | None):
+    """The loop responses ``S``, ``T`` of both LQ designs (eqs. 5.17-5.18) and their designs."""
+    return {method: (design, loop_response(design.plant.A, design.plant.B, design.gain, OMEGA))
+            for method, design in _designs(config).items()}
+
+
 def sensitivity(config: dict | None = None) -> StudyData:
-    """|S(j omega)| and |T(j omega)| of both LQ designs (eqs. 5.17-5.18)."""
+    """|S(j omega)| of both LQ designs (eq. 5.17, Fig. 5.4)."""
     columns = {"omega": OMEGA}
     summary: dict = {}
-    for method, design in _designs(config).items():
-        loop = loop_response(design.plant.A, design.plant.B, design.gain, OMEGA)
-        columns[f"S_{method}"] = np.abs(loop.sensitivity)
-        columns[f"T_{method}"] = np.abs(loop.complementary)
+    for method, (design, loop) in _loops(config).items():
         mag = np.abs(loop.sensitivity)
+        columns[f"S_{method}"] = mag
         # |S| <= 1 at every frequency is Kalman's return-difference inequality for LQ state
         # feedback, |1 + L(jw)| >= 1; the bands where |S| > 1 are therefore expected empty, and
         # the informative measure is where |S| stays near 1 (no sensitivity reduction).
@@ -91,6 +95,30 @@ def sensitivity(config: dict | None = None) -> StudyData:
             "bands_abs_S_above_0.9_rad_s": bands_where(OMEGA, mag > 0.9),
             "fraction_of_band_abs_S_below_0.5": float(np.mean(mag < 0.5)),
             "gain": design.gain,
+        }
+    return StudyData({"response": columns}, summary, {"omega": "rad/s"})
+
+
+def complementary_sensitivity(config: dict | None = None) -> StudyData:
+    """|T(j omega)| = |1 - S(j omega)| of both LQ designs (eq. 5.18, Fig. 5.5).
+
+    Summary per design: the peak of |T| and where it lies, the bandwidth (the lowest
+    frequency of the grid above which |T| stays below 1/sqrt(2); None if |T| is still above
+    it at the grid's end), and the bands where |T| > 1
+    (amplification of measurement noise, the observation spillover of Sec. 5.4)."""
+    columns = {"omega": OMEGA}
+    summary: dict = {}
+    for method, (_, loop) in _loops(config).items():
+        mag = np.abs(loop.complementary)
+        columns[f"T_{method}"] = mag
+        above = np.flatnonzero(mag >= 1 / np.sqrt(2))
+        summary[method] = {
+            "max_abs_T": float(np.max(mag)),
+            "omega_at_max_abs_T_rad_s": float(OMEGA[np.argmax(mag)]),
+            "bandwidth_rad_s": float(OMEGA[above[-1] + 1]) if above.size and
+            above[-1] + 1 < OMEGA.size else None,
+            "bands_abs_T_above_1_rad_s": bands_where(OMEGA, mag > 1.0 + 1e-9),
+            "abs_T_at_highest_omega": float(mag[-1]),
         }
     return StudyData({"response": columns}, summary, {"omega": "rad/s"})
 
@@ -173,29 +201,68 @@ def nyquist_spline(config: dict | None = None) -> StudyData:
     return _nyquist("spline", config)
 
 
+#: What H is, on every Nyquist figure (eqs. 5.30-5.32).
+NYQUIST_DEFINITION = ("H(jω) = H_k(jω) / H_k(0),  H_k(s) = cᵀ(sI − A + b kᵀ)⁻¹ b:  the LQ closed "
+                      "loop from a constant\ncommand to the tip angle ψ, normalized to 1 at "
+                      "ω = 0 (eqs. 5.30-5.32); p = 100, weights v")
+#: Fractions of each locus' arc length where an arrow marks the direction of increasing ω.
+ARROW_POSITIONS = (0.08, 0.3, 0.55, 0.8)
+
+
+def frequency_arrows(ax, x: np.ndarray, y: np.ndarray, color, *,
+                     positions: tuple[float, ...] = ARROW_POSITIONS) -> list:
+    """Arrows along the locus ``(x, y)`` (ordered by increasing frequency) at the fractions
+    ``positions`` of its arc length, each pointing from sample ``i`` to the next sample that is
+    visibly apart (1 % of the locus' extent): the direction of increasing frequency. Returns
+    the :class:`~matplotlib.text.Annotation` objects."""
+    step = np.hypot(np.diff(x), np.diff(y))
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    extent = max(np.ptp(x), np.ptp(y), 1e-300)
+    arrows = []
+    for fraction in positions:
+        i = int(np.searchsorted(arc, fraction * arc[-1]))
+        j = int(np.searchsorted(arc, arc[i] + 0.01 * extent))
+        if j >= x.size or j == i:
+            continue
+        arrows.append(ax.annotate("", xy=(x[j], y[j]), xytext=(x[i], y[i]),
+                                  arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.2,
+                                              "mutation_scale": 14}))
+    return arrows
+
+
 def _plot_nyquist(data: StudyData, title: str):
     columns = data.tables["nyquist"]
-    fig, ax = figure(width=6.0, height=5.5)
+    fig, ax = figure(width=6.5, height=6.5)
     for v in NYQUIST_WEIGHTS:
-        ax.plot(columns[f"re_v{v:g}"], columns[f"im_v{v:g}"], label=f"v = {v:g}")
+        x, y = columns[f"re_v{v:g}"], columns[f"im_v{v:g}"]
+        (line,) = ax.plot(x, y, label=f"v = {v:g}")
+        frequency_arrows(ax, x, y, line.get_color())
     ax.plot([1.0], [0.0], "k+", ms=10)
+    ax.annotate("ω = 0 (H = 1)", xy=(1.0, 0.0), xytext=(-10, 10), textcoords="offset points",
+                ha="right", fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
-    return finish(fig, ax, title=title, xlabel="Re H(jω) [-]", ylabel="Im H(jω) [-]")
+    fig.text(0.5, 0.005, NYQUIST_DEFINITION, ha="center", va="bottom", fontsize=7.5)
+    finish(fig, ax, title=title, xlabel="Re H(jω) [-]", ylabel="Im H(jω) [-]")
+    ax.legend(title="arrows: increasing ω", fontsize=8, title_fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return fig
 
 
 register(Study("fig5.3", "Open-loop tip-angle frequency response, splines vs modes",
                open_loop, plot_open_loop))
 register(Study("fig5.4", "Sensitivity |S(jω)| of the LQ designs", sensitivity,
                plot_sensitivity))
-register(Study("fig5.5", "Complementary sensitivity |T(jω)| of the LQ designs", sensitivity,
-               plot_complementary))
+register(Study("fig5.5", "Complementary sensitivity |T(jω)| of the LQ designs",
+               complementary_sensitivity, plot_complementary))
 register(Study("fig5.6", "Robustness bound ζ against the velocity weight v",
                robustness_vs_weight, plot_robustness))
 register(Study("fig5.7", "Closed-loop Nyquist plot, normal modes, several weights",
-               nyquist_modes, lambda d: _plot_nyquist(d, "Fig. 5.7: closed loop, normal modes")))
+               nyquist_modes,
+               lambda d: _plot_nyquist(d, "Fig. 5.7: normalized closed loop H(jω), normal modes")))
 register(Study("fig5.8", "Closed-loop Nyquist plot, cubic splines, several weights",
                nyquist_spline,
-               lambda d: _plot_nyquist(d, "Fig. 5.8: closed loop, cubic splines")))
+               lambda d: _plot_nyquist(d, "Fig. 5.8: normalized closed loop H(jω), cubic "
+                                          "splines")))
 
 
 #: Eq. (5.35): the thesis' LQ gain k_c for Table 5.1, 5 nodes, Q = diag(100 1, 0.1 1), r = 1.

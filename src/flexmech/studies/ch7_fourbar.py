@@ -259,9 +259,13 @@ def plot_comparison(data: StudyData):
     for i, link in enumerate(links):
         for j, (name, label) in enumerate((("noc_lqg", "NOC-LQG"), ("pid", "PID"))):
             axes[i, j].plot(s["time"], s[f"{link}_mid_curvature_{name}"], lw=0.8)
-            finish(fig, axes[i, j], title=f"{label}: {link} midspan", xlabel="time t [s]",
-                   ylabel="curvature [1/m]", legend=False)
-    fig.suptitle("Fig. 7.15: NOC-LQG (left) and PID (right)")
+            axes[i, j].set_title(f"{label}: {link} midspan")
+            axes[i, j].set_xlabel("time t [s]" if i == len(links) - 1 else "")
+            axes[i, j].set_ylabel("curvature [1/m]" if j == 0 else "")
+            axes[i, j].grid(True, which="both", alpha=0.3)
+    # The suptitle before the layout: tight_layout then leaves room for it above the titles.
+    fig.suptitle("Fig. 7.15: midspan curvatures, NOC-LQG (left) and PID (right)")
+    fig.tight_layout()
     return fig
 
 
@@ -312,24 +316,30 @@ _study("fig7.4", "NOC-LQG: crank torque", noc_lqg_run,
        lambda d: time_series(d, [("torque", "applied torque")],
                               "Fig. 7.4: torque, NOC-LQG", "torque τ [N m]"))
 _study("fig7.5", "NOC-LQG: crank speed", noc_lqg_run,
-       lambda d: time_series(d, [("crank_speed", "crank speed"),
-                                  ("crank_speed_reference", "desired"),
-                                  ("crank_speed_estimate", "Kalman estimate")],
-                              "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]"))
+       lambda d: time_series(d, [("crank_speed", "true", "true"),
+                                  ("crank_speed_reference", "desired", "reference"),
+                                  ("crank_speed_estimate", "Kalman estimate", "estimate")],
+                              "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]",
+                              difference_from="crank_speed"))
 _study("fig7.6", "NOC-LQG: coupler midspan curvature", estimation_run,
-       lambda d: time_series(d, [("coupler_mid_curvature_measured", "strain gauge"),
-                                  ("coupler_mid_curvature", "true"),
-                                  ("coupler_mid_curvature_estimate", "Kalman estimate")],
-                              "Fig. 7.6: coupler midspan curvature", "curvature [1/m]"))
+       lambda d: time_series(d, [("coupler_mid_curvature_measured", "strain gauge", "measured"),
+                                  ("coupler_mid_curvature", "true", "true"),
+                                  ("coupler_mid_curvature_estimate", "Kalman estimate",
+                                   "estimate")],
+                              "Fig. 7.6: coupler midspan curvature", "curvature [1/m]",
+                              difference_from="coupler_mid_curvature"))
 _study("fig7.7", "NOC-LQG: rocker midspan curvature", estimation_run,
-       lambda d: time_series(d, [("rocker_mid_curvature_measured", "strain gauge"),
-                                  ("rocker_mid_curvature", "true"),
-                                  ("rocker_mid_curvature_estimate", "Kalman estimate")],
-                              "Fig. 7.7: rocker midspan curvature", "curvature [1/m]"))
+       lambda d: time_series(d, [("rocker_mid_curvature_measured", "strain gauge", "measured"),
+                                  ("rocker_mid_curvature", "true", "true"),
+                                  ("rocker_mid_curvature_estimate", "Kalman estimate",
+                                   "estimate")],
+                              "Fig. 7.7: rocker midspan curvature", "curvature [1/m]",
+                              difference_from="rocker_mid_curvature"))
 _study("fig7.14", "PID (ZN on the rigid motion): crank speed", pid_run,
-       lambda d: time_series(d, [("crank_speed_measured", "measured (encoder difference)"),
-                                  ("crank_speed", "true"),
-                                  ("crank_speed_reference", "desired")],
+       lambda d: time_series(d, [("crank_speed_measured", "measured (encoder difference)",
+                                   "measured"),
+                                  ("crank_speed", "true", "true"),
+                                  ("crank_speed_reference", "desired", "reference")],
                               "Fig. 7.14: crank speed, PID", "crank speed [rad/s]"))
 _study("fig7.15", "Midspan curvatures, NOC-LQG vs PID (RMS ratios)", comparison,
        plot_comparison)

@@ -422,17 +422,20 @@ register(Study("fig7.8", "Rotating beam, reduced measurements: torque", reduced_
                preset=EXPERIMENT))
 register(Study("fig7.9", "Rotating beam, reduced measurements: hub angle",
                reduced_measurement_run,
-               lambda d: time_series(d, [("hub_angle", "hub angle"),
-                                         ("hub_angle_reference", "reference")],
+               lambda d: time_series(d, [("hub_angle", "hub angle", "true"),
+                                         ("hub_angle_reference", "reference", "reference")],
                                      "Fig. 7.9: hub angle", "hub angle θ [rad]"),
                preset=EXPERIMENT))
 register(Study("fig7.10", "Rotating beam, reduced measurements: gauge curvature",
                reduced_measurement_run,
-               lambda d: time_series(d, [("gauge_curvature_measured", "strain gauge"),
-                                         ("gauge_curvature", "true"),
-                                         ("gauge_curvature_estimate", "Kalman estimate")],
+               lambda d: time_series(d, [("gauge_curvature_measured", "strain gauge",
+                                          "measured"),
+                                         ("gauge_curvature", "true", "true"),
+                                         ("gauge_curvature_estimate", "Kalman estimate",
+                                          "estimate")],
                                      "Fig. 7.10: curvature at the strain gauge",
-                                     "curvature u''(x_g) [1/m]"),
+                                     "curvature u''(x_g) [1/m]",
+                                     difference_from="gauge_curvature"),
                preset=EXPERIMENT))
 register(Study("rotating-beam-exudyn", "Rotating beam, reduced-measurement LQG on Exudyn's ANCF "
                "beam: tip deflection", exudyn_run,

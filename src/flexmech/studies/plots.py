@@ -34,13 +34,47 @@ def finish(fig: Figure, ax, *, title: str, xlabel: str, ylabel: str, legend: boo
     return fig
 
 
-def time_series(data, columns: list[tuple[str, str]], title: str, ylabel: str, *,
-                table: str = "run") -> Figure:
-    """Curves ``(column, label)`` of ``data.tables[table]`` against its ``time`` column [s];
-    columns the table does not hold are skipped."""
+#: Line style of each role a curve plays in a time-series figure. Where the curves coincide
+#: each stays visible: the true signal is a wide light band underneath, the noisy measurement
+#: a thin grey line with dots, the estimate a dashed line on top and the reference a dotted
+#: black line; the colours also differ.
+STYLES = {
+    "true": {"color": "C0", "lw": 3.0, "ls": "-", "alpha": 0.55, "zorder": 2},
+    "measured": {"color": "0.35", "lw": 0.5, "ls": "-", "marker": ".", "ms": 1.5,
+                 "markevery": 4, "zorder": 1},
+    "estimate": {"color": "C3", "lw": 1.2, "ls": "--", "zorder": 3},
+    "reference": {"color": "k", "lw": 1.0, "ls": ":", "zorder": 4},
+    "signal": {"color": "C0", "lw": 1.0, "ls": "-", "zorder": 2},
+}
+
+
+def time_series(data, columns: list[tuple[str, ...]], title: str, ylabel: str, *,
+                table: str = "run", difference_from: str | None = None) -> Figure:
+    """Curves ``(column, label[, role])`` of ``data.tables[table]`` against its ``time``
+    column [s], each in the style of its ``role`` (:data:`STYLES`, default ``"signal"``);
+    columns the table does not hold are skipped.
+
+    With ``difference_from`` (a column, the true signal), a second panel below shows every
+    measured and estimated curve minus that column, so that curves that coincide on the scale
+    of the signal can still be told apart."""
     run = data.tables[table]
-    fig, ax = figure()
-    for name, label in columns:
-        if name in run:
-            ax.plot(run["time"], run[name], label=label, lw=1.0)
-    return finish(fig, ax, title=title, xlabel="time t [s]", ylabel=ylabel)
+    curves = [(c[0], c[1], c[2] if len(c) > 2 else "signal") for c in columns if c[0] in run]
+    errors = [(name, label, role) for name, label, role in curves
+              if difference_from in run and role in ("measured", "estimate")]
+    if errors:
+        fig, (ax, low) = figure(2, 1, height=6.0, sharex=True,
+                                gridspec_kw={"height_ratios": (3, 1.4)})
+    else:
+        fig, ax = figure()
+    for name, label, role in curves:
+        ax.plot(run["time"], run[name], label=label, **STYLES[role])
+    if not errors:
+        return finish(fig, ax, title=title, xlabel="time t [s]", ylabel=ylabel)
+    for name, label, role in errors:
+        low.plot(run["time"], run[name] - run[difference_from],
+                 label=f"{label} − true", **STYLES[role])
+    low.axhline(0.0, **STYLES["true"])
+    finish(fig, ax, title=title, xlabel="", ylabel=ylabel)
+    unit = ylabel[ylabel.rfind("["):] if "[" in ylabel else ""
+    return finish(fig, low, title="", xlabel="time t [s]",
+                  ylabel=f"difference from true {unit}".strip())

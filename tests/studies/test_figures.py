@@ -113,3 +113,32 @@ def test_fig5_5_records_complementary_sensitivity_not_fig5_4s_data():
             assert T[-1] >= 1 / np.sqrt(2)
         else:
             assert T[OMEGA >= summary["bandwidth_rad_s"]].max() < 1 / np.sqrt(2)
+
+
+# ----------------------------------------------------------------------------- result files
+def test_split_timing_moves_run_dependent_values_at_any_depth():
+    from flexmech.studies import split_timing
+
+    results, timing = split_timing({"a": 1, "realtime_factor": 3.0,
+                                    "pid": {"rms": 0.1, "wall_time_s": 2.0, "deep": {"x": 1}}})
+    assert results == {"a": 1, "pid": {"rms": 0.1, "deep": {"x": 1}}}
+    assert timing == {"realtime_factor": 3.0, "pid": {"wall_time_s": 2.0}}
+
+
+def test_a_study_writes_byte_identical_results_on_every_run(tmp_path):
+    """The same study computed twice writes the same NAME.json and CSV bytes; what depends on
+    the run (here a wall time that differs) goes to NAME-timing.json."""
+    from flexmech.studies import write_study
+
+    study = get_study("fig5.3")
+    written = []
+    for run, seconds in enumerate((0.5, 7.25)):
+        data = study.compute(None)
+        data = StudyData(data.tables, {**data.summary, "wall_time_s": seconds}, data.units)
+        written.append(write_study(study, data, None, tmp_path / str(run)))
+    names = [p.name for p in written[0]]
+    assert names == ["fig5.3.csv", "fig5.3.json", "fig5.3-timing.json"]
+    for name in ("fig5.3.csv", "fig5.3.json"):
+        assert (tmp_path / "0" / name).read_bytes() == (tmp_path / "1" / name).read_bytes()
+    assert b"wall_time_s" not in (tmp_path / "0" / "fig5.3.json").read_bytes()
+    assert b"7.25" in (tmp_path / "1" / "fig5.3-timing.json").read_bytes()

@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam, eigenvalues
-from flexmech.cli.common import add_json, fmt, table
+from flexmech.cli.common import add_json, fmt, table, with_progress
 from flexmech.io.config import load_preset
 
 HELP = "natural frequencies of a spline or normal-mode beam (Ch. 2)"
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--flexural-rigidity", type=float, default=defaults["flexural_rigidity"],
                    help="EI [N m^2]")
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def run(args: argparse.Namespace):

@@ -10,19 +10,127 @@ from flexmech.io.config import load_config
 def add_json(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument("--quiet", action="store_true",
-                        help="no progress lines on the terminal (none are shown with --json or "
-                             "when stderr is not a terminal)")
+                        help="no progress line on the terminal (none is shown with --json or "
+                             "when stderr is not a terminal; it appears once a run takes more "
+                             "than 2 s)")
+
+
+#: [s] A run shows its progress line once it has taken this long (quick commands stay clean).
+PROGRESS_DELAY_S = 2.0
+#: [s] How often the progress line is redrawn.
+PROGRESS_TICK_S = 0.25
+
+
+class ProgressLine:
+    """The one progress line on stderr of a running command: ``flexmech study: fig7.5:
+    NOC-LQG: crank speed - closed loop: t = 1.20 of 5 s [14 s]``, redrawn in place by a background thread every
+    :data:`PROGRESS_TICK_S` once the run has taken :data:`PROGRESS_DELAY_S` (or at once after
+    :meth:`show`), and erased when the run ends. After the label come the command's
+    step (:meth:`show`) and the latest :meth:`set` (the library's
+    :func:`flexmech._progress.report`). Silent under ``--json`` or
+    ``--quiet`` and when stderr is not a terminal."""
+
+    def __init__(self, args: argparse.Namespace, label: str) -> None:
+        import sys
+        import threading
+        import time
+
+        self.enabled = not (getattr(args, "json", False) or getattr(args, "quiet", False)) \
+            and sys.stderr is not None and sys.stderr.isatty()
+        self.label, self.stage, self.detail = label, "", ""
+        self._start = time.monotonic()
+        self._clock = time.monotonic
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._drawn = False
+        self._forced = False
+        self._thread = threading.Thread(target=self._run, name="flexmech-progress", daemon=True)
+
+    def __enter__(self) -> ProgressLine:
+        if self.enabled:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.enabled:
+            self._stop.set()
+            self._thread.join()
+            self._erase()
+
+    def set(self, detail: str) -> None:
+        self.detail = detail
+
+    def show(self, stage: str) -> None:
+        """Start a new step of the command (``fig7.5: ...``; the library's detail is cleared)
+        and draw the line now, so that a person sees it at once."""
+        self.stage, self.detail = stage, ""
+        self._forced = True
+        self._draw()
+
+    def print(self, text: str) -> None:
+        """Print ``text`` on stdout above the progress line (which the next tick redraws)."""
+        import sys
+
+        with self._lock:
+            if self._drawn:
+                sys.stderr.write("\r\033[K")
+                sys.stderr.flush()
+                self._drawn = False
+            print(text, flush=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(PROGRESS_TICK_S):
+            if self._forced or self._clock() - self._start >= PROGRESS_DELAY_S:
+                self._draw()
+
+    def _draw(self) -> None:
+        import shutil
+        import sys
+
+        if not self.enabled:
+            return
+        width = shutil.get_terminal_size((100, 24)).columns - 1
+        text = " ".join(part for part in (f"{self.label}:", self.stage,
+                                          f"- {self.detail}" if self.stage and self.detail
+                                          else self.detail,
+                                          f"[{self._clock() - self._start:.0f} s]") if part)
+        with self._lock:
+            sys.stderr.write("\r\033[K" + text[:width])
+            sys.stderr.flush()
+            self._drawn = True
+
+    def _erase(self) -> None:
+        import sys
+
+        with self._lock:
+            if self._drawn:
+                sys.stderr.write("\r\033[K")
+                sys.stderr.flush()
+                self._drawn = False
+
+
+def with_progress(handler):
+    """A command handler run with its :class:`ProgressLine` (``args.progress_line``) listening
+    to the library's reports."""
+    import functools
+
+    from flexmech._progress import listening
+
+    @functools.wraps(handler)
+    def run(args: argparse.Namespace):
+        with ProgressLine(args, f"flexmech {args.command}") as line, listening(line.set):
+            args.progress_line = line
+            return handler(args)
+
+    return run
 
 
 def progress(args: argparse.Namespace, text: str) -> None:
-    """One progress line on stderr, for a person at a terminal: overwritten by the next, silent
-    under ``--json`` or ``--quiet`` and when stderr is not a terminal."""
-    import sys
-
-    if getattr(args, "json", False) or getattr(args, "quiet", False) or not sys.stderr.isatty():
-        return
-    sys.stderr.write("\r\033[K" + text[:119])
-    sys.stderr.flush()
+    """Show ``text`` on the command's progress line now (nothing outside :func:`with_progress`
+    and where the line is silent)."""
+    line = getattr(args, "progress_line", None)
+    if line is not None:
+        line.show(text)
 
 
 #: A valid ``--set`` example for each preset's model (shown in ``--help``).

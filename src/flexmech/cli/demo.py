@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from flexmech.cli.common import add_json, progress, table
+from flexmech.cli.common import add_json, progress, table, with_progress
 from flexmech.io.config import SCHEMA_PRESETS, load_config
 from flexmech.studies import get_study, write_study
 
@@ -47,14 +47,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default ./flexmech-out)")
     p.add_argument("--only", nargs="*", metavar="STUDY", help="run only these studies")
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def run(args: argparse.Namespace):
+    """Each study's lines are printed as it finishes (not under ``--json``); the returned text
+    is the closing table of headline numbers."""
     from flexmech.io.results import check_output_folder
+    from flexmech.studies import split_timing
     from flexmech.studies.ch5 import published_gain_check
 
     out = check_output_folder(args.out)      # before the studies are computed
+    line = getattr(args, "progress_line", None)
     results = {}
     names = args.only or DEMO_STUDIES
     for i, name in enumerate(names, 1):
@@ -64,16 +68,31 @@ def run(args: argparse.Namespace):
         start = time.perf_counter()
         data = study.compute(config)
         paths = write_study(study, data, study.plot(data), out)
-        results[name] = {"summary": data.summary, "files": [str(p) for p in paths],
-                         "seconds": time.perf_counter() - start}
-    progress(args, "")
+        summary, timing = split_timing(data.summary)
+        results[name] = {"summary": summary, "timing": timing,
+                         "files": [str(p) for p in paths], "seconds": time.perf_counter() - start}
+        if not getattr(args, "json", False):
+            text = study_lines(i, len(names), name, study.title, results[name])
+            if line is not None:
+                line.print(text)
+            else:
+                print(text, flush=True)
     check = published_gain_check(load_config(preset=SCHEMA_PRESETS["rotating-beam"]))
     rows = [("spline LQ gain vs eq. (5.35)",
              f"max relative error {check['max_relative_error']:.2e}")]
     for name, (label, describe) in HEADLINES.items():
         if name in results:
             rows.append((label, describe(results[name]["summary"])))
-    for name, result in results.items():
-        rows.append((f"{name}", f"{len(result['files'])} files, {result['seconds']:.2f} s"))
     rows.append(("output folder", str(out.resolve())))
     return {"gain_check": check, "studies": results, "out": str(out.resolve())}, table(rows)
+
+
+def study_lines(index: int, count: int, name: str, title: str, result: dict) -> str:
+    """The lines the demo prints when a study finishes: its headline (if it has one), files
+    and time."""
+    rows = []
+    if name in HEADLINES:
+        label, describe = HEADLINES[name]
+        rows.append((f"  {label}", describe(result["summary"])))
+    rows.append(("  wrote", f"{len(result['files'])} files in {result['seconds']:.2f} s"))
+    return f"[{index}/{count}] {name}: {title}\n" + table(rows)

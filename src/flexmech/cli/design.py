@@ -6,7 +6,14 @@ import argparse
 
 import numpy as np
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args, fmt, table
+from flexmech.cli.common import (
+    add_config_options,
+    add_json,
+    config_from_args,
+    fmt,
+    table,
+    with_progress,
+)
 
 HELP = "LQ gain, Theorem 5.1 bound zeta and frequencies of a rotating-beam design (Ch. 5)"
 DEFAULT_PRESET = "cho1995-rotating-beam"
@@ -29,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sampling interval [s] for --operator shift|euler")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def overrides_from(args: argparse.Namespace) -> list[str]:

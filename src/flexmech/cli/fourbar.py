@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args, table
+from flexmech.cli.common import (
+    add_config_options,
+    add_json,
+    config_from_args,
+    table,
+    with_progress,
+)
 from flexmech.mechanisms.fourbar.geometry import from_config
 
 HELP = "four-bar mechanism: description and singular configurations (Ch. 3, Sec. 7.5.1)"
@@ -22,11 +28,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "where det J of eq. (7.1) vanishes, on the preset's assembly branch.")
     add_config_options(s, DEFAULT_PRESET)
     add_json(s)
-    s.set_defaults(handler=run_singularities)
+    s.set_defaults(handler=with_progress(run_singularities))
     d = actions.add_parser("describe", help="lengths, masses, coordinates and Grashof class")
     add_config_options(d, DEFAULT_PRESET)
     add_json(d)
-    d.set_defaults(handler=run_describe)
+    d.set_defaults(handler=with_progress(run_describe))
 
 
 def run_singularities(args: argparse.Namespace):

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args, table
+from flexmech.cli.common import (
+    add_config_options,
+    add_json,
+    config_from_args,
+    table,
+    with_progress,
+)
 from flexmech.errors import SimulationError
 from flexmech.mechanisms.spinning_beam import METHODS, from_config
 
@@ -26,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS, help="solve_ivp method (default DOP853)")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def overrides_from(args: argparse.Namespace) -> list[str]:

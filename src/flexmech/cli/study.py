@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args, progress
+from flexmech.cli.common import (
+    add_config_options,
+    add_json,
+    config_from_args,
+    progress,
+    with_progress,
+)
 from flexmech.io.config import SCHEMA_PRESETS
-from flexmech.studies import all_studies, get_study, write_study
+from flexmech.studies import all_studies, get_study, split_timing, write_study
 
 HELP = "run a thesis study (figure) and write PNG, CSV and JSON"
 
@@ -19,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default ./flexmech-out)")
     add_config_options(p, "the study's model preset")
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def run(args: argparse.Namespace):
@@ -39,5 +45,7 @@ def run(args: argparse.Namespace):
     data = study.compute(config)
     progress(args, "")
     paths = write_study(study, data, study.plot(data), args.out)
-    payload = {"study": study.name, "files": [str(p) for p in paths], "summary": data.summary}
+    results, timing = split_timing(data.summary)
+    payload = {"study": study.name, "files": [str(p) for p in paths], "summary": results,
+               "timing": timing}
     return payload, f"{study.name}: {study.title}\n" + "\n".join(f"  wrote {p}" for p in paths)

@@ -4,6 +4,11 @@ A :class:`Study` pairs a ``compute(config) -> StudyData`` function (numbers only
 ``plot(data) -> Figure`` function; :func:`write_study` saves ``NAME.png``, the plotted data as
 CSV and ``NAME.json`` with the headline numbers. Study modules register themselves on import;
 the modules are listed in ``STUDY_MODULES``.
+
+``NAME.json`` holds results only, so that the same study writes a byte-identical file on every
+run: what depends on the machine and the run (wall-clock seconds, realtime factors; the keys of
+:data:`TIMING_KEYS`, wherever they appear in the summary) goes to ``NAME-timing.json`` instead,
+under the same nesting.
 """
 
 from __future__ import annotations
@@ -47,6 +52,28 @@ class Study:
     preset: str | None = None
 
 
+#: Summary keys whose values depend on the machine and the run, not on the study's inputs.
+TIMING_KEYS = frozenset({"realtime_factor", "wall_time_s", "seconds"})
+
+
+def split_timing(summary: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(results, timing)``: ``summary`` without the :data:`TIMING_KEYS` entries (at any
+    depth of nested dicts), and those entries under the same nesting."""
+    results: dict[str, Any] = {}
+    timing: dict[str, Any] = {}
+    for key, value in summary.items():
+        if key in TIMING_KEYS:
+            timing[key] = value
+        elif isinstance(value, dict):
+            inner, inner_timing = split_timing(value)
+            results[key] = inner
+            if inner_timing:
+                timing[key] = inner_timing
+        else:
+            results[key] = value
+    return results, timing
+
+
 _REGISTRY: dict[str, Study] = {}
 
 
@@ -71,7 +98,8 @@ def get_study(name: str) -> Study:
 
 
 def write_study(study: Study, data: StudyData, figure, out_dir: str | Path) -> list[Path]:
-    """Write ``NAME.png``, ``NAME[-table].csv`` and ``NAME.json`` into ``out_dir`` atomically."""
+    """Write ``NAME.png``, ``NAME[-table].csv``, ``NAME.json`` (results) and, if the summary
+    holds any, ``NAME-timing.json`` (:func:`split_timing`) into ``out_dir``, each atomically."""
     from flexmech.io.results import write_csv, write_figure, write_json
 
     out = Path(out_dir)
@@ -81,7 +109,14 @@ def write_study(study: Study, data: StudyData, figure, out_dir: str | Path) -> l
         paths.append(write_csv(out / f"{study.name}{suffix}.csv", columns, data.units))
     if figure is not None:
         paths.append(write_figure(out / f"{study.name}.png", figure))
-    summary = {"study": study.name, "title": study.title, **data.summary,
-               "files": [p.name for p in paths] + [f"{study.name}.json"]}
-    paths.append(write_json(out / f"{study.name}.json", summary))
+    results, timing = split_timing(data.summary)
+    names = [p.name for p in paths] + [f"{study.name}.json"]
+    if timing:
+        names.append(f"{study.name}-timing.json")
+    paths.append(write_json(out / f"{study.name}.json", {"study": study.name,
+                                                          "title": study.title, **results,
+                                                          "files": names}))
+    if timing:
+        paths.append(write_json(out / f"{study.name}-timing.json",
+                                {"study": study.name, **timing}))
     return paths

@@ -757,6 +757,75 @@ class SamplingGuidance:
     limited_by: str
 
 
+@dataclass(frozen=True)
+class FoldedMode:
+    """A resonance above the Nyquist frequency ``1 / (2 T)``: the sampler sees it at
+    ``alias_hz = |f - k / T|`` (k the nearest integer to ``f T``), inside ``[0, 1 / (2 T)]``."""
+
+    mode: int                 # 1-based, ascending frequency
+    frequency_hz: float
+    alias_hz: float
+
+
+@dataclass(frozen=True)
+class SampleTimeConsequence:
+    """What sampling a design at ``T`` gives (Sec. 6.4.3; Theorem 6.2).
+
+    Attributes
+    ----------
+    sample_time : float
+        T [s].
+    nyquist_hz : float
+        ``1 / (2 T)``.
+    folded : tuple of FoldedMode
+        The resonances above the Nyquist frequency: the controller cannot tell them from the
+        slower alias and cannot damp them.
+    admissible : bool
+        No resonance folds (``T < pi / w_max``).
+    zeta_e_over_zeta : float or None
+        The Euler bound of Theorem 6.2 at T over the continuous bound of Theorem 5.1; None where
+        no Euler LQ design exists at that T.
+    """
+
+    sample_time: float
+    nyquist_hz: float
+    folded: tuple[FoldedMode, ...]
+    admissible: bool
+    zeta_e_over_zeta: float | None
+
+
+def folded_modes(A: np.ndarray, T: float) -> tuple[FoldedMode, ...]:
+    """The resonances of ``A`` (:func:`resonances`) above ``1 / (2 T)`` and where they fold."""
+    T = check_sample_time(T)
+    out = []
+    for i, w in enumerate(resonances(A), 1):
+        f = float(w) / (2 * np.pi)
+        if f * T > 0.5:
+            out.append(FoldedMode(i, f, abs(f - round(f * T) / T)))
+    return tuple(out)
+
+
+def sample_time_consequence(A: np.ndarray, B: np.ndarray, Q: np.ndarray,
+                            R: np.ndarray | float, T: float) -> SampleTimeConsequence:
+    """The consequence of sampling the LQ design ``(A, B, Q, R)`` at ``T`` (a T slower than the
+    recommendation of :func:`sampling_guidance`): the modes that fold above the Nyquist
+    frequency and the Euler bound zeta_e / zeta (Theorems 6.2 and 5.1) at T."""
+    from flexmech.control.lq import lqr
+    from flexmech.control.robustness import continuous_zeta, euler_zeta
+
+    A, B = _plant(A, B)
+    T = check_sample_time(T)
+    folded = folded_modes(A, T)
+    zeta = continuous_zeta(lqr(A, B, Q, R), B)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SamplingWarning)
+            ratio = float(euler_zeta(digital_lqr(A, B, Q, R, T, operator="euler")) / zeta)
+    except DesignError:
+        ratio = None
+    return SampleTimeConsequence(T, 0.5 / T, folded, not folded, ratio)
+
+
 def sampling_guidance(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float, *,
                       target: float = 0.9, decades: float = 5.0, points: int = 41,
                       ) -> SamplingGuidance:

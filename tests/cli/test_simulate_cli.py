@@ -16,6 +16,20 @@ KEYS = {"rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curvature_roc
         "max_abs_torque_Nm", "realtime_factor", "settling_time_s"}
 
 
+def assert_cf(ds) -> None:
+    """CF: every variable has units and a long_name, the globals Conventions and history; the
+    names are Python identifiers (``ds.name`` works); the node abscissae are the coordinate
+    ``<link>_node`` [m], as in the open-loop file (tests/mechanisms/fourbar/test_fourbar_cli)."""
+    assert ds.attrs["Conventions"] == "CF-1.10" and ds.attrs["history"]
+    for name, variable in ds.variables.items():
+        assert name.isidentifier(), name
+        assert variable.attrs.get("units") and variable.attrs.get("long_name"), name
+    for link in ("coupler", "rocker"):
+        node = ds[f"{link}_node"]
+        assert node.attrs["units"] == "m" and node.attrs["long_name"] == f"{link} node abscissa"
+        assert ds[f"{link}_curvature"].dims == ("time", f"{link}_node")
+
+
 def test_closed_loop_json_and_files(flexmech, tmp_path):
     out = tmp_path / "run"
     result = flexmech("simulate", "--preset", "cho1995-fourbar", "--controller", "noc-lqg",
@@ -31,6 +45,17 @@ def test_closed_loop_json_and_files(flexmech, tmp_path):
         assert ds["torque"].attrs["units"] == "N m"
         assert ds["coupler_curvature"].shape == (80, 3)          # 0.4 s at 200 Hz, 3 nodes
         torque = ds["torque"].values
+        assert_cf(ds)
+        # The gauge channel's name without '@', its CSV name kept in an attribute.
+        gauge = ds["measured_coupler_curvature_node1"]
+        assert gauge.attrs["flexmech_name"] == "measured_coupler_curvature@1"
+        # The elastic coordinates say their link and node: a spline coordinate is the nodal
+        # curvature there, so q_coupler_1 is coupler_curvature at node 1, bit for bit.
+        q = ds["q_coupler_1"]
+        assert (q.attrs["link"], int(q.attrs["node"])) == ("coupler", 1)
+        assert float(q.attrs["abscissa"]) == float(ds["coupler_node"][1])
+        np.testing.assert_array_equal(q.values, ds["coupler_curvature"].values[:, 1])
+        assert "design_q_rocker_1_est" in ds and "q1" not in ds
     header = (out / "fourbar.csv").read_text().splitlines()[0].split(",")
     assert "torque [N m]" in header and "theta2_dot_est [rad/s]" in header
     # RMS-independent check of the written series: the JSON peak torque is the file's.

@@ -39,7 +39,15 @@ from pathlib import Path
 
 import numpy as np
 
-from flexmech.cli.common import add_config_options, add_json, config_from_args, table
+from flexmech._environment import kernels_cached
+from flexmech.cli.common import (
+    add_config_options,
+    add_json,
+    config_from_args,
+    progress,
+    table,
+    with_progress,
+)
 from flexmech.errors import ConfigError, field_error
 from flexmech.io.config import dumps
 from flexmech.io.provenance import netcdf_attributes, provenance
@@ -103,7 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "step (open loop, default 1)")
     add_config_options(p, DEFAULT_PRESET)
     add_json(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=with_progress(run))
 
 
 def overrides_from(args: argparse.Namespace) -> list[str]:
@@ -210,6 +218,9 @@ def run(args: argparse.Namespace):
                    divergence_curvature=drive["divergence_curvature"])
     initial = np.zeros(model.num_dof)
     initial[0] = drive["initial_angle"]
+    progress(args, f"open loop, {args.drive} drive: integrating {duration:g} s ({backend}"
+             + ("; compiling the kernels, first run: about 20 s)"
+                if backend == "compiled" and not kernels_cached() else ")"))
     if args.drive == "prescribed":
         response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
                             backend=backend, integrator=integrator,
@@ -257,24 +268,57 @@ def _summary(model, response, columns, config, drive_name) -> dict:
             "nfev": response.nfev, "solver_message": response.message}
 
 
+#: ``long_name`` of the open loop's columns (:func:`response_columns`).
+OPEN_LOOP_LONG_NAMES = {"time": "time", "theta2": "crank angle theta2",
+                        "theta3": "coupler angle theta3", "theta4": "rocker angle theta4",
+                        "crank_rate": "crank rate", "crank_torque": "crank driving torque",
+                        "loop_residual": "loop-closure residual (norm of the closure equations)"}
+
+
+def netcdf_name(column: str) -> str:
+    """A column's NetCDF variable name, usable as an attribute (``ds.name``): ``@`` (a gauge
+    at a node, ``coupler_curvature@2``) becomes ``_node`` (``coupler_curvature_node2``)."""
+    return column.replace("@", "_node")
+
+
+def netcdf_variables(columns: dict, units: dict, info: dict, abscissae: dict,
+                     node_note: str = "") -> tuple[dict, dict]:
+    """``(variables, coords)`` of a result file in :func:`write_netcdf`'s form.
+
+    Every variable has ``units`` and ``long_name`` (CF); ``<link>_curvature_<k>`` columns are
+    stacked into ``<link>_curvature`` over the coordinate ``<link>_node`` (the node abscissae
+    [m], ``abscissae[link]``), the same in the open- and the closed-loop files; a column
+    renamed by :func:`netcdf_name` keeps its CSV name in the attribute ``flexmech_name``."""
+    variables = {}
+    for name, values in columns.items():
+        if name == "time" or "_curvature_" in name:
+            continue
+        attrs = {"units": units[name], **info.get(name, {})}
+        attrs.setdefault("long_name", name.replace("_", " "))
+        if netcdf_name(name) != name:
+            attrs["flexmech_name"] = name
+        variables[netcdf_name(name)] = ("time", values, attrs)
+    coords = {"time": ("time", columns["time"], {"units": "s", "long_name": "time",
+                                                 "standard_name": "time"})}
+    for link, x in abscissae.items():
+        keys = [f"{link}_curvature_{k}" for k in range(len(x))]
+        variables[f"{link}_curvature"] = (
+            ("time", f"{link}_node"), np.column_stack([columns[k] for k in keys]),
+            {"units": "1/m", "long_name": f"{link} curvature at the nodes",
+             "flexmech_name": f"{keys[0]} .. {keys[-1]} (CSV columns, one a node)"})
+        coords[f"{link}_node"] = (f"{link}_node", np.asarray(x, dtype=float),
+                                  {"units": "m", "long_name": f"{link} node abscissa",
+                                   **({"comment": node_note} if node_note else {})})
+    return variables, coords
+
+
 def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
     """The open loop's result files (:func:`_write_set`)."""
-    time = columns["time"]
-    variables = {name: ("time", values, {"units": units[name]})
-                 for name, values in columns.items() if name != "time" and
-                 "_curvature_" not in name}
-    for link in ("crank", "coupler", "rocker"):
-        keys = [k for k in columns if k.startswith(f"{link}_curvature_")]
-        if keys:
-            stacked = np.column_stack([columns[k] for k in keys])
-            variables[f"{link}_curvature"] = (("time", f"{link}_node"), stacked,
-                                              {"units": "1/m",
-                                               "long_name": f"{link} nodal curvature"})
-    coords = {"time": ("time", time, {"units": "s"})}
-    for link, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
-        if beam is not None:
-            coords[f"{link}_node"] = (f"{link}_node", beam.x,
-                                      {"units": "m", "long_name": f"{link} node abscissa"})
+    info = {name: {"long_name": text} for name, text in OPEN_LOOP_LONG_NAMES.items()}
+    abscissae = {link: beam.x for link, beam in zip(("crank", "coupler", "rocker"),
+                                                    model.fourbar.beams, strict=True)
+                 if beam is not None}
+    variables, coords = netcdf_variables(columns, units, info, abscissae)
     record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive_name,
              "preset": summary["preset"], **netcdf_attributes(record)}
@@ -311,6 +355,7 @@ def run_closed_loop(args: argparse.Namespace):
     from flexmech.simulation.fourbar_loop import run_from_config
 
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, loop_overrides_from(args))
+    progress(args, f"closed loop, {args.controller}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SamplingWarning)
         result = run_from_config(config, controller=args.controller)
@@ -345,16 +390,9 @@ def run_closed_loop(args: argparse.Namespace):
 def _write_loop(out: Path, result, summary: dict) -> list[str]:
     """The closed loop's result files (:func:`_write_set`)."""
     columns, units = result.columns()
-    time = columns["time"]
-    variables = {name: ("time", values, {"units": units[name]})
-                 for name, values in columns.items() if name != "time" and
-                 "_curvature_" not in name}
-    coords = {"time": ("time", time, {"units": "s"})}
-    for link, values in result.curvatures.items():
-        variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
-                                          {"units": "1/m", "long_name": f"{link} nodal curvature"})
-        coords[f"{link}_node"] = (f"{link}_node", result.abscissae[link],
-                                  {"units": "m", "long_name": f"{link} node abscissa (plant)"})
+    variables, coords = netcdf_variables(
+        columns, units, result.descriptions(), result.abscissae,
+        node_note="nodes (or element boundaries) of the simulated plant")
     record = summary["provenance"]
     attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
              "controller": result.controller, "preset": summary["preset"],

@@ -34,6 +34,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from flexmech._environment import kernels_cached
+from flexmech._progress import report
 from flexmech.control.digital import SamplingWarning, resonances
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
 from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
@@ -289,7 +291,22 @@ class FourBarLoopResult:
         return self.estimates @ curvature_row_at(self.design, link, self.abscissae[link][node])
 
     def columns(self) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-        """Flat columns (name -> (K,) array) and units for CSV / NetCDF output."""
+        """Flat columns (name -> (K,) array) and units for CSV / NetCDF output.
+
+        The elastic coordinates are named after their link and node: ``q_<link>_<k>`` and
+        ``q_<link>_<k>_dot`` are the plant's curvature coordinate at node ``k`` of ``link``
+        (0-based, ends included, as in ``<link>_curvature_<k>``) and its rate;
+        ``design_q_<link>_<k>_est`` / ``..._dot_est`` the NOC-LQG's estimate of the design
+        model's coordinate at *its* node ``k``. :meth:`descriptions` says what each column is.
+        """
+        return self._columns()[:2]
+
+    def descriptions(self) -> dict[str, dict[str, Any]]:
+        """Per column of :meth:`columns`: ``long_name`` (what it is, in words) and, for the
+        elastic coordinates, ``link``, ``node`` and ``abscissa`` [m] of the node."""
+        return self._columns()[2]
+
+    def _columns(self):
         r = self.states.shape[1] // 2
         cols: dict[str, np.ndarray] = {"time": self.time,
                                        "theta2_ref": self.reference[:, 0],
@@ -300,28 +317,72 @@ class FourBarLoopResult:
                                        "torque": self.torque}
         units = {"time": "s", "theta2_ref": "rad", "theta2_dot_ref": "rad/s", "theta2": "rad",
                  "theta2_dot": "rad/s", "theta2_dot_measured": "rad/s", "torque": "N m"}
+        info: dict[str, dict[str, Any]] = {
+            "time": {"long_name": "time"},
+            "theta2_ref": {"long_name": "demanded crank angle"},
+            "theta2_dot_ref": {"long_name": "demanded crank rate"},
+            "theta2": {"long_name": "crank angle (plant)"},
+            "theta2_dot": {"long_name": "crank rate (plant)"},
+            "theta2_dot_measured": {"long_name": "measured crank rate (tachometer, or backward "
+                                                 "difference of the encoder readings)"},
+            "torque": {"long_name": "held, saturated crank torque"}}
         for j, name in enumerate(self.channel_names):
             cols[f"measured_{name}"] = self.measurements[:, j]
             units[f"measured_{name}"] = "rad" if name == "crank_angle" else \
                 "rad/s" if name == "crank_rate" else "1/m"
-        for i in range(1, r):
-            cols[f"q{i}"] = self.states[:, i]
-            cols[f"q{i}_dot"] = self.states[:, r + i]
-            units[f"q{i}"], units[f"q{i}_dot"] = "1/m", "1/(m s)"
+            link, _, node = name.partition("_curvature@")
+            info[f"measured_{name}"] = {"long_name": (
+                f"strain-gauge reading: {link} curvature at node {node} of the design model"
+                if node else f"sensor reading: {name.replace('_', ' ')}")}
+        for i, (link, node, x) in enumerate(_coordinate_nodes(self.plant, r), 1):
+            base = f"q_{link}_{node}" if link else f"q{i}"
+            where = {"link": link, "node": node, "abscissa": x} if link else {}
+            cols[base] = self.states[:, i]
+            cols[f"{base}_dot"] = self.states[:, r + i]
+            units[base], units[f"{base}_dot"] = "1/m", "1/(m s)"
+            info[base] = {"long_name": f"plant {link} curvature coordinate at node {node} "
+                                       f"(x = {x:.6g} m)" if link else f"plant coordinate {i}",
+                          **where}
+            info[f"{base}_dot"] = {"long_name": "rate of " + info[base]["long_name"], **where}
         if self.estimates is not None:
             r = self.estimates.shape[1] // 2      # the design model's, not the plant's
             cols["theta2_est"] = self.estimates[:, 0]
             cols["theta2_dot_est"] = self.estimates[:, r]
             units["theta2_est"], units["theta2_dot_est"] = "rad", "rad/s"
-            for i in range(1, r):
-                cols[f"q{i}_est"] = self.estimates[:, i]
-                cols[f"q{i}_dot_est"] = self.estimates[:, r + i]
-                units[f"q{i}_est"], units[f"q{i}_dot_est"] = "1/m", "1/(m s)"
+            info["theta2_est"] = {"long_name": "NOC-LQG a-priori estimate of the crank angle"}
+            info["theta2_dot_est"] = {"long_name": "NOC-LQG a-priori estimate of the crank rate"}
+            for i, (link, node, x) in enumerate(_coordinate_nodes(self.design, r), 1):
+                base = f"design_q_{link}_{node}" if link else f"q{i}"
+                where = {"link": link, "node": node, "abscissa": x} if link else {}
+                cols[f"{base}_est"] = self.estimates[:, i]
+                cols[f"{base}_dot_est"] = self.estimates[:, r + i]
+                units[f"{base}_est"], units[f"{base}_dot_est"] = "1/m", "1/(m s)"
+                text = (f"design-model {link} curvature coordinate at its node {node} "
+                        f"(x = {x:.6g} m)" if link else f"design coordinate {i}")
+                info[f"{base}_est"] = {"long_name": f"NOC-LQG a-priori estimate of the {text}",
+                                       **where}
+                info[f"{base}_dot_est"] = {"long_name": "NOC-LQG a-priori estimate of the rate "
+                                                        f"of the {text}", **where}
         for link, values in self.curvatures.items():
             for k in range(values.shape[1]):
                 cols[f"{link}_curvature_{k}"] = values[:, k]
                 units[f"{link}_curvature_{k}"] = "1/m"
-        return cols, units
+                info[f"{link}_curvature_{k}"] = {"long_name": f"plant {link} curvature at "
+                                                              f"node {k}"}
+        return cols, units, info
+
+
+def _coordinate_nodes(model: FourBarModel | None, r: int) -> list[tuple[str, int, float]]:
+    """``(link, node, abscissa [m])`` of each elastic coordinate ``phi[1:r]`` of ``model`` (the
+    spline coordinates are nodal curvatures); ``("", i, nan)`` when ``model`` is None or its
+    coordinates do not match ``r`` (a plant that is not a flexmech model)."""
+    if model is None or model.num_dof != r:
+        return [("", i, math.nan) for i in range(1, r)]
+    out = []
+    for i, beam in enumerate(model.fourbar.beams):
+        if beam is not None:
+            out += [(LINK_NAMES[i], int(k), float(beam.x[k])) for k in beam.coordinate_nodes]
+    return out
 
 
 def vibration_metrics(result: FourBarLoopResult, model: FourBarModel | None = None, *,
@@ -593,6 +654,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     rate_channel = 1 if sensors.crank_rate == "tachometer" else None
     initial_angle = float(reference(0.0)[0])
     details: dict[str, Any] = {}
+    report(f"closed loop {controller}: designing the controller")
     if controller == "noc-lqg":
         with warnings.catch_warnings():
             # The loop has just warned about slow sampling itself (check_loop_sampling); the
@@ -663,6 +725,9 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     x0 = np.zeros(n)
     x0[0] = initial_angle
     if backend == "compiled" and controller == "noc-lqg":
+        report(f"closed loop {controller}: simulating {duration:g} s (compiled"
+               + ("; compiling the kernels, first run: 30-45 s)" if not kernels_cached()
+                  else ")"))
         run = _run_compiled_noc_lqg(compiled_plant, control, x0, channels, check,
                                     sample_time=sample_time, duration=duration,
                                     torque_limit=torque_limit, seed=seed, rtol=rtol, atol=atol,

@@ -69,6 +69,15 @@ def test_simulate_writes_netcdf_and_csv(simulated):
     assert ds["theta2"].attrs["units"] == "rad" and ds["crank_torque"].attrs["units"] == "N m"
     assert ds["coupler_curvature"].shape == (ds.sizes["time"], 3)   # 3 nodes, ends included
     assert ds["coupler_curvature"].attrs["units"] == "1/m"
+    # CF: units and long_name everywhere, Conventions and history; names usable as attributes;
+    # the node coordinates as in the closed-loop file (tests/cli/test_simulate_cli.py).
+    assert ds.attrs["Conventions"] == "CF-1.10" and ds.attrs["history"]
+    for name, variable in ds.variables.items():
+        assert name.isidentifier(), name
+        assert variable.attrs.get("units") and variable.attrs.get("long_name"), name
+    for link in ("coupler", "rocker"):
+        assert ds[f"{link}_node"].attrs["long_name"] == f"{link} node abscissa"
+        assert ds[f"{link}_curvature"].dims == ("time", f"{link}_node")
     # Spin-up profile: theta2 = W (t - Ts/2) after Ts.
     assert float(ds["theta2"][-1]) == pytest.approx(8 * (0.2 - 0.05), rel=1e-12)
     # Pinned ends carry no curvature.

@@ -58,8 +58,12 @@ def test_fig7_15_reports_both_ratios_and_writes_files(config, tmp_path):
         assert data.summary[f"rms_ratio_pid_over_noc_lqg_{link}"] == pytest.approx(
             rms["pid"] / rms["noc_lqg"], rel=1e-12)
     paths = write_study(study, data, study.plot(data), tmp_path)
-    assert {p.name for p in paths} == {"fig7.15.csv", "fig7.15.png", "fig7.15.json"}
+    assert {p.name for p in paths} == {"fig7.15.csv", "fig7.15.png", "fig7.15.json",
+                                       "fig7.15-timing.json"}
     summary = json.loads((tmp_path / "fig7.15.json").read_text())
+    # Run-dependent numbers are kept out of the results file (byte-identical run to run).
+    timing = json.loads((tmp_path / "fig7.15-timing.json").read_text())
+    assert "realtime_factor" not in summary["noc_lqg"] and timing["noc_lqg"]["realtime_factor"] > 0
     assert "rms_ratio_pid_over_noc_lqg_coupler" in summary
     assert "rms_ratio_pid_over_noc_lqg_rocker" in summary
 

@@ -121,9 +121,11 @@ def noc_lqg_run(config: dict | None = None) -> StudyData:
     r = result.states.shape[1] // 2
     table = {"time": result.time, "torque": result.torque,
              "crank_speed": result.states[:, r], "crank_speed_reference": result.reference[:, 1],
-             "crank_speed_estimate": result.estimates[:, result.estimates.shape[1] // 2]}
+             "crank_speed_estimate": result.estimates[:, result.estimates.shape[1] // 2],
+             "crank_speed_measured": result.measured_rate}
     units = {"time": "s", "torque": "N m", "crank_speed": "rad/s",
-             "crank_speed_reference": "rad/s", "crank_speed_estimate": "rad/s"}
+             "crank_speed_reference": "rad/s", "crank_speed_estimate": "rad/s",
+             "crank_speed_measured": "rad/s"}
     for link, node in result.midspan_nodes.items():
         table[f"{link}_mid_curvature"] = result.curvatures[link][:, node]
         units[f"{link}_mid_curvature"] = "1/m"
@@ -316,7 +318,9 @@ _study("fig7.4", "NOC-LQG: crank torque", noc_lqg_run,
        lambda d: time_series(d, [("torque", "applied torque")],
                               "Fig. 7.4: torque, NOC-LQG", "torque τ [N m]"))
 _study("fig7.5", "NOC-LQG: crank speed", noc_lqg_run,
-       lambda d: time_series(d, [("crank_speed", "true", "true"),
+       lambda d: time_series(d, [("crank_speed_measured", "measured (encoder difference)",
+                                   "measured"),
+                                  ("crank_speed", "true", "true"),
                                   ("crank_speed_reference", "desired", "reference"),
                                   ("crank_speed_estimate", "Kalman estimate", "estimate")],
                               "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]",

@@ -43,6 +43,7 @@ class ProgressLine:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._drawn = False
+        self._last = ""
         self._forced = False
         self._thread = threading.Thread(target=self._run, name="flexmech-progress", daemon=True)
 
@@ -60,12 +61,13 @@ class ProgressLine:
     def set(self, detail: str) -> None:
         self.detail = detail
 
-    def show(self, stage: str) -> None:
-        """Start a new step of the command (``fig7.5: ...``; the library's detail is cleared)
-        and draw the line now, so that a person sees it at once."""
+    def show(self, stage: str, *, now: bool = True) -> None:
+        """Start a new step of the command (``fig7.5: ...``; the library's detail is cleared),
+        drawn at once if ``now`` (a step a person should see at once)."""
         self.stage, self.detail = stage, ""
-        self._forced = True
-        self._draw()
+        if now:
+            self._forced = True
+            self._draw()
 
     def print(self, text: str) -> None:
         """Print ``text`` on stdout above the progress line (which the next tick redraws)."""
@@ -95,9 +97,11 @@ class ProgressLine:
                                           else self.detail,
                                           f"[{self._clock() - self._start:.0f} s]") if part)
         with self._lock:
+            if self._drawn and text[:width] == self._last:
+                return                              # nothing new to show
             sys.stderr.write("\r\033[K" + text[:width])
             sys.stderr.flush()
-            self._drawn = True
+            self._drawn, self._last = True, text[:width]
 
     def _erase(self) -> None:
         import sys
@@ -125,12 +129,13 @@ def with_progress(handler):
     return run
 
 
-def progress(args: argparse.Namespace, text: str) -> None:
-    """Show ``text`` on the command's progress line now (nothing outside :func:`with_progress`
-    and where the line is silent)."""
+def progress(args: argparse.Namespace, text: str, *, now: bool = True) -> None:
+    """Start the step ``text`` on the command's progress line, drawn at once (``now``) or once
+    the run has taken :data:`PROGRESS_DELAY_S`; nothing outside :func:`with_progress` and
+    where the line is silent."""
     line = getattr(args, "progress_line", None)
     if line is not None:
-        line.show(text)
+        line.show(text, now=now)
 
 
 #: A valid ``--set`` example for each preset's model (shown in ``--help``).

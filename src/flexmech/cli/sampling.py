@@ -8,6 +8,7 @@ from flexmech.cli.common import (
     add_config_options,
     add_json,
     config_from_args,
+    progress,
     table,
     with_progress,
 )
@@ -82,10 +83,12 @@ def run(args: argparse.Namespace):
         Q = weights(plant.num_states // 2, w["q_position"], w["q_velocity"])
         return plant, Q, sampling_guidance(plant.A, plant.B, Q, w["r"], target=args.target)
 
+    progress(args, f"scanning T: the model with {_size(model)} {_size_name(model)}", now=False)
     plant, Q, g = guidance(model)
     T = g.recommended_sample_time
     hz = g.resonances / (2 * math.pi)
     at = sample_time_consequence(plant.A, plant.B, Q, w["r"], args.sample_time)
+    progress(args, "scanning T: the coarser models", now=False)
     coarser = [_row(count, candidate, guidance(candidate)[2])
                for count, candidate in _coarser(model)]
     finest = _finest_below(model, math.pi / args.sample_time)

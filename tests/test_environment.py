@@ -6,6 +6,7 @@ the reference for "untouched" is the same script run without flexmech."""
 import glob
 import json
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -275,3 +276,23 @@ def test_a_numba_cache_dir_that_is_a_file_is_not_used(tmp_path):
     assert out.stderr.count("is not a folder") == 1
     assert not _indexes(tmp_path / "scripts") and not _indexes(SOURCE_ROOT)
     assert _indexes(tmp_path / "home" / ".cache" / "flexmech")
+
+
+def test_an_index_naming_types_of_an_unimported_module_is_readable(tmp_path):
+    """Numba's index keys name flexmech's own types (e.g. the spin-up drive's named tuple).
+    Unpickling them would import their module while the cache folder is being chosen; the
+    check parses the index instead, so a sound entry is kept (it used to be discarded and its
+    kernel compiled again in every process)."""
+    import numba
+
+    from flexmech._environment import _readable_index
+
+    index = tmp_path / "k.nbi"
+    (tmp_path / "f.1.nbc").write_bytes(pickle.dumps("data"))
+    overloads = b"(S'stamp'\n(dcno_such_module_flexmech\nThing\nS'f.1.nbc'\nst."
+    with pytest.raises(ModuleNotFoundError):
+        pickle.loads(overloads)
+    index.write_bytes(pickle.dumps(numba.__version__) + overloads)
+    assert _readable_index(str(index), numba.__version__)
+    index.write_bytes(pickle.dumps(numba.__version__) + overloads[:-3])   # truncated
+    assert not _readable_index(str(index), numba.__version__)

@@ -39,6 +39,7 @@ import functools
 import hashlib
 import os
 import pickle
+import pickletools
 import stat
 import sys
 import tempfile
@@ -132,13 +133,20 @@ def _cache_candidates(stamp: str) -> list[tuple[str, tuple[str, ...]]]:
 def _readable_index(path: str, version: str) -> bool:
     """Whether Numba can read the cache index ``path`` (its ``_load_index``: the Numba version,
     then ``(source stamp, {key: data file})``) and the data files it names end as a pickle
-    ends. An index of another Numba version is left to Numba (it skips the rest)."""
+    ends. An index of another Numba version is left to Numba (it skips the rest).
+
+    The index is checked opcode by opcode (:func:`pickletools.genops`), never unpickled: its
+    keys name flexmech's own Numba types, and unpickling them would import the module that
+    defines them while this process is still choosing its cache folder (every index naming
+    such a type was then taken for unreadable and its kernels compiled again in every run).
+    """
     try:
         with open(path, "rb") as f:
             if pickle.load(f) != version:
                 return True
-            _, overloads = pickle.loads(f.read())
-        for name in overloads.values():
+            data_files = [arg for _, arg, _ in pickletools.genops(f)
+                          if isinstance(arg, str) and arg.endswith(".nbc")]
+        for name in data_files:
             data = os.path.join(os.path.dirname(path), name)
             if os.path.exists(data):
                 with open(data, "rb") as f:
@@ -146,7 +154,7 @@ def _readable_index(path: str, version: str) -> bool:
                     if f.read(1) != pickle.STOP:
                         return False
         return True
-    except Exception:          # anything an unreadable file raises in pickle makes it unreadable
+    except Exception:          # anything a damaged file raises while parsed makes it unreadable
         return False
 
 

@@ -24,7 +24,7 @@ _EXPORTS = {
     "kalman": "flexmech.control.lq",
     "lqg": "flexmech.control.lq",
     "lqr": "flexmech.control.lq",
-    "StateSpaceModel": "flexmech.control.lti",
+    "StateSpaceModel": "flexmech.linear.state_space",
     "ConfigError": "flexmech.errors",
     "DesignError": "flexmech.errors",
     "FlexmechError": "flexmech.errors",

@@ -469,7 +469,7 @@ def test_sampled_closed_loop_scalar_closed_form():
     # with b_q = b (e^{aT} - 1)/a, a_e = (e^{aT} - 1)/T, b_e = b_q / T; eigenvalues by the
     # quadratic formula.
     from flexmech.control.compensator import EulerLQG, sampled_closed_loop
-    from flexmech.control.lti import StateSpaceModel
+    from flexmech.linear.state_space import StateSpaceModel
 
     a, b, T, K, H = 0.8, 2.0, 0.05, 1.5, 4.0
     e = np.exp(a * T)

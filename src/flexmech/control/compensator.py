@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexmech.control.digital import digital_kalman, digital_lqr
-from flexmech.control.lti import StateSpaceModel
 from flexmech.control.sampling import zoh
 from flexmech.errors import DesignError, field_error
+from flexmech.linear.state_space import StateSpaceModel
 
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray]]
 

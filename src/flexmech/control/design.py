@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexmech.control.lq import LQResult, lqr
-from flexmech.control.lti import StateSpaceModel
 from flexmech.control.robustness import continuous_zeta
 from flexmech.errors import ConfigError, field_error
+from flexmech.linear.state_space import StateSpaceModel
 
 
 def weights(num_coordinates: int, q_position: float, q_velocity: float) -> np.ndarray:

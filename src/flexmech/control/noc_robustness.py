@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 
 from flexmech.control.compensator import EulerLQG, sampled_closed_loop
-from flexmech.control.lti import StateSpaceModel
 from flexmech.control.noc_lqg import NocLqgController, linear_model
+from flexmech.linear.state_space import StateSpaceModel
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 
 

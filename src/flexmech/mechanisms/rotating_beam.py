@@ -34,8 +34,8 @@ import numpy as np
 from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam, node_positions
 from flexmech.beams.damping import MODEL_PARAMETER
 from flexmech.beams.modes import check_modes
-from flexmech.control.lti import StateSpaceModel, second_order_state_space
 from flexmech.errors import ConfigError, field_error, prefixed
+from flexmech.linear.state_space import StateSpaceModel, second_order_state_space
 
 DISCRETIZATIONS = ("spline", "modes")
 

@@ -49,10 +49,10 @@ import numpy as np
 from flexmech.control.compensator import EulerLQG, closed_loop_spectral_radius, euler_lqg
 from flexmech.control.design import weights
 from flexmech.control.lq import uncontrollable_modes
-from flexmech.control.lti import StateSpaceModel, second_order_state_space
 from flexmech.control.sampling import zoh
 from flexmech.errors import ConfigError, DesignError, field_error
 from flexmech.io.config import load_config
+from flexmech.linear.state_space import StateSpaceModel, second_order_state_space
 from flexmech.mechanisms.rotating_beam import RotatingBeam, from_config
 from flexmech.simulation.sampled_data import run_sampled_loop
 from flexmech.simulation.sensors import encoder_resolution, linear_sensor

@@ -5,7 +5,7 @@ simulates another plant: the design model itself (the consistency check), the de
 ``[plant]`` truth model (17 nodes a link, chord shortening, 0.5 % modal damping), Exudyn's
 ANCF four-bar, and the 5-node plant with mass per length and EI off by +-10 %. Each row gives
 the speed error RMS and maximum after 1 s, the midspan curvature RMS, its vibration part
-(:func:`flexmech.simulation.fourbar_loop.vibration_metrics`), the saturated fraction, or the
+(:func:`flexmech.experiments.fourbar_loop.vibration_metrics`), the saturated fraction, or the
 reason the run failed.
 
 Run: ``python bench/controller_evidence.py [--cases pid60 noc10 errors10] [--json]``
@@ -24,8 +24,9 @@ import warnings
 
 from flexmech.control.digital import SamplingWarning
 from flexmech.errors import SimulationError
+from flexmech.experiments.fourbar_config import run_from_config
+from flexmech.experiments.fourbar_loop import vibration_metrics
 from flexmech.io.config import load_config
-from flexmech.simulation.fourbar_loop import run_from_config, vibration_metrics
 
 DESIGN = ('simulation.plant="design"',)
 TRUTH: tuple[str, ...] = ()

@@ -33,7 +33,7 @@ default; index-3 constraints need < 1) at a fixed step.
 The script prints a human table and a JSON document (the last stdout block, or only JSON with
 ``--json``): for every crank speed, Exudyn's max |midspan curvature| after the spin-up for coupler
 and rocker at several element counts and time steps (its own convergence), then flexmech's prescribed-crank
-simulation (:func:`flexmech.mechanisms.fourbar.dynamics.simulate`, ``drive="prescribed"``) with the
+simulation (:func:`flexmech.simulation.open_loop.simulate`, ``drive="prescribed"``) with the
 thesis' chords (``a_i' = a_i``) and with chord shortening, at 9 and 17 nodes per flexible link, the
 relative differences against the finest Exudyn run, and the wall times of both (issue 6, B3).
 flexmech runs with ``backend="compiled"`` by default, twice: with the compiled DOPRI5 at
@@ -59,10 +59,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flexmech.io.config import load_config
-from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
 from flexmech.mechanisms.fourbar.geometry import FourBar, from_config
 from flexmech.mechanisms.fourbar.kinematics import configuration
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.open_loop import simulate
 
 PRESET = "cho1995-fourbar"
 
@@ -319,7 +320,7 @@ def simulate_flexmech(fourbar: FourBar, crank: CrankTrajectory, *, duration: flo
     times = times[times <= duration]
     start = time.perf_counter()
     # "etdrk4": the compiled backend with the exponential integrator, one step per output
-    # interval (flexmech.simulation.exponential).
+    # interval (flexmech.integrators.etdrk4).
     integrator = "etdrk4" if backend == "etdrk4" else "dopri5"
     res = simulate(model, drive="prescribed", duration=duration, crank=crank, output_times=times,
                    method=method, rtol=rtol, atol=atol,

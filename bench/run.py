@@ -43,13 +43,15 @@ import scipy.integrate
 from numba import njit
 
 from flexmech.control.compiled_noc_lqg import noc_lqg_step, noc_lqg_step_kernel, reference_rows
+from flexmech.integrators.dopri5 import dopri5
+from flexmech.integrators.etdrk4 import etdrk4, table_index
+from flexmech.integrators.etdrk4 import scratch as etd_scratch
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, torque_rhs
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.simulation.exponential import etdrk4, operator_table, table_index
-from flexmech.simulation.exponential import scratch as etd_scratch
-from flexmech.simulation.integrators import dopri5, fourbar_torque_rhs
+from flexmech.mechanisms.fourbar.terms import fourbar_torque_rhs, operator_table
+from flexmech.simulation.sampled_data import OPERATOR_POINTS
 
 SAMPLE = 0.005
 
@@ -193,7 +195,7 @@ def b1_plant(quick: bool, repeats: int) -> dict:
     for substeps in (1, 2):
         # The operator table is made once per model and step, before the run (like
         # compile_model); its time is reported apart from the integration's.
-        table_s, _, table = timed(lambda: operator_table(fast, SAMPLE / substeps), repeats)
+        table_s, _, table = timed(lambda: operator_table(fast, SAMPLE / substeps, OPERATOR_POINTS), repeats)
         run_etdrk4(fast, 2, substeps, table)
         wall, _, (states, nfev) = timed(lambda: run_etdrk4(fast, steps, substeps, table), repeats)
         err = float(np.max(np.abs(midspans(model, states) - ref_mid)))
@@ -247,7 +249,7 @@ def _closed_loop(config) -> tuple[float, float, np.ndarray, int]:
     import warnings
 
     from flexmech.control.digital import SamplingWarning
-    from flexmech.simulation.fourbar_loop import run_from_config
+    from flexmech.experiments.fourbar_config import run_from_config
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SamplingWarning)      # 200 Hz < 2 x 143 Hz, known
@@ -480,7 +482,7 @@ def b4(repeats: int) -> dict:
     from flexmech.control.compiled_noc_lqg import compile_controller
     from flexmech.control.digital import SamplingWarning
     from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
-    from flexmech.simulation.fourbar_loop import curvature_row
+    from flexmech.experiments.fourbar_loop import curvature_row
     from flexmech.simulation.trajectories import CrankSpeedReference
     model = model_with(5)
     n = 2 * model.num_dof

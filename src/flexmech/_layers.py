@@ -17,7 +17,7 @@ rank  layer           modules (a module belongs to the longest prefix listed)
                       may read a validated configuration
 2     linear          ``linear``: state-space models (the linearizations models hand out and
                       controllers design on)
-3     integrators     ``integrators``: DOPRI5, ETDRK4 (and its operators). Generic: a
+3     integrators     ``integrators``: DOPRI5, ETDRK4 (and its operators), RK4. Generic: a
                       right-hand side is a function or a type that a model layer teaches
                       :func:`flexmech.integrators.dopri5.rhs_call` to evaluate
 4     beams           ``beams``: Chapter 2 discretizations

@@ -79,7 +79,7 @@ def test_demo(flexmech, tmp_path):
     # The four-bar headline runs on the truth plant, not on the design model; both controllers
     # hold the speed there. Neither removes the quasi-static bending the motion imposes, so
     # the PID / NOC-LQG ratio stays near 1 against a PID that works (the thesis' ~10 is out of
-    # reach: tests/simulation/test_fourbar_loop.py, test_noc_lqg_curvatures_lower_than_pid).
+    # reach: tests/experiments/test_fourbar_loop.py, test_noc_lqg_curvatures_lower_than_pid).
     fig715 = json.loads((tmp_path / "o" / "fig7.15.json").read_text())
     assert fig715["plant"]["links"]["coupler"]["nodes"] == 17
     for name in ("noc_lqg", "pid"):

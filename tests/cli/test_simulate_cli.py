@@ -172,7 +172,7 @@ def test_etdrk4_integrator_from_the_command_line(flexmech):
     """``--integrator etdrk4`` in the closed loop (with ``--predictor etdrk4``) and the open loop
     against the DOPRI5 runs of the same command. Closed loop: same controller, sensors and noise;
     two ETDRK4 steps a sample agree with DOPRI5 at the preset's rtol 1e-6 to ~1e-5 relative in
-    the library test (tests/simulation/test_exponential.py), checked at 1e-3 here. Open loop:
+    the library test (tests/integrators/test_etdrk4.py), checked at 1e-3 here. Open loop:
     one step per 5 ms output step (drive.output_step), the peak curvatures within 1e-3 (fourth order, measured
     ~1e-6 at 5 ms in tests/mechanisms/fourbar/test_compiled_open_loop.py)."""
     runs = {}

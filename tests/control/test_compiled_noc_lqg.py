@@ -27,6 +27,7 @@ from flexmech.control.compiled_noc_lqg import (
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
 from flexmech.errors import ConfigError
+from flexmech.experiments.fourbar_loop import curvature_row
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model, noc_crank_column, rigid_motion_forces
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -34,7 +35,6 @@ from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.kinematics import configuration
 from flexmech.mechanisms.fourbar.noc import noc
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.fourbar_loop import curvature_row
 from flexmech.simulation.trajectories import CrankSpeedReference
 
 T = 0.005

@@ -34,11 +34,11 @@ from flexmech.control.noc_robustness import (
     frozen_spectral_radii,
 )
 from flexmech.errors import ConfigError, DesignError
+from flexmech.experiments.fourbar_loop import LINK_NAMES, curvature_row, curvature_row_at
 from flexmech.io.config import load_config, plant_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.fourbar_loop import LINK_NAMES, curvature_row, curvature_row_at
 from flexmech.simulation.trajectories import CrankSpeedReference
 
 T = 0.005

@@ -30,20 +30,19 @@ import numpy as np
 import pytest
 
 from flexmech.control.digital import SamplingWarning, digital_kalman
+from flexmech.control.fourbar_sampling import check_loop_sampling
 from flexmech.control.noc_lqg import linear_model, process_noise_input
 from flexmech.errors import ConfigError, SimulationError
+from flexmech.experiments.fourbar_config import (
+    noc_options_from_config,
+    run_from_config,
+    sensors_from_config,
+)
+from flexmech.experiments.fourbar_loop import curvature_row, vibration_metrics
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.fourbar_loop import (
-    check_loop_sampling,
-    curvature_row,
-    noc_options_from_config,
-    run_from_config,
-    sensors_from_config,
-    vibration_metrics,
-)
 from flexmech.simulation.trajectories import (
     CrankSpeedReference,
     constant_speed_step,

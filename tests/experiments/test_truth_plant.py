@@ -12,16 +12,11 @@ import numpy as np
 import pytest
 
 from flexmech.errors import ConfigError, SimulationError
+from flexmech.experiments.fourbar_config import plant_from_config, run_from_config
+from flexmech.experiments.fourbar_loop import curvature_row_at, design_view, tracking_failure
 from flexmech.io.config import load_config, plant_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.simulation.fourbar_loop import (
-    curvature_row_at,
-    design_view,
-    plant_from_config,
-    run_from_config,
-    tracking_failure,
-)
 
 
 def _config(*overrides):

@@ -1,4 +1,4 @@
-"""The compiled Dormand-Prince 5(4) integrator (flexmech.simulation.integrators).
+"""The compiled Dormand-Prince 5(4) integrator (flexmech.integrators.dopri5).
 
 References: the closed-form solution of a damped harmonic oscillator (its global error must
 fall with the 5th power of the step, the order of the pair), and SciPy's DOP853 at rtol 1e-12
@@ -14,11 +14,12 @@ import numpy as np
 import scipy.integrate
 from numba import njit
 
+from flexmech.integrators.dopri5 import dopri5, integrate_held
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.simulation.integrators import dopri5, fourbar_torque_rhs, integrate_held
+from flexmech.mechanisms.fourbar.terms import fourbar_torque_rhs
 
 OMEGA, ZETA = 3.0, 0.1
 

@@ -1,12 +1,12 @@
-"""The exponential integrator ETDRK4 (flexmech.simulation.exponential) against references that
+"""The exponential integrator ETDRK4 (flexmech.integrators.etdrk4) against references that
 are not its own output.
 
-* The operators (:func:`flexmech.control.sampling.etdrk4_operators`) against the closed form of
+* The operators (:func:`flexmech.integrators.etdrk4.etdrk4_operators`) against the closed form of
   the undamped oscillator (``e^{hB} = [[cos wh, sin wh / w], [-w sin wh, cos wh]]``,
   ``h phi_1(hB) = int_0^h e^{sB} ds``) and against a Taylor series of the phi functions.
 * The four-bar integrated over held-torque samples against the compiled DOPRI5 at rtol 1e-11:
   the error falls by ~2^4 per halving of the step (Cox and Matthews 2002: fourth order).
-* The compiled step against the NumPy step (:func:`flexmech.control.sampling.etdrk4_step`).
+* The compiled step against the NumPy step (:func:`flexmech.integrators.etdrk4.etdrk4_step`).
 * The closed loop with ETDRK4 against the same loop with DOPRI5.
 """
 
@@ -18,14 +18,16 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexmech.control.sampling import etdrk4_operators, etdrk4_step
 from flexmech.errors import ConfigError
+from flexmech.integrators import etdrk4 as exponential
+from flexmech.integrators.dopri5 import dopri5
+from flexmech.integrators.etdrk4 import etdrk4_operators, etdrk4_step
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.compiled import compile_model
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
-from flexmech.simulation import exponential
-from flexmech.simulation.integrators import dopri5, fourbar_torque_rhs
+from flexmech.mechanisms.fourbar.terms import fourbar_torque_rhs, operator_table
+from flexmech.simulation.sampled_data import OPERATOR_POINTS
 
 SAMPLE = 0.005
 
@@ -80,7 +82,7 @@ def _torque(k):
     return 0.4 * (1.0 - math.exp(-t)) + 0.15 * math.sin(2 * math.pi * 7.0 * t)
 
 
-def _run(plant, steps, substeps=None, points=exponential.OPERATOR_POINTS):
+def _run(plant, steps, substeps=None, points=OPERATOR_POINTS):
     """States at the samples under the held-torque sequence: DOPRI5 at rtol 1e-11
     (``substeps`` None) or ETDRK4 with ``points`` tabulated angles."""
     n = 2 * plant.num_dof
@@ -89,7 +91,7 @@ def _run(plant, steps, substeps=None, points=exponential.OPERATOR_POINTS):
     work, stats = np.zeros((8, n)), np.zeros(3, dtype=np.int64)
     h = 0.0
     if substeps is not None:
-        table = exponential.operator_table(plant, SAMPLE / substeps, points)
+        table = operator_table(plant, SAMPLE / substeps, points)
         scratch = exponential.scratch(n)
     for k in range(steps):
         if substeps is None:
@@ -160,7 +162,7 @@ def test_closed_loop_with_etdrk4_matches_dopri5(controller):
     import warnings
 
     from flexmech.control.digital import SamplingWarning
-    from flexmech.simulation.fourbar_loop import run_from_config
+    from flexmech.experiments.fourbar_config import run_from_config
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SamplingWarning)
@@ -177,7 +179,7 @@ def test_closed_loop_with_etdrk4_matches_dopri5(controller):
 
 
 def test_integrator_options_are_checked():
-    from flexmech.simulation.fourbar_loop import run_from_config
+    from flexmech.experiments.fourbar_config import run_from_config
 
     with pytest.raises(ConfigError, match="simulation.integrator"):
         run_from_config(_loop_config("rk45"))
@@ -195,7 +197,7 @@ def test_numpy_step_matches_the_compiled_step():
     x = np.zeros(n)
     x[0], x[n // 2] = 0.4, 2.0
     x[1:n // 2] = 1e-3
-    ops = exponential.operator_table(plant, SAMPLE, 72)[4]
+    ops = operator_table(plant, SAMPLE, 72)[4]
     scratch = exponential.scratch(n)
     plain = etdrk4_step(lambda z: plant.model.torque_dynamics(0.0, z, 0.3), x, ops)
     fast = x.copy()
@@ -210,11 +212,11 @@ def test_modal_operators_match_the_expm_of_the_whole_splitting(prescribed):
     :func:`etdrk4_operators` (SciPy ``expm`` of the (4m)-square block of the full ``A``) for the
     undamped 5-node four-bar, whose modal splitting is ``A`` itself: 1e-9 of each operator's
     largest entry (the exponential's own accuracy at ``||hA||`` ~ 1e4)."""
-    from flexmech.control.sampling import modal_etdrk4_operators
+    from flexmech.integrators.etdrk4 import modal_etdrk4_operators
 
     plant = _plant(5)
     model, r = plant.model, plant.num_dof
-    table = exponential.operator_table(plant, SAMPLE, 4, prescribed=prescribed)
+    table = operator_table(plant, SAMPLE, 4, prescribed=prescribed)
     for j, angle in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
         phi = np.zeros(r)
         phi[0] = angle

@@ -24,7 +24,7 @@ from fourbar_setup import setup  # noqa: E402
 from flexmech.errors import SimulationError  # noqa: E402
 from flexmech.mechanisms.fourbar.geometry import from_config  # noqa: E402
 from flexmech.plants.exudyn_ancf import AncfOptions, ExudynFourBar  # noqa: E402
-from flexmech.plants.loop import run_with_plant  # noqa: E402
+from flexmech.simulation.plant_loop import run_with_plant  # noqa: E402
 
 
 def rms(values: np.ndarray) -> float:

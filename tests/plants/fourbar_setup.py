@@ -13,16 +13,16 @@ from flexmech.control.digital import SamplingWarning
 from flexmech.control.interface import DigitalController, noc_lqg_controller
 from flexmech.control.noc_lqg import design_noc_lqg
 from flexmech.control.pid import PIDOptions, crank_pid
-from flexmech.io.config import load_config
-from flexmech.mechanisms.fourbar.dynamics import FourBarModel
-from flexmech.mechanisms.fourbar.geometry import LINK_NAMES, from_config
-from flexmech.plants.loop import PlantSensor, encoder_sensor
-from flexmech.simulation.fourbar_loop import (
-    curvature_row,
+from flexmech.experiments.fourbar_config import (
     noc_options_from_config,
     reference_from_config,
     sensors_from_config,
 )
+from flexmech.experiments.fourbar_loop import curvature_row
+from flexmech.io.config import load_config
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
+from flexmech.mechanisms.fourbar.geometry import LINK_NAMES, from_config
+from flexmech.simulation.plant_loop import PlantSensor, encoder_sensor
 from flexmech.simulation.sensors import encoder_resolution
 
 PRESET = "cho1995-fourbar"

@@ -13,7 +13,7 @@ pytest.importorskip("exudyn")
 from flexmech.errors import ConfigError, SimulationError  # noqa: E402
 from flexmech.mechanisms.fourbar.geometry import from_config  # noqa: E402
 from flexmech.plants.exudyn_ancf import AncfOptions, ExudynFourBar  # noqa: E402
-from flexmech.plants.loop import PlantSensor, run_with_plant  # noqa: E402
+from flexmech.simulation.plant_loop import PlantSensor, run_with_plant  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from fourbar_setup import setup  # noqa: E402

@@ -68,7 +68,7 @@ def _noc_lqg_setup(options=None):
 
     from flexmech.control.digital import SamplingWarning
     from flexmech.control.noc_lqg import NocLqgOptions, design_noc_lqg
-    from flexmech.simulation.fourbar_loop import curvature_row
+    from flexmech.experiments.fourbar_loop import curvature_row
     from flexmech.simulation.trajectories import CrankSpeedReference
 
     config = load_config(preset="cho1995-fourbar", overrides=["coupler.nodes=3", "rocker.nodes=3"])

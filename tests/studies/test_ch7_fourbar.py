@@ -101,7 +101,7 @@ def test_closing_change_places_gauges_at_quarter_point_and_midspan():
 
 def test_fig7_6_reports_the_rate_estimate_for_both_setups(tmp_path):
     # 1.5 s so that the metric's window (t >= 1 s) is not empty; the numbers themselves are
-    # tested in tests/simulation/test_fourbar_loop.py, here only that the JSON carries them.
+    # tested in tests/experiments/test_fourbar_loop.py, here only that the JSON carries them.
     config = load_config(preset="cho1995-fourbar", overrides=TINY + [
         "simulation.duration=1.5", 'simulation.backend="compiled"'])
     study = get_study("fig7.6")

@@ -41,8 +41,10 @@ import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.errors import ConfigError, field_error
+from flexmech.experiments import CONTROLLERS, PLANTS
 from flexmech.io.config import dumps
 from flexmech.io.provenance import netcdf_attributes, provenance
+from flexmech.simulation import BACKENDS
 from flexmech.simulation.sampled_data import INTEGRATORS
 
 # The model modules are imported by the handlers (open loop: run, closed loop:
@@ -51,9 +53,6 @@ from flexmech.simulation.sampled_data import INTEGRATORS
 HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid-body torque)"
 DEFAULT_PRESET = "cho1995-fourbar"
 DRIVES = ("prescribed", "rigid-torque")
-CONTROLLERS = ("noc-lqg", "pid")
-BACKENDS = ("plain", "compiled")
-PLANTS = ("flexmech", "design", "exudyn-ancf")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -181,14 +180,11 @@ def run(args: argparse.Namespace):
         raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
                                       "the closed loop, not to --drive rigid-torque",
                                       args.backend, "drop --backend, or use --drive prescribed"))
-    from flexmech.mechanisms.fourbar.dynamics import (
-        CrankTrajectory,
-        FourBarModel,
-        response_columns,
-        simulate,
-    )
+    from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
     from flexmech.mechanisms.fourbar.geometry import from_config
     from flexmech.mechanisms.spinning_beam import SpinUpProfile
+    from flexmech.simulation.open_loop import simulate
+    from flexmech.simulation.responses import response_columns
 
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
     fourbar = from_config(config)
@@ -308,7 +304,7 @@ def run_closed_loop(args: argparse.Namespace):
     import warnings
 
     from flexmech.control.digital import SamplingWarning
-    from flexmech.simulation.fourbar_loop import run_from_config
+    from flexmech.experiments.fourbar_config import run_from_config
 
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, loop_overrides_from(args))
     with warnings.catch_warnings(record=True) as caught:

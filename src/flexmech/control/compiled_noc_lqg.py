@@ -53,6 +53,9 @@ from numba.extending import overload
 from flexmech._kernels import OVERLOAD_OPTIONS, c_view, kernel
 from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
 from flexmech.errors import ConfigError, field_error
+from flexmech.integrators.etdrk4 import etdrk4_kernel
+from flexmech.integrators.etdrk4 import scratch as exponential_scratch
+from flexmech.mechanisms.fourbar import terms as _terms  # noqa: F401 (teaches the integrators rhs=None)
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
     cholesky_solve,
@@ -61,8 +64,6 @@ from flexmech.mechanisms.fourbar.compiled import (
     rigid_motion_forces,
     torque_rhs,
 )
-from flexmech.simulation.exponential import etdrk4_kernel
-from flexmech.simulation.exponential import scratch as exponential_scratch
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).

@@ -50,7 +50,7 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   order of the linearization's own error (the load changes with the crank speed error, the
   dropped velocity terms), so the linear predictor leaves a bias of the size of the signal
   (measured: 15 times larger curvature and 18 times larger curvature-rate estimate errors
-  than the nonlinear predictor, 3-node links at 200 Hz, tests/simulation/test_fourbar_loop.py).
+  than the nonlinear predictor, 3-node links at 200 Hz, tests/experiments/test_fourbar_loop.py).
   ``estimator="nonlinear"`` (default) therefore integrates the coupled equations (4.67) over
   the sample under the held torque (``Phi_T``, classical RK4 with ``h w_max <= 0.5``)::
 
@@ -88,7 +88,7 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   The feedforward stays the rigid motion's; the linear predictor's drift ``c`` is evaluated at
   the deformed reference. Measured (5-node design, 200 Hz, 2.4166 rad/s step, RMS after 1 s;
   compiled loop, ETDRK4 x 4 plant; "vibration" is the midspan curvature less the quasi-static
-  one, :func:`flexmech.simulation.fourbar_loop.vibration_metrics`)::
+  one, :func:`flexmech.experiments.fourbar_loop.vibration_metrics`)::
 
       plant, run    reference     speed error RMS / max  midspan coupler / rocker  vibration c. / r.  saturated
                                   [rad/s]                [1/m]                     [1/m]
@@ -112,7 +112,7 @@ consequences are measured in ``tests/control/test_noc_lqg.py`` and the Ch. 7 stu
   in the Ch. 7 studies that predate the option were measured with it).
 
 What the scheme achieves (Table 7.1 linkage, 2.4166 rad/s step from rest, encoder + midspan
-gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py, measured with
+gauges; numbers from the Ch. 7 studies and tests/experiments/test_fourbar_loop.py, measured with
 ``reference_deflection = "zero"``):
 
 * 5-node links at the thesis' 200 Hz -- slower than twice the 130-143 Hz third modes, flagged
@@ -132,7 +132,7 @@ gauges; numbers from the Ch. 7 studies and tests/simulation/test_fourbar_loop.py
   misses with the preset's settings and is met with three changes together.
   Measured over one turn after 1 s (3.8 s runs, seed 0 unless a range over seeds is given; the
   rate of the midspan curvature of coupler / rocker in the last column;
-  tests/simulation/test_fourbar_loop.py, study fig7.6)::
+  tests/experiments/test_fourbar_loop.py, study fig7.6)::
 
       setup (5-node links unless stated)                        all rates     midspan rates
       issue's: midspan gauges, 200 Hz, torque_noise = 1e-6      0.711         0.467 / 0.442
@@ -254,8 +254,10 @@ from flexmech.control.digital import (
     digital_lqr,
     resonances,
 )
-from flexmech.control.sampling import etdrk4_operators, etdrk4_step, zoh
+from flexmech.control.sampling import zoh
 from flexmech.errors import ConfigError, DesignError, field_error
+from flexmech.integrators.etdrk4 import etdrk4_operators, etdrk4_step
+from flexmech.integrators.rk4 import rk4
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import configuration
 from flexmech.mechanisms.fourbar.noc import noc
@@ -269,7 +271,7 @@ ESTIMATORS = ("nonlinear", "linear")
 TORQUE_NOISE_INPUTS = ("rigid-body", "actuator")
 #: How the nonlinear estimator integrates the coupled equations over a sample: classical RK4
 #: with ``h w_max <= 0.5`` substeps, or one ETDRK4 step (exponential: the design model's linear
-#: elastic part exactly, :func:`flexmech.control.sampling.etdrk4_operators`).
+#: elastic part exactly, :func:`flexmech.integrators.etdrk4.etdrk4_operators`).
 PREDICTORS = ("rk4", "etdrk4")
 #: The elastic part of the reference state ``x_r``: ``"zero"``, undeformed links (the thesis,
 #: Sec. 6.1), or ``"quasi-static"``, the deflection the reference motion's inertial loads
@@ -442,7 +444,7 @@ class NocLqgController:
         RK4 substeps of the nonlinear predictor (``options.predictor = "rk4"``).
     predictor_operators : (S, 7, n, n) array or None
         ETDRK4 operators of ``A`` at each scheduling angle for the step ``sample_time``
-        (``options.predictor = "etdrk4"``; :func:`flexmech.control.sampling.etdrk4_operators`).
+        (``options.predictor = "etdrk4"``; :func:`flexmech.integrators.etdrk4.etdrk4_operators`).
     deflection_speed : float
         [rad/s] the crank speed of ``deflection_table``: the reference's set speed
         (``reference.speed``) unless given.
@@ -657,15 +659,7 @@ class NocLqgController:
         if self.predictor_operators is not None:
             return etdrk4_step(lambda z: f(t, z, torque), x, self.predictor_operators[nearest])
         steps = self.predictor_substeps
-        h = self.sample_time / steps
-        for _ in range(steps):
-            k1 = f(t, x, torque)
-            k2 = f(t, x + 0.5 * h * k1, torque)
-            k3 = f(t, x + 0.5 * h * k2, torque)
-            k4 = f(t, x + h * k3, torque)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-        return x
+        return rk4(lambda s, z: f(s, z, torque), t, x, self.sample_time / steps, steps)
 
     # ------------------------------------------------------------------ protocol
     def reset(self, x0: np.ndarray) -> np.ndarray:

@@ -44,7 +44,7 @@ def frozen_plant(plant: FourBarModel, angle: float, measurements: np.ndarray
 
     ``measurements`` (p, 2 r_p): the rows of the channels the controller reads, on the plant's
     state (the crank angle, and each gauge by
-    :func:`flexmech.simulation.fourbar_loop.curvature_row_at` at the design node's abscissa).
+    :func:`flexmech.experiments.fourbar_loop.curvature_row_at` at the design node's abscissa).
     """
     A, B = linear_model(plant, angle)
     C = np.atleast_2d(np.asarray(measurements, dtype=float))

@@ -29,7 +29,6 @@ Symbol table
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,106 +129,6 @@ def zoh(A: np.ndarray, B: np.ndarray, T: float) -> SampledPlant:
     A_e = A @ E
     B_e = E @ B
     return SampledPlant(T=T, A_q=A_q, B_q=T * B_e, A_e=A_e, B_e=B_e)
-
-
-#: Layout of :func:`etdrk4_operators` (the order :func:`flexmech.simulation.exponential.etdrk4` reads).
-ETDRK4_OPERATORS = ("A", "exp(hA/2)", "h/2 phi1(hA/2)", "exp(hA)", "F1", "F2", "F3")
-
-
-def etdrk4_operators(A: np.ndarray, h: float) -> np.ndarray:
-    """The operators of one ETDRK4 step of size ``h`` for ``x_dot = A x + g(x)`` (Cox and
-    Matthews 2002, eqs. 26-29), stacked ``(7, n, n)`` as :data:`ETDRK4_OPERATORS`:
-    ``A``, ``e^{hA/2}``, ``h/2 phi_1(hA/2)``, ``e^{hA}`` and the weights
-    ``F1 = h (phi_1 - 3 phi_2 + 4 phi_3)``, ``F2 = h (phi_2 - 2 phi_3)``,
-    ``F3 = h (4 phi_3 - phi_2)`` at ``hA``, with ``phi_k(z) = sum_j z^j / (j + k)!``.
-
-    One matrix exponential of the (4n, 4n) block ``[[tA, tI, 0, 0], [0, 0, tI, 0],
-    [0, 0, 0, tI], 0]`` at ``t = h/2`` has the first block row ``[e^{tA}, t phi_1, t^2 phi_2,
-    t^3 phi_3](tA)`` (Higham, *Functions of Matrices*, Thm. 10.40, as :func:`zoh` uses Van Loan's
-    two-block case); its square is the same at ``t = h``.
-    """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[0]
-    t = 0.5 * h
-    block = np.zeros((4 * n, 4 * n))
-    block[:n, :n] = t * A
-    for k in range(3):
-        block[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = t * np.eye(n)
-    half = scipy.linalg.expm(block)
-    full = half @ half
-    p1, p2, p3 = (full[:n, k * n:(k + 1) * n] / h ** (k - 1) for k in (1, 2, 3))
-    return np.array([A, half[:n, :n], half[:n, n:2 * n], full[:n, :n],
-                     p1 - 3 * p2 + 4 * p3, p2 - 2 * p3, 4 * p3 - p2])
-
-
-def modal_etdrk4_operators(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray,
-                           h: float) -> np.ndarray:
-    """:func:`etdrk4_operators` of ``A = [[0, I], [-M^-1 K, -M^-1 D]]`` (the second-order system
-    ``M q'' + D q' + K q``, state ``[q, q']``), mode by mode: ``O(m^3)`` instead of the
-    ``(4 * 2m)``-square exponential (17-node four-bar, 60 states: 7 ms against 14 ms).
-
-    With the symmetric-definite eigenproblem ``K v = lambda M v`` (SciPy's ``eigh``; ``V^T M V =
-    I``) every mode is ``B = [[0, 1], [-lambda, -c]]``, ``c`` the diagonal of ``V^T D V`` (all of
-    ``D`` for Rayleigh damping; otherwise its off-diagonal part is dropped from ``A``, which
-    only splits the equations, see :mod:`flexmech.simulation.exponential`). The ``phi_k`` of
-    all modes come from one vectorized scaling-and-squaring of the 2x2 first block row of
-    ``exp([[tB, tI, 0, 0], [0, 0, tI, 0], [0, 0, 0, tI], 0])`` (Higham, Thm. 10.40): a
-    degree-12 Taylor series at ``t / 2^s`` (norm <= 1/4), then ``exp(Z(2t)) = exp(Z(t))^2``,
-    i.e. ``E <- E^2``, ``P1 <- E P1 + P1``, ``P2 <- E P2 + t P1 + P2``,
-    ``P3 <- E P3 + t^2/2 P1 + t P2 + P3``.
-    """
-    lam, V = scipy.linalg.eigh(stiffness, mass)
-    W = V.T @ mass                                  # V^-1
-    c = np.einsum("ai,ab,bi->i", V, damping, V)
-    m = lam.size
-    B = np.zeros((m, 2, 2))
-    B[:, 0, 1] = 1.0
-    B[:, 1, 0] = -lam
-    B[:, 1, 1] = -c
-    t = 0.5 * h
-    norm = t * max(float(np.max(np.abs(lam), initial=0.0)),
-                   1.0 + float(np.max(np.abs(c), initial=0.0)))
-    s = math.ceil(math.log2(norm / 0.25)) if norm > 0.25 else 0
-    t /= 2.0 ** s
-    X = t * B
-    P = np.zeros((4, m, 2, 2))                     # E, P1, P2, P3 at t, every mode
-    power = np.broadcast_to(np.eye(2), (m, 2, 2)).copy()
-    for j in range(13):
-        for k in range(4):
-            P[k] += t ** k / math.factorial(j + k) * power
-        power = X @ power
-    halves = None
-    for step in range(s + 1):
-        if step == s:
-            halves = P.copy()                      # t = h/2
-        E, P1, P2, P3 = P
-        P = np.array([E @ E, E @ P1 + P1, E @ P2 + t * P1 + P2,
-                      E @ P3 + 0.5 * t * t * P1 + t * P2 + P3])
-        t *= 2.0                                   # after the last pass: t = h
-    p1, p2, p3 = P[1], P[2] / h, P[3] / (h * h)    # h phi_k(hB)
-    modal = [B, halves[0], halves[1], P[0], p1 - 3 * p2 + 4 * p3, p2 - 2 * p3, 4 * p3 - p2]
-    ops = np.empty((7, 2 * m, 2 * m))
-    for k, blocks in enumerate(modal):
-        for a in range(2):
-            for b in range(2):
-                ops[k, a * m:(a + 1) * m, b * m:(b + 1) * m] = (V * blocks[:, a, b]) @ W
-    return ops
-
-
-def etdrk4_step(f, x: np.ndarray, ops: np.ndarray) -> np.ndarray:
-    """One ETDRK4 step (Cox and Matthews 2002, eqs. 26-29) of ``x_dot = f(x)`` with the splitting
-    ``f(x) = A x + g(x)`` of ``ops`` (:func:`etdrk4_operators`): four evaluations of ``f``."""
-    A, E2, P1h, E, F1, F2, F3 = ops
-    g = lambda z: f(z) - A @ z
-    Nu = g(x)
-    E2x = E2 @ x
-    a = E2x + P1h @ Nu
-    Na = g(a)
-    b = E2x + P1h @ Na
-    Nb = g(b)
-    c = E2 @ a + P1h @ (2 * Nb - Nu)
-    Nc = g(c)
-    return E @ x + F1 @ Nu + 2 * F2 @ (Na + Nb) + F3 @ Nc
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ equations (eq. 4.67) of :class:`~flexmech.mechanisms.fourbar.dynamics.FourBarMod
 * the controller: the NOC-LQG of :mod:`flexmech.control.noc_lqg` or the PID of
   :mod:`flexmech.control.pid`, both designed on the *design model*;
 * the plant: the design model itself, another flexmech model (the ``[plant]`` truth model,
-  :func:`plant_from_config`) or a :class:`~flexmech.plants.Plant` such as Exudyn's ANCF
-  four-bar, driven through :class:`~flexmech.control.interface.DigitalController`.
+  :func:`~flexmech.experiments.fourbar_config.plant_from_config`) or a
+  :class:`~flexmech.plants.Plant` such as Exudyn's ANCF four-bar, driven through
+  :class:`~flexmech.control.interface.DigitalController`.
 
 Before the run the sampling rate is compared with the highest resonance of the design model
 (its linearization at 12 crank angles): a rate slower than twice it is flagged with a
@@ -34,12 +35,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from flexmech.control.digital import SamplingWarning, resonances
-from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
+from flexmech.control.digital import SamplingWarning
+from flexmech.control.fourbar_sampling import SamplingCheck, check_loop_sampling
+from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg
 from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
-from flexmech.errors import ConfigError, ModelError, SimulationError, field_error, prefixed
+from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
+from flexmech.experiments import CONTROLLERS
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
+from flexmech.simulation import BACKENDS
 from flexmech.simulation.sampled_data import (
     OPERATOR_POINTS,
     SampledDataResult,
@@ -55,8 +59,6 @@ if TYPE_CHECKING:
 
     from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
 
-CONTROLLERS = ("noc-lqg", "pid")
-BACKENDS = ("plain", "compiled")
 
 #: [rad] The largest initial crank angle: beyond ~1e4 rad a double holds the angle to worse
 #: than 1e-12 rad, the encoder's quantization no longer means what it says.
@@ -194,40 +196,6 @@ def model_description(model: FourBarModel) -> dict[str, Any]:
     return {"kind": "flexmech", "discretization": "spline", "links": links,
             "crank_shortening": fourbar.crank_shortening,
             "chord_shortening": fourbar.chord_shortening, "num_states": 2 * model.num_dof}
-
-
-@dataclass(frozen=True)
-class SamplingCheck:
-    """The pre-run comparison of the sampling rate with the plant's resonances."""
-
-    sample_time: float
-    highest_resonance_hz: float
-    too_slow: bool
-    message: str
-
-
-def check_loop_sampling(model: FourBarModel, sample_time: float, *, angles: int = 12
-                        ) -> SamplingCheck:
-    """Is ``1 / T`` faster than twice the highest resonance of the model (Sec. 6.4.3)?
-
-    The resonances are those of :func:`~flexmech.control.noc_lqg.linear_model` at ``angles``
-    equally spaced crank angles (they move by a few % over a turn).
-    """
-    highest = 0.0
-    for angle in np.arange(angles) * 2 * math.pi / angles:
-        w = resonances(linear_model(model, float(angle))[0])
-        if w.size:
-            highest = max(highest, float(w[-1]))
-    f_max = highest / (2 * math.pi)
-    rate = 1.0 / sample_time
-    too_slow = rate < 2 * f_max
-    message = (f"sampling at {rate:g} Hz (T = {sample_time:g} s) is slower than twice the highest "
-               f"modelled resonance {f_max:.4g} Hz; the controller cannot see that mode "
-               f"(Sec. 6.4.3); use T < {1 / (2 * f_max):.4g} s or fewer nodes"
-               if too_slow else
-               f"sampling at {rate:g} Hz is faster than twice the highest modelled resonance "
-               f"{f_max:.4g} Hz")
-    return SamplingCheck(float(sample_time), f_max, bool(too_slow), message)
 
 
 @dataclass(frozen=True)
@@ -487,7 +455,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
         The compiled backend's plant integrator (``"dopri5"`` at ``rtol``/``atol``, or the
         exponential ``"etdrk4"`` with ``substeps`` fixed steps a sample and its operators
         tabulated at ``operator_points`` crank angles; see
-        :mod:`flexmech.simulation.exponential`). ``"etdrk4"`` needs ``backend="compiled"``.
+        :mod:`flexmech.integrators.etdrk4`). ``"etdrk4"`` needs ``backend="compiled"``.
     tracking_limit, saturation_limit : float
         A run that has lost tracking fails (:func:`tracking_failure`): after the settling
         time, a speed error beyond ``tracking_limit`` times the set speed, or the torque
@@ -756,7 +724,7 @@ def _run_on_plant(plant, model: FourBarModel, control, reference: CrankSpeedRefe
     drive (:class:`~flexmech.control.interface.DigitalController`). The result holds the crank
     angle and rate as its states and the curvatures at the plant's element boundaries."""
     from flexmech.control.interface import DigitalController, noc_lqg_controller
-    from flexmech.plants.loop import PlantSensor, describe_plant, encoder_sensor, run_with_plant
+    from flexmech.simulation.plant_loop import PlantSensor, describe_plant, encoder_sensor, run_with_plant
 
     channels = [encoder_sensor("crank_angle", sensors.encoder_counts)]
     if sensors.crank_rate == "tachometer":
@@ -870,94 +838,3 @@ def _state_name(model: FourBarModel, index: int) -> str:
     names = coordinate_names(model)
     r = len(names)
     return names[index] if index < r else names[index - r] + " rate"
-
-
-# ---------------------------------------------------------------------------- from a config
-def sensors_from_config(model: FourBarModel, config: dict) -> SensorSet:
-    """The :class:`SensorSet` of a ``fourbar`` config's ``[sensors]`` table."""
-    sec = config["sensors"]
-    links, nodes = list(sec["gauge_links"]), list(sec["gauge_nodes"])
-    if len(links) != len(nodes):
-        raise ConfigError(field_error("sensors.gauge_nodes",
-                                      f"must list one node per gauge link ({len(links)})", nodes))
-    gauges = tuple(Gauge(link, int(node), sec["gauge_noise"], sec["gauge_offset"],
-                         sec["gauge_gain_error"]) for link, node in zip(links, nodes, strict=True))
-    for gauge in gauges:
-        curvature_row(model, gauge.link, gauge.node)      # validates link and node
-    return SensorSet(encoder_counts=sec["encoder_counts"], crank_rate=sec["crank_rate"],
-                     tachometer_noise=sec["tachometer_noise"], gauges=gauges)
-
-
-def noc_options_from_config(config: dict) -> NocLqgOptions:
-    sec = config["controller"]
-    return NocLqgOptions(**{name: sec[name] for name in NocLqgOptions.__dataclass_fields__
-                            if name in sec})
-
-
-def reference_from_config(config: dict) -> CrankSpeedReference:
-    return CrankSpeedReference(config["drive"]["crank_speed"], config["simulation"]["reference"],
-                               config["simulation"]["spin_up_time"],
-                               config["drive"]["initial_angle"])
-
-
-PLANTS = ("flexmech", "design", "exudyn-ancf")
-
-
-def plant_from_config(config: dict, design: FourBarModel):
-    """The simulated plant of ``simulation.plant``: ``"flexmech"`` builds the ``[plant]`` truth
-    model (:func:`flexmech.io.config.plant_config`), ``"design"`` is ``design`` itself,
-    ``"exudyn-ancf"`` Exudyn's ANCF model of the ``[plant]`` mechanism
-    (:class:`flexmech.plants.exudyn_ancf.ExudynFourBar`, ``[plant.exudyn]`` its options: its
-    own elements replace the spline nodes; the parameters, errors and damping are the
-    truth model's)."""
-    from flexmech.io.config import plant_config
-    from flexmech.mechanisms.fourbar.geometry import from_config
-
-    kind = config["simulation"]["plant"]
-    if kind not in PLANTS:
-        raise ConfigError(field_error("simulation.plant", f"must be one of {PLANTS}", kind))
-    if kind == "design":
-        errors = [name for name, value in config["plant"]["error"].items() if value != 0]
-        if errors:
-            raise ConfigError(field_error(f"plant.error.{errors[0]}", "applies to a plant that is "
-                                          "not the design model", config["plant"]["error"][errors[0]],
-                                          'set simulation.plant = "flexmech" (or "exudyn-ancf")'))
-        return design
-    try:
-        fourbar = from_config(plant_config(config))
-    except ConfigError as error:
-        raise ConfigError(prefixed(error.problems, "plant")) from None
-    if kind == "exudyn-ancf":
-        from flexmech.plants.exudyn_ancf import AncfOptions, ExudynFourBar
-
-        exudyn = config["plant"]["exudyn"]
-        return ExudynFourBar(fourbar, initial_angle=config["drive"]["initial_angle"],
-                             options=AncfOptions(elements=exudyn["elements"],
-                                                 time_step=exudyn["time_step"],
-                                                 spectral_radius=exudyn["spectral_radius"]))
-    return FourBarModel(fourbar)
-
-
-def run_from_config(config: dict, *, controller: str | None = None,
-                    model: FourBarModel | None = None) -> FourBarLoopResult:
-    """:func:`run_fourbar_loop` with every option from a ``fourbar`` config
-    (``[drive]`` set speed and start, ``[simulation]``, ``[sensors]``, ``[controller]``; the
-    mechanism sections give the design model, ``simulation.plant`` and ``[plant]`` the plant)."""
-    from flexmech.mechanisms.fourbar.geometry import from_config
-
-    model = model or FourBarModel(from_config(config))
-    plant = plant_from_config(config, model)
-    sim = config["simulation"]
-    return run_fourbar_loop(
-        model, reference_from_config(config), plant=plant,
-        gauge_shift=config["plant"]["error"]["gauge_position"],
-        controller=controller or sim["controller"],
-        sensors=sensors_from_config(model, config), sample_time=sim["sample_time"],
-        duration=sim["duration"], settling_time=sim["settling_time"],
-        torque_limit=sim["torque_limit"], noc_options=noc_options_from_config(config),
-        pid_options=PIDOptions.from_config(config),
-        seed=sim["seed"], method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
-        max_curvature=sim["divergence_curvature"], backend=sim["backend"],
-        integrator=sim["integrator"], substeps=sim["substeps"],
-        operator_points=sim["operator_points"], tracking_limit=sim["tracking_limit"],
-        saturation_limit=sim["saturation_limit"])

@@ -1,4 +1,4 @@
-"""Compiled integration between samples: adaptive Dormand-Prince 5(4) in Numba (issue 6).
+"""Adaptive Dormand-Prince 5(4) in compiled code, for any right-hand side (issue 6).
 
 Between two samples of the sampled-data loop (Sec. 7.2) the torque is held, so the plant is an
 autonomous ODE ``x_dot = f(x, u)`` over ``[t_k, t_k + T]``. :func:`dopri5` integrates it with the
@@ -8,8 +8,14 @@ FSAL, the error norm of Hairer-Wanner eq. (II.4.11) (RMS of ``err / (atol + rtol
 and the step-size controller ``h *= min(10, max(0.2, 0.9 err^-1/5))`` (SciPy's rule), all inside
 compiled code: one call per sample, no Python per step. The last accepted step size is handed
 to the next sample so that the controller does not restart from a guess every 5 ms.
-The open-loop prescribed-crank run (:mod:`flexmech.simulation.compiled_open_loop`) uses the
-same scheme with a time-dependent RHS (:class:`SpinUpDrive`), one call per output interval.
+
+The integrator knows no mechanism. It evaluates the right-hand side through
+:func:`rhs_call`, which compiled code resolves by the type of ``rhs``: a compiled function
+``rhs(x, u, data, out) -> status`` works as it is (but a function-typed argument cannot be
+cached on disk); a model layer teaches :func:`rhs_call` its own, cacheable ``rhs`` types with
+``@overload(rhs_call)`` -- the four-bar does so in :mod:`flexmech.mechanisms.fourbar.terms`
+(``None``: the four-bar under a held crank torque; ``SpinUpDrive``: its elastic state under a
+prescribed crank motion, the open-loop run of :mod:`flexmech.simulation.compiled_open_loop`).
 
 Why an explicit method (measured in ``bench/run.py``, B1/B5, numbers in ``bench/README.md``):
 for the Table 7.1 discretization (5 nodes per link) the fastest elastic mode is ~900 rad/s, so
@@ -17,7 +23,7 @@ DOPRI5's stability limit (``|h lambda| <~ 3.3`` on the imaginary axis) allows ~3
 near the 5 ms sample; a step of an implicit method costs a Jacobian factorization and Newton
 iterations and does not pay off. The eigenvalues grow as ``nodes^2`` (94 000 rad/s at 33
 nodes): there the explicit steps are stability-limited; B5 reports that growth. Both limits
-are lifted by the exponential ETDRK4 of :mod:`flexmech.simulation.exponential`, which solves
+are lifted by the exponential ETDRK4 of :mod:`flexmech.integrators.etdrk4`, which solves
 the linear elastic part exactly and takes one step a sample (no error control, so DOPRI5 stays
 the default).
 
@@ -36,15 +42,12 @@ allocates nothing per call, returns a status, and is cached on disk with the ker
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.extending import overload
 
 from flexmech._kernels import OVERLOAD_OPTIONS, kernel
-from flexmech.mechanisms.fourbar.compiled import prescribed_rhs, torque_rhs
-from flexmech.mechanisms.spinning_beam import spin_up
 
 # Dormand-Prince 5(4) tableau (Hairer-Norsett-Wanner Table II.5.2).
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -60,71 +63,30 @@ _B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
 #: b - b_hat (the 4th-order weights of the embedded pair), last entry the FSAL stage.
 _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
-#: Status codes: 0 ok, 1-2 the RHS' own (loop cannot close / singular), 3 step too small,
-#: 4 too many steps, 5 non-finite state.
+#: Status codes: 0 ok; 1-2 are left to the right-hand sides (the four-bar's: loop cannot close,
+#: singular configuration, :data:`flexmech.mechanisms.fourbar.terms.RHS_STATUS`); 3 step too
+#: small, 4 too many steps, 5 non-finite state.
 STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
 
-#: What each non-zero status means, for the errors the Python wrappers raise.
-STATUS_MESSAGES = {1: "the loop cannot close (B^2 - AC < 0, eqs. 3.25-3.31)",
-                   2: "singular configuration (det J = 0, eq. 7.2) or a mass matrix that is not "
-                      "positive definite",
-                   STEP_TOO_SMALL: "the step size fell below the rounding level",
+#: What each status of the integrator itself means, for the errors the Python wrappers raise.
+STATUS_MESSAGES = {STEP_TOO_SMALL: "the step size fell below the rounding level",
                    TOO_MANY_STEPS: "more than 100000 steps in one call",
                    NOT_FINITE: "the state is not finite"}
 
 
-def status_message(status: int) -> str:
-    """The meaning of a status returned by :func:`dopri5` or a right-hand side."""
-    return STATUS_MESSAGES.get(int(status), f"status {int(status)}")
-
-
-#: ``rhs`` value selecting the four-bar under a held crank torque
-#: (:func:`flexmech.mechanisms.fourbar.compiled.torque_rhs`). Passing ``None`` rather than the
-#: compiled function itself keeps :func:`dopri5` free of a function-typed argument, which
-#: Numba cannot cache: the four-bar specialization then compiles once per install.
-fourbar_torque_rhs = None
-
-
-class SpinUpDrive(NamedTuple):
-    """``rhs`` value selecting the four-bar's elastic state ``x = [q, q_dot]`` under the crank
-    motion ``theta2(t) = initial_angle + spin-up(t)`` (:func:`spin_up_motion`, the profile of
-    :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`), i.e.
-    :func:`flexmech.mechanisms.fourbar.compiled.prescribed_rhs` evaluated at each stage time.
-    A named tuple of floats is an ordinary (cacheable) Numba type, unlike a function."""
-
-    final_speed: float
-    spin_up_time: float
-    initial_angle: float
-
-
-#: ``(angle, rate, acceleration)`` of the spin-up profile at ``t`` [s] in compiled code: the very
-#: function behind :class:`flexmech.mechanisms.spinning_beam.SpinUpProfile` (Kane, Ryan and
-#: Banerjee 1987, eq. 61), compiled.
-# Not cached: a cache entry of a function defined in another module lands next to that module
-# (inside the installed package); the kernels that call it carry its code in their own entries.
-spin_up_motion = njit(spin_up)
-
-
 def rhs_call(rhs, t, x, u, data, out):
-    """``rhs(x, u, data, out)``, the four-bar torque RHS when ``rhs`` is None, or the
-    prescribed-crank RHS at time ``t`` for a :class:`SpinUpDrive` (typed at compile time by
-    the overload below)."""
+    """``rhs`` evaluated at time ``t`` and state ``x`` under the held input ``u`` into ``out``;
+    returns the right-hand side's status (0 ok). Compiled code only: the implementation is
+    chosen by the type of ``rhs`` (module notes; a compiled function ``rhs(x, u, data, out)``
+    here, other types by the model layers' overloads)."""
     raise NotImplementedError("only callable from compiled code")
 
 
-def _spin_up_rhs(rhs, t, x, u, data, out):
-    angle, rate, acc = spin_up_motion(t, rhs.final_speed, rhs.spin_up_time)
-    status, _ = prescribed_rhs(x, rhs.initial_angle + angle, rate, acc, data, out)
-    return status
-
-
 @overload(rhs_call, jit_options=OVERLOAD_OPTIONS)
-def _rhs_call_overload(rhs, t, x, u, data, out):
-    if isinstance(rhs, types.NoneType):
-        return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)
-    if isinstance(rhs, types.BaseNamedTuple) and rhs.instance_class is SpinUpDrive:
-        return _spin_up_rhs
-    return lambda rhs, t, x, u, data, out: rhs(x, u, data, out)
+def _rhs_call_function(rhs, t, x, u, data, out):
+    if isinstance(rhs, (types.Dispatcher, types.FunctionType)):
+        return lambda rhs, t, x, u, data, out: rhs(x, u, data, out)
+    return None
 
 
 @kernel
@@ -141,11 +103,9 @@ def dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps
 
     Parameters
     ----------
-    rhs : compiled function, None or SpinUpDrive
-        ``rhs(x, u, data, out) -> status`` (0 ok); ``None`` (:data:`fourbar_torque_rhs`): the
-        four-bar under crank torque ``u``, ``data`` from :func:`compile_model`; a
-        :class:`SpinUpDrive`: the four-bar's elastic state under that prescribed crank motion
-        (the RHS depends on the time, ``u`` is unused).
+    rhs : compiled function, or a type a model taught :func:`rhs_call`
+        ``rhs(x, u, data, out) -> status`` (0 ok); the four-bar's ``None`` and ``SpinUpDrive``
+        are described in :mod:`flexmech.mechanisms.fourbar.terms`.
     x : (n,) array
         State at ``t0``; overwritten by the state at ``t1``.
     u : float

@@ -91,7 +91,7 @@ class SpinUpProfile:
 
 def spin_up(t: float, final_speed: float, spin_up_time: float) -> tuple[float, float, float]:
     """The formula of :class:`SpinUpProfile` as a plain function of scalars, so that the compiled
-    integrators can compile this very code (``flexmech.simulation.integrators.spin_up_motion``)."""
+    integrators can compile this very code (``flexmech.mechanisms.fourbar.terms.spin_up_motion``)."""
     W, Ts = final_speed, spin_up_time
     if t >= Ts:
         return W * (t - Ts / 2), W, 0.0

@@ -3,7 +3,7 @@
 * :mod:`flexmech.plants.exudyn_ancf`: the four-bar (torque on the crank) and the rotating beam
   (torque on the hub) in Exudyn, an independent nonlinear finite-element multibody code, with
   ANCF cable elements for the flexible links.
-* :mod:`flexmech.plants.loop`: the sampled-data loop that composes such a plant, the sensors and
+* :mod:`flexmech.simulation.plant_loop`: the sampled-data loop that composes such a plant, the sensors and
   a :class:`flexmech.control.interface.DigitalController` (plants know nothing of the loop).
 
 A plant here is an object with ``reset()``, ``advance(torque, duration)`` (the torque held
@@ -18,7 +18,7 @@ from typing import Protocol
 
 
 class Plant(Protocol):
-    """What :func:`flexmech.plants.loop.run_with_plant` needs of a plant."""
+    """What :func:`flexmech.simulation.plant_loop.run_with_plant` needs of a plant."""
 
     links: tuple[str, ...]
 

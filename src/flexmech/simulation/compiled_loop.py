@@ -3,7 +3,7 @@
 Same loop and same result as :func:`flexmech.simulation.sampled_data.simulate_sampled` (which
 stays the reference): at every sample the sensors read the state, the controller returns the
 torque, the torque is saturated and held, and the four-bar's coupled equations (eq. 4.67) are
-integrated over the sample by :func:`flexmech.simulation.integrators.dopri5`, one compiled call
+integrated over the sample by :func:`flexmech.integrators.dopri5.dopri5`, one compiled call
 per sample, on the kernels of :mod:`flexmech.mechanisms.fourbar.compiled`. Only the sensors and
 the controller step remain in Python; the noise is drawn from the same generator in the same
 order, so a run with the same seed sees the same noise samples as the reference loop.
@@ -28,13 +28,10 @@ import numpy as np
 from flexmech._kernels import kernel
 from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step_kernel, reference_rows_kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
+from flexmech.integrators import etdrk4 as exponential
+from flexmech.integrators.dopri5 import dopri5
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar
-from flexmech.simulation import exponential
-from flexmech.simulation.integrators import (
-    dopri5,
-    fourbar_torque_rhs,
-    status_message,
-)
+from flexmech.mechanisms.fourbar.terms import fourbar_torque_rhs, operator_table, status_message
 from flexmech.simulation.sampled_data import (
     OPERATOR_POINTS,
     Advance,
@@ -105,10 +102,10 @@ def dopri5_advance(plant: CompiledFourBar, *, rtol: float = 1e-6, atol: float = 
 def etdrk4_advance(plant: CompiledFourBar, sample_time: float, *, substeps: int = 1,
                    operator_points: int = OPERATOR_POINTS) -> Advance:
     """Advance the torque-driven compiled four-bar over one sample of ``sample_time`` [s] by
-    ``substeps`` ETDRK4 steps (:mod:`flexmech.simulation.exponential`), with the operators of
+    ``substeps`` ETDRK4 steps (:mod:`flexmech.integrators.etdrk4`), with the operators of
     the crank angle nearest the state's among ``operator_points``, tabulated here once."""
     h = sample_time / substeps
-    table = exponential.operator_table(plant, h, operator_points)
+    table = operator_table(plant, h, operator_points)
     stats = np.zeros(2, dtype=np.int64)
     scratch = exponential.scratch(2 * plant.num_dof)
 
@@ -158,7 +155,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         (:data:`~flexmech.simulation.sampled_data.INTEGRATORS`): DOPRI5 controls its error at
         ``rtol``/``atol``; ETDRK4 takes ``substeps`` fixed steps a sample (no error control;
         ``rtol``/``atol`` unused) with its operators tabulated at ``operator_points`` crank
-        angles before the run (:mod:`flexmech.simulation.exponential` gives its accuracy).
+        angles before the run (:mod:`flexmech.integrators.etdrk4` gives its accuracy).
 
     Raises
     ------
@@ -203,7 +200,7 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     noise[:, noisy] = np.random.default_rng(seed).standard_normal((steps, noisy.size)) * std[noisy]
     # None selects DOPRI5 when the loop is typed (exponential.advance), so that a DOPRI5 run
     # does not compile ETDRK4 (B6 cold start).
-    table = (exponential.operator_table(plant, sample_time / substeps, operator_points)
+    table = (operator_table(plant, sample_time / substeps, operator_points)
              if integrator == "etdrk4" else None)
     x = np.array(x0, dtype=float)
     xhat = np.array(controller.reset(x), dtype=float)      # the design model's (n_design,)
@@ -258,7 +255,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     which this computes first; ``design``, ``plant``: the controller's model's data and the
     simulated one's. ``stats``: ``[rhs evaluations, accepted, rejected steps, saturated
     samples]``. ``table``: the ETDRK4 operators
-    (:func:`~flexmech.simulation.exponential.operator_table`), or None for DOPRI5."""
+    (:func:`~flexmech.mechanisms.fourbar.terms.operator_table`), or None for DOPRI5."""
     n = x.size
     r = n // 2
     p = rows.shape[0]

@@ -1,13 +1,13 @@
 """Compiled open-loop run of the four-bar under a prescribed crank motion (issue 6, B3).
 
-The same problem as :func:`flexmech.mechanisms.fourbar.dynamics.simulate` with
+The same problem as :func:`flexmech.simulation.open_loop.simulate` with
 ``drive="prescribed"``: the crank angle follows ``initial_angle + spin-up(t)``
 (:class:`flexmech.mechanisms.spinning_beam.SpinUpProfile`), the state is the elastic
 ``x = [q, q_dot]`` and the crank torque that produces the motion is an output (eqs. 4.61-4.67
 with the crank row solved for the torque, :meth:`FourBarModel.prescribed_accelerations`). Here
 the right-hand side is :func:`flexmech.mechanisms.fourbar.compiled.prescribed_rhs` and the
-integrator the compiled DOPRI5 of :mod:`flexmech.simulation.integrators`, with the spin-up
-profile evaluated in compiled code (:class:`~flexmech.simulation.integrators.SpinUpDrive`), so
+integrator the compiled DOPRI5 of :mod:`flexmech.integrators.dopri5`, with the spin-up
+profile evaluated in compiled code (:class:`~flexmech.mechanisms.fourbar.terms.SpinUpDrive`), so
 the whole run, output included (torque, ERLS angles, loop residual at every output time), is one
 compiled call.
 
@@ -16,7 +16,7 @@ controller) instead of the solver chosen by ``method``, and every output time is
 (the plain path interpolates ``solve_ivp``'s dense output), so the two agree to the integration
 tolerance, not to rounding (``tests/mechanisms/fourbar/test_compiled_open_loop.py``). With
 ``integrator="etdrk4"`` the elastic state is advanced by fixed exponential steps instead
-(:mod:`flexmech.simulation.exponential`, the operators of the elastic Jacobian tabulated over
+(:mod:`flexmech.integrators.etdrk4`, the operators of the elastic Jacobian tabulated over
 the crank angle), fourth order in the step, without error control.
 """
 
@@ -28,11 +28,12 @@ import numpy as np
 
 from flexmech._kernels import kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
+from flexmech.integrators.etdrk4 import advance, scratch
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
-from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, FourBarResponse
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
+from flexmech.mechanisms.fourbar.terms import SpinUpDrive, operator_table, spin_up_motion, status_message
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.exponential import advance, operator_table, scratch
-from flexmech.simulation.integrators import SpinUpDrive, spin_up_motion, status_message
+from flexmech.simulation.responses import FourBarResponse
 from flexmech.simulation.sampled_data import OPERATOR_POINTS, integrator_problems
 
 
@@ -44,7 +45,7 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
     output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
     steps of ``h_etd`` with those operators (every output time a multiple of it) in the
-    scratch ``etd_work`` (:func:`~flexmech.simulation.exponential.scratch`)."""
+    scratch ``etd_work`` (:func:`~flexmech.integrators.etdrk4.scratch`)."""
     n = x.size
     r = data[0][0]
     work = np.zeros((8, n))
@@ -100,7 +101,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
                         initial_v: np.ndarray | None = None, rtol: float = 1e-8,
                         atol: float = 1e-10, integrator: str = "dopri5",
                         substeps: int = 1) -> FourBarResponse:
-    """The prescribed-crank run of :func:`~flexmech.mechanisms.fourbar.dynamics.simulate`,
+    """The prescribed-crank run of :func:`~flexmech.simulation.open_loop.simulate`,
     compiled (module notes).
 
     Parameters
@@ -117,7 +118,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
         Tolerances of the DOPRI5 error norm.
     integrator : {"dopri5", "etdrk4"}
         ``"etdrk4"``: ``substeps`` exponential steps per output interval
-        (:mod:`flexmech.simulation.exponential`; the elastic modes' linear part exactly, no error
+        (:mod:`flexmech.integrators.etdrk4`; the elastic modes' linear part exactly, no error
         control), with the operators of the crank angle nearest the interval's start among
         :data:`~flexmech.simulation.sampled_data.OPERATOR_POINTS`;
         the output times must then lie on a uniform grid starting at ``0`` or one interval.
@@ -179,7 +180,7 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     profile = crank.profile
     drive = SpinUpDrive(float(profile.final_speed), float(profile.spin_up_time),
                         float(crank.initial_angle))
-    table = operator_table(fast, h_etd, prescribed=True) if h_etd > 0 else None
+    table = operator_table(fast, h_etd, OPERATOR_POINTS, prescribed=True) if h_etd > 0 else None
     status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
                      angles, residuals, stats, h_etd, table, scratch(2 * ne))
     if status != 0:

@@ -80,7 +80,7 @@ def encoder_sensor(name: str, counts_per_revolution: int) -> PlantSensor:
 @dataclass(frozen=True)
 class PlantLoopResult:
     """A closed-loop run on a plant, one row per sample ``time[k] = k T``: the plant before the
-    torque of that sample is applied (as :class:`flexmech.simulation.fourbar_loop.FourBarLoopResult`).
+    torque of that sample is applied (as :class:`flexmech.experiments.fourbar_loop.FourBarLoopResult`).
 
     Attributes
     ----------
@@ -177,7 +177,7 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
         Where to record the true curvature beside the midspans (e.g. the design model's nodes).
     max_curvature : float
         [1/m] A recorded curvature beyond this is a divergence (10 1/m: a 1.5 % strain in the
-        3 mm Table 7.1 links, as in :func:`~flexmech.simulation.fourbar_loop.run_fourbar_loop`).
+        3 mm Table 7.1 links, as in :func:`~flexmech.experiments.fourbar_loop.run_fourbar_loop`).
     probes : dict name -> callable, optional
         Further readouts of the plant (``plant -> float``, e.g. a tip deflection), recorded at
         every sample into :attr:`PlantLoopResult.probes`.

@@ -25,12 +25,12 @@ from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.simulation.sensors import Sensor, measure_all
 
 #: Plant integrators of the compiled loops (:mod:`flexmech.simulation.compiled_loop`): the
-#: adaptive DOPRI5 at ``rtol``/``atol`` (:func:`~flexmech.simulation.integrators.dopri5`) or the
-#: fixed-step exponential ETDRK4 (:mod:`flexmech.simulation.exponential`).
+#: adaptive DOPRI5 at ``rtol``/``atol`` (:func:`~flexmech.integrators.dopri5.dopri5`) or the
+#: fixed-step exponential ETDRK4 (:mod:`flexmech.integrators.etdrk4`).
 INTEGRATORS = ("dopri5", "etdrk4")
 
 #: Crank angles at which ETDRK4 tabulates its operators over the turn by default
-#: (:func:`flexmech.simulation.exponential.operator_table`): every 5 degrees, so the splitting
+#: (:func:`flexmech.mechanisms.fourbar.terms.operator_table`): every 5 degrees, so the splitting
 #: is taken within 0.044 rad of the crank (1.6e-5 1/m over the 1 s plant run of B1-plant,
 #: against 2.1e-5 for an earlier version that rebuilt it at every sample's state).
 OPERATOR_POINTS = 72

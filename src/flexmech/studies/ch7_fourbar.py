@@ -29,16 +29,12 @@ import math
 
 import numpy as np
 
+from flexmech.experiments.fourbar_config import run_from_config
+from flexmech.experiments.fourbar_loop import FourBarLoopResult, midspan_node, vibration_metrics
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-from flexmech.simulation.fourbar_loop import (
-    FourBarLoopResult,
-    midspan_node,
-    run_from_config,
-    vibration_metrics,
-)
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure, finish, time_series
 
@@ -50,7 +46,7 @@ FIG7_16_SPEED_FACTORS = (0.6, 1.0, 1.4)
 RATE_ESTIMATE_THRESHOLD = 0.10
 #: The change that brings the curvature-rate estimate of the preset (5-node links) under the
 #: threshold (measured in flexmech/control/noc_lqg.py, tested in
-#: tests/simulation/test_fourbar_loop.py): a gauge at the quarter point of each flexible link
+#: tests/experiments/test_fourbar_loop.py): a gauge at the quarter point of each flexible link
 #: beside the midspan one, sampling at 500 Hz (above twice the 143 Hz highest mode), and a Kalman
 #: filter whose torque-disturbance intensity matches the simulated plant, which has none.
 CLOSING_CHANGE = {"sample_time": 0.002, "torque_noise": 0.0, "gauges": ("quarter", "midspan")}
@@ -143,7 +139,7 @@ def closing_config(config: dict) -> dict:
     """``config`` with :data:`CLOSING_CHANGE` applied (gauges at the quarter point and the
     midspan of every flexible link, 500 Hz, ``controller.torque_noise = 0``) and the compiled
     plant backend (same result as the plain one to 1e-6 of each state, see
-    tests/simulation/test_fourbar_loop.py; 20 times faster here). A link with a single interior
+    tests/experiments/test_fourbar_loop.py; 20 times faster here). A link with a single interior
     node (3 nodes) has no quarter-point node distinct from the midspan and keeps one gauge."""
     model = FourBarModel(from_config(config))
     links, nodes = [], []

@@ -16,14 +16,11 @@ import math
 import numpy as np
 
 from flexmech.io.config import load_config
-from flexmech.mechanisms.fourbar.dynamics import (
-    CrankTrajectory,
-    FourBarModel,
-    simulate,
-)
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.open_loop import simulate
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure
 

@@ -367,7 +367,7 @@ def exudyn_run(config: dict | None = None, *, duration: float = DURATION,
     hub frame."""
     from flexmech.control.interface import DigitalController
     from flexmech.plants.exudyn_ancf import AncfOptions, ExudynRotatingBeam
-    from flexmech.plants.loop import PlantSensor, encoder_sensor, run_with_plant
+    from flexmech.simulation.plant_loop import PlantSensor, encoder_sensor, run_with_plant
 
     config = config or load_config(preset=EXPERIMENT)
     choices = CHOSEN

@@ -9,11 +9,11 @@ with 9 nodes (2 x the design's intervals) instead of 17 (4 x), without chord sho
 the design model itself (the consistency check the others are measured against).
 
 A run is *stable* when it neither diverged nor lost tracking
-(:func:`~flexmech.simulation.fourbar_loop.tracking_failure`); its performance is the RMS speed
+(:func:`~flexmech.experiments.fourbar_loop.tracking_failure`); its performance is the RMS speed
 error and midspan curvatures after the settling time, and the midspan curvature split into
 its quasi-static part (the bending the links' inertia imposes at the set speed, which no
 controller that holds the speed can remove) and its vibration
-(:func:`~flexmech.simulation.fourbar_loop.vibration_metrics`). The summary gives, for every
+(:func:`~flexmech.experiments.fourbar_loop.vibration_metrics`). The summary gives, for every
 plant and speed, the PID / NOC-LQG ratios of the midspan RMS (the thesis reports about 10 on
 the rig, Sec. 7.5.2) and of the vibration RMS, and the worst case over the envelope.
 """
@@ -25,15 +25,16 @@ import math
 import numpy as np
 
 from flexmech.errors import SimulationError
+from flexmech.experiments import CONTROLLERS
+from flexmech.experiments.fourbar_config import run_from_config
+from flexmech.experiments.fourbar_loop import vibration_metrics
 from flexmech.io.config import load_config, with_overrides
-from flexmech.simulation.fourbar_loop import run_from_config, vibration_metrics
 from flexmech.studies import Study, StudyData, register
 from flexmech.studies.plots import figure, finish
 
 PRESET = "cho1995-fourbar"
 #: Set speeds [rad/s]: the thesis' 2.4166 rad/s (Sec. 7.5.3) and 0.6 / 1.4 times it.
 SPEEDS = (1.45, 2.4166, 3.38)
-CONTROLLERS = ("noc-lqg", "pid")
 #: Each run: 1 s to settle, then 5 s (1.2-2.7 turns) over which the RMS values are taken.
 DURATION_S, SETTLING_S = 6.0, 1.0
 #: The plants, as overrides of the config's ``[plant]`` truth model (``"design"``: the design

@@ -1,6 +1,6 @@
 """The compiled prescribed-crank open loop agrees with the plain one (issue 6, B3).
 
-Reference: :func:`flexmech.mechanisms.fourbar.dynamics.simulate` with the plain backend
+Reference: :func:`flexmech.simulation.open_loop.simulate` with the plain backend
 (``solve_ivp`` DOP853 on the NumPy model, checked against independent formulations in
 test_fourbar_dynamics.py), and :class:`SpinUpProfile` for the compiled spin-up formula.
 Tolerances: both backends integrate the same ODE at rtol 1e-10 / atol 1e-12 with different
@@ -20,9 +20,10 @@ import pytest
 from fourbar_cases import VARIANTS, table_7_1
 
 from flexmech.errors import ConfigError
-from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
+from flexmech.mechanisms.fourbar.terms import spin_up_motion
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
-from flexmech.simulation.integrators import spin_up_motion
+from flexmech.simulation.open_loop import simulate
 
 RUN = dict(duration=0.15, rtol=1e-10, atol=1e-12, output_times=np.linspace(0.0, 0.15, 31))
 
@@ -107,7 +108,7 @@ def test_etdrk4_prescribed_run_converges_to_the_plain_run(variant, damping):
     matrix depend on q; the splitting, taken undeformed, leaves that in the remainder
     (measured 1.4e-4, 1.0e-5, 5.9e-7 against 0.33 1/m).
 
-    Not covered, and documented in flexmech.simulation.exponential: the flexible crank of the
+    Not covered, and documented in flexmech.integrators.etdrk4: the flexible crank of the
     "chord" variant under this spin-up, where ETDRK4's error at 5 ms grows four-fold every
     15 ms to 6 % of the peak while DOPRI5 stays within 1e-6."""
     model = FourBarModel(table_7_1(damping=damping, **variant))

@@ -7,10 +7,11 @@ import pytest
 from fourbar_cases import random_phi, table_7_1
 
 from flexmech.mechanisms.fourbar import kinematics as K
-from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
 from flexmech.mechanisms.fourbar.noc import noc
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.open_loop import simulate
 
 
 def test_generalized_mass_is_symmetric_positive_definite(variant):

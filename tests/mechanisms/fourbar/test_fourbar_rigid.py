@@ -12,9 +12,10 @@ import pytest
 import scipy.integrate
 from fourbar_cases import A1, A2, A3, A4, JOINT, table_7_1
 
-from flexmech.mechanisms.fourbar.dynamics import FourBarModel, simulate
+from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import FourBar, LinkSpec
 from flexmech.mechanisms.fourbar.rigid import RigidFourBar, singularities_summary
+from flexmech.simulation.open_loop import simulate
 
 E = np.array([[0.0, -1.0], [1.0, 0.0]])
 

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from flexmech.io.config import load_config
-from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config
 from flexmech.mechanisms.spinning_beam import SpinUpProfile
+from flexmech.simulation.open_loop import simulate
 
 SPEED = 2.4166
 DAMPED = ['coupler.damping_model="modal"', "coupler.modal_damping_ratio=0.02",

@@ -11,7 +11,8 @@ above them.
 rank  layer           modules (a module belongs to the longest prefix listed)
 ====  ==============  ========================================================================
 0     foundation      ``flexmech`` (the root: version and the lazily resolved public names),
-                      ``errors``, ``_environment``, ``_kernels``, ``_layers``
+                      ``errors``, ``_environment``, ``_kernels``, ``_layers``, ``_progress``
+                      (the progress line a command may listen to)
 1     io              ``io``: TOML -> validated plain data (``io.config``), writers of result
                       files (``io.results``), provenance. Knows no physics, so every layer
                       may read a validated configuration
@@ -29,7 +30,8 @@ rank  layer           modules (a module belongs to the longest prefix listed)
 8     experiments     ``experiments``: plant + sensors + controller + metrics composed from
                       typed options (and from a validated configuration)
 9     studies         ``studies``: the thesis' chapters as reproducible runs
-10    cli             ``cli``, ``__main__``
+10    viz             ``viz``: result folders read back, drawn, animated and reported
+11    cli             ``cli``, ``__main__``
 ====  ==============  ========================================================================
 
 Run ``python -m flexmech._layers`` for the graph's summary (modules per layer, edges between
@@ -46,7 +48,7 @@ from pathlib import Path
 #: ``(layer, module prefixes)``, lowest layer first (module notes).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("foundation", ("flexmech", "flexmech.errors", "flexmech._environment", "flexmech._kernels",
-                    "flexmech._layers")),
+                    "flexmech._layers", "flexmech._progress")),
     ("io", ("flexmech.io",)),
     ("linear", ("flexmech.linear",)),
     ("integrators", ("flexmech.integrators",)),
@@ -56,6 +58,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("simulation", ("flexmech.simulation",)),
     ("experiments", ("flexmech.experiments",)),
     ("studies", ("flexmech.studies",)),
+    ("viz", ("flexmech.viz",)),
     ("cli", ("flexmech.cli", "flexmech.__main__")),
 )
 

@@ -16,6 +16,9 @@ __version__ = "0.1.0"
 
 #: Public name -> module that defines it.
 _EXPORTS = {
+    "FourBarSystem": "flexmech.api",
+    "RotatingBeamSystem": "flexmech.api",
+    "simulate": "flexmech.api",
     "BeamProperties": "flexmech.beams",
     "CubicSplineBeam": "flexmech.beams",
     "NormalModeBeam": "flexmech.beams",
@@ -37,7 +40,7 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'flexmech' has no attribute {name!r}")

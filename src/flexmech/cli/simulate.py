@@ -34,15 +34,12 @@ output step).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
-
-import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, table
 from flexmech.errors import ConfigError, field_error
 from flexmech.io.config import dumps
-from flexmech.io.provenance import netcdf_attributes, provenance
+from flexmech.io.provenance import provenance
 from flexmech.simulation.sampled_data import INTEGRATORS
 
 # The model modules are imported by the handlers (open loop: run, closed loop:
@@ -169,65 +166,27 @@ def run(args: argparse.Namespace):
         raise ConfigError(field_error("--plant", "applies to the closed loop (--controller)",
                                       args.plant, "add --controller noc-lqg or pid"))
     args.drive = args.drive or "prescribed"
-    # The compiled backend by default (the same numbers, 30-40 x faster); the rigid-body
-    # torque is a Python function of time, which only the plain backend can call.
-    backend = args.backend or ("plain" if args.drive == "rigid-torque" else "compiled")
-    integrator = args.integrator or "dopri5"
-    if integrator == "etdrk4" and backend != "compiled":
-        raise ConfigError(field_error("--integrator", "etdrk4 runs on the compiled backend",
-                                      integrator, "add --backend compiled"))
-    if backend == "compiled" and args.drive == "rigid-torque":
-        # The rigid inverse-dynamics torque is a Python function of time (RigidFourBar).
-        raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
-                                      "the closed loop, not to --drive rigid-torque",
-                                      args.backend, "drop --backend, or use --drive prescribed"))
-    from flexmech.mechanisms.fourbar.dynamics import (
-        CrankTrajectory,
-        FourBarModel,
-        response_columns,
-        simulate,
-    )
-    from flexmech.mechanisms.fourbar.geometry import from_config
-    from flexmech.mechanisms.spinning_beam import SpinUpProfile
+    from flexmech.mechanisms.fourbar.dynamics import response_columns
+    from flexmech.simulation.fourbar_results import open_loop_set, open_loop_summary, run_open_loop
 
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
-    fourbar = from_config(config)
-    drive = config["drive"]
-    problems = []
-    for name in ("duration", "output_step", "rtol", "atol", "divergence_curvature"):
-        if not drive[name] > 0:
-            problems.append(field_error(f"drive.{name}", "must be positive", drive[name]))
-    if problems:
-        raise ConfigError(problems)
-    profile = SpinUpProfile(drive["crank_speed"], drive["spin_up_time"])
-    crank = CrankTrajectory(profile, drive["initial_angle"])
-    model = FourBarModel(fourbar)
-    duration = drive["duration"]
-    steps = int(round(duration / drive["output_step"]))
-    times = np.linspace(0.0, duration, max(steps, 1) + 1)
-    options = dict(duration=duration, output_times=times, method=drive["method"],
-                   rtol=drive["rtol"], atol=drive["atol"],
-                   divergence_curvature=drive["divergence_curvature"])
-    initial = np.zeros(model.num_dof)
-    initial[0] = drive["initial_angle"]
-    if args.drive == "prescribed":
-        response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
-                            backend=backend, integrator=integrator,
-                            substeps=1 if args.substeps is None else args.substeps, **options)
-    else:
-        from flexmech.mechanisms.fourbar.rigid import RigidFourBar
-
-        rigid = RigidFourBar.from_fourbar(fourbar)
-        response = simulate(model, drive="torque", initial_phi=initial,
-                            torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)
-    columns, units = response_columns(model, response)
-    summary = _summary(model, response, columns, config, args.drive)
-    summary["backend"] = backend
-    summary["integrator"] = integrator if backend == "compiled" else drive["method"]
+    try:
+        # The compiled backend by default (the same numbers, 30-40 x faster); the rigid-body
+        # torque is a Python function of time, which only the plain backend can call.
+        run_ = run_open_loop(config, drive=args.drive, backend=args.backend,
+                             integrator=args.integrator or "dopri5",
+                             substeps=1 if args.substeps is None else args.substeps)
+    except ConfigError as error:        # the library names its keywords, the CLI its flags
+        raise ConfigError([_as_flag(p) for p in error.problems]) from None
+    summary = open_loop_summary(run_, config)
     summary["provenance"] = provenance(config, args.argv)
     if args.out:
-        summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
-    rows = [("drive", f"{args.drive} (backend {backend})"), ("duration [s]", f"{duration:g}"),
+        result_set = open_loop_set(run_.model, run_.response, drive=args.drive,
+                                   preset=config["preset"], record=summary["provenance"])
+        columns, units = response_columns(run_.model, run_.response)
+        summary["files"] = _write_set(Path(args.out), result_set, columns, units, summary)
+    rows = [("drive", f"{args.drive} (backend {run_.backend})"),
+            ("duration [s]", f"{config['drive']['duration']:g}"),
             ("max |crank torque| [N m]", f"{summary['max_abs_crank_torque_Nm']:.4g}")]
     for link, value in summary["max_abs_midspan_curvature_per_m"].items():
         rows.append((f"max |{link} midspan curvature| [1/m]", f"{value:.4g}"))
@@ -237,62 +196,26 @@ def run(args: argparse.Namespace):
     return summary, table(rows)
 
 
-def _summary(model, response, columns, config, drive_name) -> dict:
-    mids = {}
-    for name, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
-        if beam is None:
-            continue
-        # The node nearest to midspan (exactly midspan for odd equal spacings).
-        k = int(np.argmin(np.abs(beam.x - beam.properties.length / 2)))
-        mids[name] = float(np.max(np.abs(columns[f"{name}_curvature_{k}"])))
-    return {"preset": config["preset"], "drive": drive_name,
-            "crank_speed_rad_s": config["drive"]["crank_speed"],
-            "spin_up_time_s": config["drive"]["spin_up_time"],
-            "duration_s": float(response.time[-1]), "samples": int(response.time.size),
-            "final_theta2_rad": float(response.theta[-1, 0]),
-            "final_crank_rate_rad_s": float(response.v[-1, 0]),
-            "max_abs_crank_torque_Nm": float(np.max(np.abs(response.torque))),
-            "max_abs_midspan_curvature_per_m": mids,
-            "max_loop_residual_m": float(np.max(response.loop_residual)),
-            "nfev": response.nfev, "solver_message": response.message}
+def _as_flag(problem: str) -> str:
+    """"`backend` ..." -> "`--backend` ..." (the library's keywords are the command's flags)."""
+    for name in ("backend", "integrator", "drive"):
+        if problem.startswith(f"`{name}`"):
+            return f"`--{name}`" + problem[len(name) + 2:]
+    return problem
 
 
-def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
-    """The open loop's result files (:func:`_write_set`)."""
-    time = columns["time"]
-    variables = {name: ("time", values, {"units": units[name]})
-                 for name, values in columns.items() if name != "time" and
-                 "_curvature_" not in name}
-    for link in ("crank", "coupler", "rocker"):
-        keys = [k for k in columns if k.startswith(f"{link}_curvature_")]
-        if keys:
-            stacked = np.column_stack([columns[k] for k in keys])
-            variables[f"{link}_curvature"] = (("time", f"{link}_node"), stacked,
-                                              {"units": "1/m",
-                                               "long_name": f"{link} nodal curvature"})
-    coords = {"time": ("time", time, {"units": "s"})}
-    for link, beam in zip(("crank", "coupler", "rocker"), model.fourbar.beams, strict=True):
-        if beam is not None:
-            coords[f"{link}_node"] = (f"{link}_node", beam.x,
-                                      {"units": "m", "long_name": f"{link} node abscissa"})
-    record = summary["provenance"]
-    attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive_name,
-             "preset": summary["preset"], **netcdf_attributes(record)}
-    return _write_set(out, variables, coords, attrs, columns, units, summary)
-
-
-def _write_set(out: Path, variables: dict, coords: dict, attrs: dict, columns: dict,
-               units: dict, summary: dict) -> list[str]:
-    """``fourbar.nc``, ``fourbar.csv``, ``config.toml`` (the effective config) and
-    ``summary.json``, all or nothing: each is written to a temporary file, and the four are
-    renamed into place only once all are complete."""
+def _write_set(out: Path, result_set, columns: dict, units: dict, summary: dict) -> list[str]:
+    """``fourbar.nc`` (the :class:`~flexmech.simulation.fourbar_results.ResultSet`),
+    ``fourbar.csv``, ``config.toml`` (the effective config) and ``summary.json``, all or
+    nothing: each is written to a temporary file, and the four are renamed into place only
+    once all are complete."""
     from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
 
     names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
             atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
-        write_netcdf(nc, variables, coords, attrs)
+        write_netcdf(nc, result_set.variables, result_set.coords, result_set.attrs)
         write_csv(csv, columns, units)
         toml.write_text(dumps(summary["provenance"]["config"]))
         write_json(js, {**summary, "files": names})
@@ -344,20 +267,8 @@ def run_closed_loop(args: argparse.Namespace):
 
 def _write_loop(out: Path, result, summary: dict) -> list[str]:
     """The closed loop's result files (:func:`_write_set`)."""
+    from flexmech.simulation.fourbar_results import closed_loop_set
+
+    result_set = closed_loop_set(result, preset=summary["preset"], record=summary["provenance"])
     columns, units = result.columns()
-    time = columns["time"]
-    variables = {name: ("time", values, {"units": units[name]})
-                 for name, values in columns.items() if name != "time" and
-                 "_curvature_" not in name}
-    coords = {"time": ("time", time, {"units": "s"})}
-    for link, values in result.curvatures.items():
-        variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
-                                          {"units": "1/m", "long_name": f"{link} nodal curvature"})
-        coords[f"{link}_node"] = (f"{link}_node", result.abscissae[link],
-                                  {"units": "m", "long_name": f"{link} node abscissa (plant)"})
-    record = summary["provenance"]
-    attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
-             "controller": result.controller, "preset": summary["preset"],
-             "plant": json.dumps(summary["plant"]), "design": json.dumps(summary["design"]),
-             **netcdf_attributes(record)}
-    return _write_set(out, variables, coords, attrs, columns, units, summary)
+    return _write_set(out, result_set, columns, units, summary)

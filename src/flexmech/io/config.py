@@ -177,6 +177,29 @@ def with_overrides(config: Mapping[str, Any], overrides: Iterable[str]) -> dict[
     return merged
 
 
+def with_values(config: Mapping[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a resolved config with fields set from Python values, checked as
+    :func:`load_config` checks ``--set`` overrides (``{"coupler.nodes": 9}``; NumPy scalars
+    and tuples are taken as the Python numbers and lists they hold).
+
+    Raises
+    ------
+    ConfigError
+        Listing every unknown field (with the closest known one) and ill-typed value.
+    """
+    merged = copy.deepcopy(dict(config))
+    changes = [(str(path), _plain(value)) for path, value in values.items()]
+    _apply_changes(merged, changes, merged["model"])
+    return merged
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    item = getattr(value, "item", None)          # a NumPy scalar
+    return item() if callable(item) and getattr(value, "ndim", None) == 0 else value
+
+
 def _apply_changes(merged: dict[str, Any], changes: list[tuple[str, Any]], kind: str) -> None:
     schema = model_schema(kind)
     problems: list[str] = []

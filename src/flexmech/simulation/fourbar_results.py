@@ -1,0 +1,248 @@
+"""The four-bar's result sets: one builder for the NetCDF files and the Python API's datasets.
+
+``flexmech simulate`` writes ``fourbar.nc`` and :func:`flexmech.simulate` returns an
+:class:`xarray.Dataset`; both come from the :class:`ResultSet` built here, so that a file and a
+dataset of the same config hold the same variables, coordinates, units and provenance:
+
+* :func:`open_loop_set` of an open-loop response (:func:`run_open_loop`, a config's ``[drive]``);
+* :func:`closed_loop_set` of a closed-loop result
+  (:func:`flexmech.simulation.fourbar_loop.run_from_config`).
+
+Variables are on the ``time`` coordinate [s]; the nodal curvatures [1/m] of each flexible link
+are 2-d, ``(time, <link>_node)``, with the node abscissae [m] as the ``<link>_node`` coordinate.
+The global attributes are the CF provenance of :func:`flexmech.io.provenance.netcdf_attributes`
+(``Conventions``, ``history``, ``source``, ``flexmech_config``: the effective config as TOML).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from flexmech.errors import ConfigError, field_error
+from flexmech.io.provenance import netcdf_attributes
+
+if TYPE_CHECKING:
+    import xarray
+
+    from flexmech.mechanisms.fourbar.dynamics import FourBarModel, FourBarResponse
+    from flexmech.simulation.fourbar_loop import FourBarLoopResult
+
+LINKS = ("crank", "coupler", "rocker")
+#: Open-loop crank drives: the spin-up profile prescribed, or the rigid-body torque applied.
+DRIVES = ("prescribed", "rigid-torque")
+
+
+@dataclass(frozen=True)
+class ResultSet:
+    """Variables, coordinates and global attributes of a result, in xarray's tuple form.
+
+    Attributes
+    ----------
+    variables : dict name -> (dims, values, attrs)
+        Every variable has a ``units`` attribute.
+    coords : dict name -> (dim, values, attrs)
+        ``time`` [s] and the ``<link>_node`` abscissae [m].
+    attrs : dict
+        Global attributes (strings).
+    """
+
+    variables: dict[str, tuple]
+    coords: dict[str, tuple]
+    attrs: dict[str, str]
+
+    def to_xarray(self) -> xarray.Dataset:
+        """The result set as an :class:`xarray.Dataset` (what ``xarray.open_dataset`` reads
+        back from the NetCDF file :func:`flexmech.io.results.write_netcdf` writes of it)."""
+        import xarray
+
+        return xarray.Dataset(self.variables, coords=self.coords, attrs=self.attrs)
+
+
+def _time_series(columns: Mapping[str, np.ndarray], units: Mapping[str, str]
+                 ) -> tuple[dict[str, tuple], dict[str, tuple]]:
+    """The 1-d columns as variables on ``time`` (the per-node curvature columns left out:
+    they become the 2-d ``<link>_curvature`` variables)."""
+    variables = {name: ("time", values, {"units": units[name]})
+                 for name, values in columns.items()
+                 if name != "time" and "_curvature_" not in name}
+    return variables, {"time": ("time", columns["time"], {"units": "s"})}
+
+
+def open_loop_set(model: FourBarModel, response: FourBarResponse, *, drive: str,
+                  preset: str, record: Mapping[str, Any]) -> ResultSet:
+    """The result set of an open-loop run.
+
+    Parameters
+    ----------
+    model : FourBarModel
+        The model that ran (its nodes are the curvature coordinates).
+    response : FourBarResponse
+    drive : {"prescribed", "rigid-torque"}
+    preset : str
+        The config's base preset.
+    record : dict
+        The run's :func:`flexmech.io.provenance.provenance`.
+    """
+    from flexmech.mechanisms.fourbar.dynamics import response_columns
+
+    columns, units = response_columns(model, response)
+    variables, coords = _time_series(columns, units)
+    for link, beam in zip(LINKS, model.fourbar.beams, strict=True):
+        keys = [k for k in columns if k.startswith(f"{link}_curvature_")]
+        if keys and beam is not None:
+            variables[f"{link}_curvature"] = (("time", f"{link}_node"),
+                                              np.column_stack([columns[k] for k in keys]),
+                                              {"units": "1/m",
+                                               "long_name": f"{link} nodal curvature"})
+            coords[f"{link}_node"] = (f"{link}_node", beam.x,
+                                      {"units": "m", "long_name": f"{link} node abscissa"})
+    attrs = {"title": "flexmech simulate: flexible four-bar", "drive": drive,
+             "preset": preset, **netcdf_attributes(record)}
+    return ResultSet(variables, coords, attrs)
+
+
+def closed_loop_set(result: FourBarLoopResult, *, preset: str,
+                    record: Mapping[str, Any]) -> ResultSet:
+    """The result set of a closed-loop run (:class:`FourBarLoopResult`): the columns of
+    :meth:`FourBarLoopResult.columns` on ``time``, the plant's nodal curvatures at its node
+    abscissae, and the plant and design descriptions of the metrics as JSON attributes."""
+    columns, units = result.columns()
+    variables, coords = _time_series(columns, units)
+    for link, values in result.curvatures.items():
+        variables[f"{link}_curvature"] = (("time", f"{link}_node"), values,
+                                          {"units": "1/m", "long_name": f"{link} nodal curvature"})
+        coords[f"{link}_node"] = (f"{link}_node", result.abscissae[link],
+                                  {"units": "m", "long_name": f"{link} node abscissa (plant)"})
+    attrs = {"title": "flexmech simulate: flexible four-bar, closed loop",
+             "controller": result.controller, "preset": preset,
+             "plant": json.dumps(result.metrics["plant"]),
+             "design": json.dumps(result.metrics["design"]), **netcdf_attributes(record)}
+    return ResultSet(variables, coords, attrs)
+
+
+# ---------------------------------------------------------------------------- open loop
+@dataclass(frozen=True)
+class OpenLoopRun:
+    """An open-loop run of a ``fourbar`` config (:func:`run_open_loop`).
+
+    Attributes
+    ----------
+    model : FourBarModel
+    response : FourBarResponse
+    drive : {"prescribed", "rigid-torque"}
+    backend : {"compiled", "plain"}
+    integrator : str
+        ``"dopri5"`` / ``"etdrk4"`` (compiled) or the ``solve_ivp`` method (plain).
+    """
+
+    model: FourBarModel
+    response: FourBarResponse
+    drive: str
+    backend: str
+    integrator: str
+
+
+def run_open_loop(config: Mapping[str, Any], *, drive: str = "prescribed",
+                  backend: str | None = None, integrator: str = "dopri5",
+                  substeps: int = 1) -> OpenLoopRun:
+    """Run the open loop of a ``fourbar`` config's ``[drive]`` table.
+
+    Parameters
+    ----------
+    config : dict
+        A resolved ``fourbar`` config (:func:`flexmech.io.config.load_config`).
+    drive : {"prescribed", "rigid-torque"}
+        ``"prescribed"``: the crank follows the spin-up profile to ``drive.crank_speed`` over
+        ``drive.spin_up_time`` and the model returns the torque; ``"rigid-torque"``: the torque
+        that drives the rigid counterpart through that motion (Sec. 7.5.1) is applied.
+    backend : {"compiled", "plain"}, optional
+        Default ``"compiled"`` for the prescribed drive, ``"plain"`` (``solve_ivp`` with
+        ``drive.method``) for the rigid-body torque, a Python function only ``plain`` calls.
+    integrator : {"dopri5", "etdrk4"}
+        The compiled backend's integrator.
+    substeps : int
+        ETDRK4 steps per output step.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``drive``, ``backend``, ``integrator`` or the ``drive.*`` field at fault.
+    SimulationError
+        A curvature beyond ``drive.divergence_curvature`` (the time and the link named).
+    """
+    from flexmech.mechanisms.fourbar.dynamics import CrankTrajectory, FourBarModel, simulate
+    from flexmech.mechanisms.fourbar.geometry import from_config
+    from flexmech.mechanisms.spinning_beam import SpinUpProfile
+
+    if drive not in DRIVES:
+        raise ConfigError(field_error("drive", f"must be one of {DRIVES}", drive))
+    backend = backend or ("plain" if drive == "rigid-torque" else "compiled")
+    if backend not in ("compiled", "plain"):
+        raise ConfigError(field_error("backend", "must be 'compiled' or 'plain'", backend))
+    if integrator not in ("dopri5", "etdrk4"):
+        raise ConfigError(field_error("integrator", "must be 'dopri5' or 'etdrk4'", integrator))
+    if integrator == "etdrk4" and backend != "compiled":
+        raise ConfigError(field_error("integrator", "etdrk4 runs on the compiled backend",
+                                      integrator, "use backend 'compiled'"))
+    if backend == "compiled" and drive == "rigid-torque":
+        raise ConfigError(field_error("backend", "compiled applies to the prescribed drive and "
+                                      "the closed loop, not to the rigid-torque drive", backend,
+                                      "use backend 'plain', or the prescribed drive"))
+    fourbar = from_config(dict(config))
+    params = config["drive"]
+    problems = [field_error(f"drive.{name}", "must be positive", params[name])
+                for name in ("duration", "output_step", "rtol", "atol", "divergence_curvature")
+                if not params[name] > 0]
+    if problems:
+        raise ConfigError(problems)
+    crank = CrankTrajectory(SpinUpProfile(params["crank_speed"], params["spin_up_time"]),
+                            params["initial_angle"])
+    model = FourBarModel(fourbar)
+    duration = params["duration"]
+    steps = int(round(duration / params["output_step"]))
+    options = dict(duration=duration, output_times=np.linspace(0.0, duration, max(steps, 1) + 1),
+                   method=params["method"], rtol=params["rtol"], atol=params["atol"],
+                   divergence_curvature=params["divergence_curvature"])
+    initial = np.zeros(model.num_dof)
+    initial[0] = params["initial_angle"]
+    if drive == "prescribed":
+        response = simulate(model, drive="prescribed", crank=crank, initial_phi=initial,
+                            backend=backend, integrator=integrator, substeps=substeps, **options)
+    else:
+        from flexmech.mechanisms.fourbar.rigid import RigidFourBar
+
+        rigid = RigidFourBar.from_fourbar(fourbar)
+        response = simulate(model, drive="torque", initial_phi=initial,
+                            torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)
+    return OpenLoopRun(model, response, drive, backend,
+                       integrator if backend == "compiled" else params["method"])
+
+
+def open_loop_summary(run: OpenLoopRun, config: Mapping[str, Any]) -> dict[str, Any]:
+    """Headline numbers of an open-loop run: peak torque, peak midspan curvature of each
+    flexible link (the node nearest to midspan), final crank state, loop residual."""
+    response = run.response
+    flexible = [(name, beam) for name, beam in zip(LINKS, run.model.fourbar.beams, strict=True)
+                if beam is not None]
+    mids = {}
+    for (name, beam), curvature in zip(flexible, run.model.nodal_curvatures(response.phi),
+                                       strict=True):
+        # The node nearest to midspan (exactly midspan for odd equal spacings).
+        k = int(np.argmin(np.abs(beam.x - beam.properties.length / 2)))
+        mids[name] = float(np.max(np.abs(curvature[:, k])))
+    return {"preset": config["preset"], "drive": run.drive,
+            "crank_speed_rad_s": config["drive"]["crank_speed"],
+            "spin_up_time_s": config["drive"]["spin_up_time"],
+            "duration_s": float(response.time[-1]), "samples": int(response.time.size),
+            "final_theta2_rad": float(response.theta[-1, 0]),
+            "final_crank_rate_rad_s": float(response.v[-1, 0]),
+            "max_abs_crank_torque_Nm": float(np.max(np.abs(response.torque))),
+            "max_abs_midspan_curvature_per_m": mids,
+            "max_loop_residual_m": float(np.max(response.loop_residual)),
+            "nfev": response.nfev, "solver_message": response.message,
+            "backend": run.backend, "integrator": run.integrator}

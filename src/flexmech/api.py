@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from flexmech.control.lti import StateSpaceModel
     from flexmech.mechanisms.fourbar.dynamics import FourBarModel
     from flexmech.mechanisms.rotating_beam import RotatingBeam
+    from flexmech.simulation.fourbar_loop import SensorSet
 
 CONTROLLERS = ("noc-lqg", "pid")
 PLANTS = ("flexmech", "design", "exudyn-ancf")
@@ -91,8 +92,15 @@ class FourBarSystem(_System):
     @classmethod
     def _build(cls, config: dict[str, Any]) -> FourBarSystem:
         system = cls(config)
-        system.model     # noqa: B018 -- validate the geometry and links now
+        system.sensors     # noqa: B018 -- validate the geometry, links and gauges now
         return system
+
+    def __repr__(self) -> str:
+        links = ", ".join(f"{name}={beam.num_nodes} nodes" if beam is not None else
+                          f"{name}=rigid" for name, beam in
+                          zip(("crank", "coupler", "rocker"), self.model.fourbar.beams,
+                              strict=True))
+        return f"FourBarSystem(preset={self.preset!r}, {links})"
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> FourBarSystem:
         """A new system with more fields changed."""
@@ -108,6 +116,14 @@ class FourBarSystem(_System):
         from flexmech.mechanisms.fourbar.geometry import from_config
 
         return FourBarModel(from_config(self._config))
+
+    @cached_property
+    def sensors(self) -> SensorSet:
+        """Encoder, crank-rate source and strain gauges of ``[sensors]`` on the design model
+        (a gauge is a link and a node index, ends included)."""
+        from flexmech.simulation.fourbar_loop import sensors_from_config
+
+        return sensors_from_config(self.model, self._config)
 
     @cached_property
     def plant_model(self) -> FourBarModel:
@@ -147,6 +163,10 @@ class RotatingBeamSystem(_System):
         system = cls(config)
         system.model     # noqa: B018 -- validate now
         return system
+
+    def __repr__(self) -> str:
+        return (f"RotatingBeamSystem(preset={self.preset!r}, {self.model.discretization}, "
+                f"{self.model.num_elastic} elastic coordinates)")
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> RotatingBeamSystem:
         """A new system with more fields changed."""

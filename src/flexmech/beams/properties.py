@@ -45,6 +45,8 @@ class BeamProperties:
         ``zeta`` [-], ``0 <= zeta < 1``, on every mode of the discretized beam alone. Read when
         ``damping_model == "modal"``.
 
+    Notes
+    -----
     The parameter of a model that is not selected must be zero (no field is silently ignored);
     see :func:`flexmech.beams.damping.damping_problems` for the rules.
     """

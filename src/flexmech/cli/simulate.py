@@ -166,18 +166,23 @@ def run(args: argparse.Namespace):
         raise ConfigError(field_error("--plant", "applies to the closed loop (--controller)",
                                       args.plant, "add --controller noc-lqg or pid"))
     args.drive = args.drive or "prescribed"
+    # The compiled backend by default (the same numbers, 30-40 x faster); the rigid-body
+    # torque is a Python function of time, which only the plain backend can call.
+    backend = args.backend or ("plain" if args.drive == "rigid-torque" else "compiled")
+    integrator = args.integrator or "dopri5"
+    if integrator == "etdrk4" and backend != "compiled":
+        raise ConfigError(field_error("--integrator", "etdrk4 runs on the compiled backend",
+                                      integrator, "add --backend compiled"))
+    if backend == "compiled" and args.drive == "rigid-torque":
+        raise ConfigError(field_error("--backend", "compiled applies to --drive prescribed and "
+                                      "the closed loop, not to --drive rigid-torque",
+                                      args.backend, "drop --backend, or use --drive prescribed"))
     from flexmech.mechanisms.fourbar.dynamics import response_columns
     from flexmech.simulation.fourbar_results import open_loop_set, open_loop_summary, run_open_loop
 
     config = config_from_args(args, "fourbar", DEFAULT_PRESET, overrides_from(args))
-    try:
-        # The compiled backend by default (the same numbers, 30-40 x faster); the rigid-body
-        # torque is a Python function of time, which only the plain backend can call.
-        run_ = run_open_loop(config, drive=args.drive, backend=args.backend,
-                             integrator=args.integrator or "dopri5",
-                             substeps=1 if args.substeps is None else args.substeps)
-    except ConfigError as error:        # the library names its keywords, the CLI its flags
-        raise ConfigError([_as_flag(p) for p in error.problems]) from None
+    run_ = run_open_loop(config, drive=args.drive, backend=backend, integrator=integrator,
+                         substeps=1 if args.substeps is None else args.substeps)
     summary = open_loop_summary(run_, config)
     summary["provenance"] = provenance(config, args.argv)
     if args.out:
@@ -194,14 +199,6 @@ def run(args: argparse.Namespace):
     if args.out:
         rows.append(("written", ", ".join(summary["files"])))
     return summary, table(rows)
-
-
-def _as_flag(problem: str) -> str:
-    """"`backend` ..." -> "`--backend` ..." (the library's keywords are the command's flags)."""
-    for name in ("backend", "integrator", "drive"):
-        if problem.startswith(f"`{name}`"):
-            return f"`--{name}`" + problem[len(name) + 2:]
-    return problem
 
 
 def _write_set(out: Path, result_set, columns: dict, units: dict, summary: dict) -> list[str]:

@@ -29,9 +29,10 @@ rank  layer           modules (a module belongs to the longest prefix listed)
                       drivers (Chapter 7)
 8     experiments     ``experiments``: plant + sensors + controller + metrics composed from
                       typed options (and from a validated configuration)
-9     studies         ``studies``: the thesis' chapters as reproducible runs
-10    viz             ``viz``: result folders read back, drawn, animated and reported
-11    cli             ``cli``, ``__main__``
+9     api             ``api``: the Python API (systems from presets, ``simulate``)
+10    studies         ``studies``: the thesis' chapters as reproducible runs
+11    viz             ``viz``: result folders read back, drawn, animated and reported
+12    cli             ``cli``, ``__main__``
 ====  ==============  ========================================================================
 
 Run ``python -m flexmech._layers`` for the graph's summary (modules per layer, edges between
@@ -57,6 +58,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("control", ("flexmech.control",)),
     ("simulation", ("flexmech.simulation",)),
     ("experiments", ("flexmech.experiments",)),
+    ("api", ("flexmech.api",)),
     ("studies", ("flexmech.studies",)),
     ("viz", ("flexmech.viz",)),
     ("cli", ("flexmech.cli", "flexmech.__main__")),

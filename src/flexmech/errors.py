@@ -51,9 +51,26 @@ def is_finite_number(value: object) -> bool:
             and not isinstance(value, bool) and math.isfinite(value))
 
 
+#: Longest rendering of a received value in a message [characters]; longer ones are cut, with
+#: the number of items of a sequence (a 400-pole list is not a message).
+MAX_VALUE_TEXT = 160
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` on one line, at most :data:`MAX_VALUE_TEXT` characters."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    text = repr(value)
+    if len(text) <= MAX_VALUE_TEXT:
+        return text
+    size = f", {len(value)} items" if isinstance(value, (list, tuple, dict, set)) else ""
+    return f"{text[:MAX_VALUE_TEXT]}... ({len(text)} characters{size})"
+
+
 def field_error(field: str, rule: str, value: object, fix: str | None = None) -> str:
     """Format one problem line: ``field: rule (got value); fix``."""
-    text = f"`{field}` {rule} (got {value!r})"
+    field = field.encode("unicode_escape").decode("ascii") if not field.isprintable() else field
+    text = f"`{field}` {rule} (got {shown(value)})"
     if fix:
         text += f"; {fix}"
     return text

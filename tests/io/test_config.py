@@ -31,7 +31,7 @@ def test_every_problem_is_reported_at_once():
                                "discretization.nodes=[0.0, 1.0]x"])
     problems = info.value.problems
     assert len(problems) == 4
-    assert "`beam.lenght` is not a field of a rotating-beam config (got 2); did you mean " \
+    assert "`beam.lenght` is not a field of a rotating-beam config; did you mean " \
            "'beam.length'?" in problems[0]
     assert "`beam.mass_per_length` must be a number (got True)" in problems[1]
     assert "`design.r` must be finite" in problems[2]

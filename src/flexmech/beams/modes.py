@@ -24,6 +24,7 @@ import numpy as np
 
 from flexmech.beams.properties import BeamProperties, check_boundary
 from flexmech.errors import ConfigError, field_error
+from flexmech.limits import MAX_MODES
 
 
 def eigenvalues(boundary: str, count: int) -> np.ndarray:
@@ -34,8 +35,9 @@ def eigenvalues(boundary: str, count: int) -> np.ndarray:
     r = np.arange(1, count + 1)
     if boundary == "pinned-pinned":
         return r * math.pi
-    # cos z cosh z + 1 = 0; divided by cosh z to stay bounded: cos z + 1/cosh z = 0.
-    f = lambda z: math.cos(z) + 1.0 / math.cosh(z)
+    # cos z cosh z + 1 = 0; divided by cosh z to stay bounded: cos z + sech z = 0, with
+    # sech z = 2 e^-z / (1 + e^-2z) (1 / cosh z overflows beyond z ~ 710, the 226th root).
+    f = lambda z: math.cos(z) + 2.0 * math.exp(-z) / (1.0 + math.exp(-2.0 * z))
     roots = []
     for k in r:
         guess = (2 * k - 1) * math.pi / 2
@@ -48,6 +50,9 @@ def check_modes(modes: object) -> int:
     """The number of modes must be an integer >= 1."""
     if not isinstance(modes, (int, np.integer)) or isinstance(modes, bool) or modes < 1:
         raise ConfigError(field_error("modes", "must be an integer >= 1", modes))
+    if modes > MAX_MODES:
+        raise ConfigError(field_error("modes", f"must be at most {MAX_MODES} (flexmech.limits)",
+                                      modes, "use fewer modes"))
     return int(modes)
 
 

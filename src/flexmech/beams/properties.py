@@ -17,6 +17,14 @@ from flexmech.errors import ConfigError, field_error, is_finite_number
 
 BOUNDARY_CONDITIONS = ("clamped-free", "pinned-pinned")
 
+#: Range of ``length``, ``mass_per_length`` and ``flexural_rigidity`` in SI units. The spline
+#: matrices scale as ``m L^5`` and ``EI L`` and the eigenvalues as ``EI / (m L^4)``, squared in
+#: the factorizations: within these bounds every intermediate stays inside 1e+-200, far from
+#: the float64 range (1e+-308); a micro-cantilever (EI ~ 1e-12 N m^2, L ~ 1e-4 m) and a
+#: bridge girder (EI ~ 1e12 N m^2) lie inside.
+MIN_MAGNITUDE = 1e-15
+MAX_MAGNITUDE = 1e15
+
 
 @dataclass(frozen=True)
 class BeamProperties:
@@ -63,6 +71,10 @@ class BeamProperties:
             value = getattr(self, name)
             if not is_finite_number(value) or value <= 0:
                 problems.append(field_error(name, "must be a positive finite number", value))
+            elif not MIN_MAGNITUDE <= value <= MAX_MAGNITUDE:
+                problems.append(field_error(name, f"must lie between {MIN_MAGNITUDE:g} and "
+                                            f"{MAX_MAGNITUDE:g} (SI units)", value,
+                                            "check the units"))
         problems += damping_problems(self.damping_model, self.damping, self.kelvin_voigt_time,
                                      self.modal_damping_ratio)
         if problems:

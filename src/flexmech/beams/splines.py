@@ -46,8 +46,11 @@ import numpy as np
 from flexmech.beams.damping import modal_damping_matrix
 from flexmech.beams.properties import BeamProperties, check_boundary
 from flexmech.errors import ConfigError, field_error
+from flexmech.limits import MAX_SPLINE_NODES
 
 FREE_END_CONDITIONS = ("zero-moment", "zero-shear")
+_FEWER_NODES = ("the lowest frequencies have converged to 1e-9 by 100 nodes (flexmech beam "
+                "--nodes 100); use fewer")
 
 
 def node_positions(length: float, nodes: int | Sequence[float]) -> np.ndarray:
@@ -59,8 +62,18 @@ def node_positions(length: float, nodes: int | Sequence[float]) -> np.ndarray:
         if nodes < 3:
             raise ConfigError(field_error("nodes", "must be an integer >= 3", nodes,
                                           "a cubic spline needs at least three supporting points"))
+        if nodes > MAX_SPLINE_NODES:
+            raise ConfigError(field_error("nodes", f"must be at most {MAX_SPLINE_NODES} "
+                                          "(flexmech.limits)", nodes, _FEWER_NODES))
         return np.linspace(0.0, length, int(nodes))
-    x = np.asarray(nodes, dtype=float)
+    if len(nodes) > MAX_SPLINE_NODES:
+        raise ConfigError(field_error("nodes", f"must hold at most {MAX_SPLINE_NODES} positions "
+                                      "(flexmech.limits)", len(nodes), _FEWER_NODES))
+    try:
+        x = np.asarray(nodes, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(field_error("nodes", "must be a count or a list of positions [m]",
+                                      nodes)) from None
     problems = []
     if x.ndim != 1 or x.size < 3:
         problems.append(field_error("nodes", "must hold at least 3 positions", list(np.ravel(x))))
@@ -336,11 +349,38 @@ def _sym(matrix: np.ndarray) -> np.ndarray:
 def natural_frequencies(mass: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
     """Square roots of the generalized eigenvalues of (stiffness, mass) [rad/s], ascending.
 
-    Rigid-body (zero) eigenvalues are returned as 0; rounding-level negatives are clipped.
+    Rigid-body modes (the null space of ``stiffness``: its eigenvalues below ``n eps`` times
+    its largest) are returned as 0. The elastic problem on the mass-orthogonal complement of
+    that null space is solved twice: in the inverse form ``M y = mu K y``, ``lambda = 1 / mu``,
+    which factors the well-conditioned ``K`` and keeps the *lowest* eigenvalues to a relative
+    accuracy of ~``eps lambda / lambda_min``, and in the direct form ``K y = lambda M y``, which
+    factors ``M`` and keeps the *highest* to ~``eps lambda_max / lambda``. Each eigenvalue is
+    taken from the form that resolves it (below / above the geometric mean of the extremes), so
+    none loses more than ~``eps sqrt(lambda_max / lambda_min)``.
+
+    The direct form alone is what ``eigh(K, M)`` gives: with curvature coordinates ``M`` is
+    ill-conditioned (``cond ~ n^4``: 4e10 at 200 nodes), and the lowest eigenvalue of a
+    200-node clamped-free beam comes out with a relative error of 2e-8 (1.7e-4 at 1600 nodes);
+    a rigid-body threshold relative to the largest eigenvalue then also took the true first
+    eigenvalue for zero beyond ~185 nodes. Checked against the closed-form clamped-free and
+    pinned-pinned frequencies (tests/beams/test_splines.py).
     """
     import scipy.linalg
 
-    eig = scipy.linalg.eigh(stiffness, mass, eigvals_only=True)
-    scale = max(1.0, float(np.max(np.abs(eig))))
-    eig = np.where(np.abs(eig) < 1e-10 * scale, 0.0, eig)
-    return np.sqrt(np.clip(np.sort(eig), 0.0, None))
+    K = 0.5 * (stiffness + stiffness.T)
+    M = 0.5 * (mass + mass.T)
+    n = K.shape[0]
+    k_eig, k_vec = scipy.linalg.eigh(K)
+    null = np.abs(k_eig) <= n * np.finfo(float).eps * max(float(np.max(np.abs(k_eig))), 1e-300)
+    rigid = int(np.count_nonzero(null))
+    if rigid:
+        if rigid == n:
+            return np.zeros(n)
+        Z = scipy.linalg.null_space(k_vec[:, null].T @ M)   # mass-orthogonal to the null space
+        K, M = _sym(Z.T @ K @ Z), _sym(Z.T @ M @ Z)
+    direct = scipy.linalg.eigh(K, M, eigvals_only=True)
+    inverse = np.sort(1.0 / scipy.linalg.eigh(M, K, eigvals_only=True))
+    low, high = inverse[0], direct[-1]
+    split = np.sqrt(low * high) if low > 0 and high > 0 else np.inf
+    eig = np.where(inverse <= split, inverse, direct)
+    return np.concatenate([np.zeros(rigid), np.sqrt(np.clip(np.sort(eig), 0.0, None))])

@@ -24,9 +24,16 @@ COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampl
 EXIT_USAGE = 2
 
 
+def one_line(message: str) -> str:
+    """``message`` with every unprintable character (newline, escape, ...) written as its escape,
+    so that a message is one line of plain text whatever the input held."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in message)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2, as for every bad input
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 data = {**data, "notes": list(dict.fromkeys(data.get("notes", []) + notes))}
             text = text + "\n" + "\n".join(f"note: {note}" for note in notes)
     except FlexmechError as exc:
-        print(f"flexmech {args.command}: error: {exc}", file=sys.stderr)
+        print(f"flexmech {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("flexmech: interrupted", file=sys.stderr)
@@ -93,7 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # an internal fault: say so in one line unless debugging
         if os.environ.get("FLEXMECH_DEBUG"):
             raise
-        print(f"flexmech {args.command}: internal error: {type(exc).__name__}: {exc} "
+        print(f"flexmech {args.command}: internal error: {type(exc).__name__}: "
+              f"{one_line(str(exc))} "
               "(set FLEXMECH_DEBUG=1 for the traceback and please report it)", file=sys.stderr)
         return 1
     from flexmech.io.results import dumps_json

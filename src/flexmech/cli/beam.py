@@ -8,6 +8,7 @@ import numpy as np
 
 from flexmech.beams import BeamProperties, CubicSplineBeam, NormalModeBeam, eigenvalues
 from flexmech.cli.common import add_json, fmt, table
+from flexmech.errors import ConfigError, field_error
 from flexmech.io.config import load_preset
 
 HELP = "natural frequencies of a spline or normal-mode beam (Ch. 2)"
@@ -20,9 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="boundary conditions (default clamped-free)")
     p.add_argument("--method", choices=("spline", "modes"), default="spline",
                    help="discretization (default spline)")
-    p.add_argument("--nodes", type=int, default=5, help="spline supporting points, >= 3 "
-                   "(default 5)")
-    p.add_argument("--modes", type=int, default=4, help="normal modes kept (default 4)")
+    p.add_argument("--nodes", type=int, help="spline supporting points, 3 to 1000 "
+                   "(default 5; --method spline)")
+    p.add_argument("--modes", type=int, help="normal modes kept, 1 to 500 (default 4; "
+                   "--method modes)")
     p.add_argument("--length", type=float, default=defaults["length"], help="L [m]")
     p.add_argument("--mass-per-length", type=float, default=defaults["mass_per_length"],
                    help="m [kg/m]")
@@ -32,12 +34,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+#: The library's field names -> this command's options.
+OPTIONS = {"length": "--length", "mass_per_length": "--mass-per-length",
+           "flexural_rigidity": "--flexural-rigidity", "nodes": "--nodes", "modes": "--modes"}
+
+
 def run(args: argparse.Namespace):
-    props = BeamProperties(args.length, args.mass_per_length, args.flexural_rigidity)
-    if args.method == "spline":
-        beam = CubicSplineBeam(props, args.bc, args.nodes)
-    else:
-        beam = NormalModeBeam(props, args.bc, args.modes)
+    for flag, value, method in (("--nodes", args.nodes, "spline"),
+                                ("--modes", args.modes, "modes")):
+        if value is not None and args.method != method:
+            raise ConfigError(field_error(flag, f"applies to --method {method}, not with "
+                                          f"--method {args.method}", value, f"drop {flag}"))
+    try:
+        props = BeamProperties(args.length, args.mass_per_length, args.flexural_rigidity)
+        if args.method == "spline":
+            beam = CubicSplineBeam(props, args.bc, 5 if args.nodes is None else args.nodes)
+        else:
+            beam = NormalModeBeam(props, args.bc, 4 if args.modes is None else args.modes)
+    except ConfigError as exc:
+        raise ConfigError([_as_option(p) for p in exc.problems]) from None
     w = beam.frequencies()
     exact = eigenvalues(args.bc, w.size) ** 2 * props.frequency_scale
     data = {"frequencies_rad_s": w, "analytic_frequencies_rad_s": exact,
@@ -45,9 +60,23 @@ def run(args: argparse.Namespace):
             "num_coordinates": beam.num_coordinates}
     if args.method == "spline":
         data["node_positions_m"] = beam.x
+    shown = slice(0, TEXT_FREQUENCIES)
+    more = f" ... ({w.size} in all; --json lists every one)" if w.size > TEXT_FREQUENCIES else ""
     text = table([("beam", f"{args.bc}, {args.method}, {beam.num_coordinates} coordinates"),
-                  ("frequencies [rad/s]", fmt(w, 3)),
-                  ("Euler-Bernoulli [rad/s]", fmt(exact, 3)),
+                  ("frequencies [rad/s]", fmt(w[shown], 3) + more),
+                  ("Euler-Bernoulli [rad/s]", fmt(exact[shown], 3) + more),
                   ("relative error", "[" + ", ".join(f"{e:.2e}" for e in np.asarray(
-                      data["relative_error"])) + "]")])
+                      data["relative_error"])[shown]) + "]" + more)])
     return data, text
+
+
+#: Frequencies the text output lists (the JSON holds them all).
+TEXT_FREQUENCIES = 10
+
+
+def _as_option(problem: str) -> str:
+    """"`nodes` must ..." -> "`--nodes` must ...": this command's option names."""
+    for name, flag in OPTIONS.items():
+        if problem.startswith(f"`{name}`"):
+            return f"`{flag}`" + problem[len(name) + 2:]
+    return problem

@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from flexmech.cli.common import add_config_options, add_json, config_from_args, fmt, table
+from flexmech.errors import ConfigError, field_error
 
 HELP = "LQ gain, Theorem 5.1 bound zeta and frequencies of a rotating-beam design (Ch. 5)"
 DEFAULT_PRESET = "cho1995-rotating-beam"
@@ -45,6 +46,13 @@ def run(args: argparse.Namespace):
     from flexmech.mechanisms.rotating_beam import from_config
 
     config = config_from_args(args, "rotating-beam", DEFAULT_PRESET, overrides_from(args))
+    method = config["discretization"]["method"]
+    for flag, value, applies in (("--nodes", args.nodes, "spline"),
+                                 ("--modes", args.modes, "modes")):
+        if value is not None and method != applies:
+            raise ConfigError(field_error(flag, f"applies to --discretization {applies}, not to "
+                                          f"the {method!r} discretization of this run", value,
+                                          f"drop {flag} or add --discretization {applies}"))
     model = from_config(config)
     weights = config["design"]
     design = lq_design(model.state_space(), q_position=weights["q_position"],
@@ -71,8 +79,6 @@ def run(args: argparse.Namespace):
         rows = _digital(args, model.state_space(), weights, config["estimator"], design, data,
                         rows)
     elif args.sample_time is not None:
-        from flexmech.errors import ConfigError, field_error
-
         raise ConfigError(field_error("--sample-time", "applies only to --operator shift|euler",
                                       args.sample_time, "add --operator euler or drop it"))
     return data, table(rows)

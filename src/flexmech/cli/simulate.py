@@ -197,6 +197,7 @@ def run(args: argparse.Namespace):
     for name in ("duration", "output_step", "rtol", "atol", "divergence_curvature"):
         if not drive[name] > 0:
             problems.append(field_error(f"drive.{name}", "must be positive", drive[name]))
+    problems += _open_loop_problems(model_sizes(fourbar), drive, args, backend, integrator)
     if problems:
         raise ConfigError(problems)
     profile = SpinUpProfile(drive["crank_speed"], drive["spin_up_time"])
@@ -235,6 +236,44 @@ def run(args: argparse.Namespace):
     if args.out:
         rows.append(("written", ", ".join(summary["files"])))
     return summary, table(rows)
+
+
+def model_sizes(fourbar) -> tuple[dict[str, int], int]:
+    """(nodes of each flexible link, number of states) of a four-bar description."""
+    nodes = {name: beam.num_nodes for name, beam in
+             zip(("crank", "coupler", "rocker"), fourbar.beams, strict=True) if beam is not None}
+    coordinates = 1 + sum(beam.num_coordinates for beam in fourbar.beams if beam is not None)
+    return nodes, 2 * coordinates
+
+
+def _open_loop_problems(sizes, drive: dict, args, backend: str, integrator: str) -> list[str]:
+    """The open loop's options against solve_ivp's methods and :mod:`flexmech.limits`."""
+    from flexmech.limits import MAX_SIMULATED_NODES, MAX_STEPS, count_problem, samples_problems
+    from flexmech.simulation.fourbar_loop import MAX_ANGLE, SOLVE_IVP_METHODS
+
+    nodes, states = sizes
+    problems = []
+    if backend == "plain" and drive["method"] not in SOLVE_IVP_METHODS:
+        problems.append(field_error("drive.method", f"must be one of {SOLVE_IVP_METHODS}",
+                                    drive["method"]))
+    if not abs(drive["initial_angle"]) <= MAX_ANGLE:
+        problems.append(field_error("drive.initial_angle", f"must be a finite angle of at most "
+                                    f"{MAX_ANGLE:g} rad in magnitude", drive["initial_angle"],
+                                    "angles are periodic: use one in [-pi, pi]"))
+    for link, count in nodes.items():
+        problems += count_problem(f"{link}.nodes", count, count, MAX_SIMULATED_NODES,
+                                  "nodes for a simulated link", "use fewer nodes")
+    if args.substeps is not None and args.substeps < 1:
+        problems.append(field_error("--substeps", "must be a positive integer", args.substeps))
+    if problems or not (drive["duration"] > 0 and drive["output_step"] > 0):
+        return problems
+    problems += samples_problems("drive.duration", drive["duration"], drive["output_step"],
+                                 states, "shorten the run or raise drive.output_step")
+    if not problems and integrator == "etdrk4" and args.substeps is not None:
+        problems += count_problem("--substeps", args.substeps,
+                                  drive["duration"] / drive["output_step"] * args.substeps,
+                                  MAX_STEPS, "ETDRK4 steps in the run", "1 is the default")
+    return problems
 
 
 def _summary(model, response, columns, config, drive_name) -> dict:

@@ -387,6 +387,13 @@ class NocLqgOptions:
         if not (isinstance(self.schedule_points, int) and self.schedule_points >= 1):
             problems.append(field_error("controller.schedule_points",
                                         "must be an integer >= 1", self.schedule_points))
+        else:
+            from flexmech.limits import MAX_TABLE_POINTS, count_problem
+
+            problems += count_problem("controller.schedule_points", self.schedule_points,
+                                      self.schedule_points, MAX_TABLE_POINTS,
+                                      "design angles (one Riccati solve each)",
+                                      "36 (every 10 degrees) is the default")
         if self.estimator not in ESTIMATORS:
             problems.append(field_error("controller.estimator",
                                         f"must be one of {ESTIMATORS}", self.estimator))

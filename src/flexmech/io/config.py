@@ -42,6 +42,13 @@ ALTERNATIVE_TYPES: dict[str, tuple[type, ...]] = {
 }
 
 
+#: Element types of list fields whose preset default is empty or of another kind.
+LIST_ELEMENTS: dict[str, tuple[type, ...]] = {
+    "nodes": (float, int),            # node abscissae [m]
+    "strain_gauges": (float, int),    # gauge abscissae [m]
+}
+
+
 def preset_names() -> list[str]:
     """Names of the shipped presets, sorted."""
     folder = resources.files("flexmech") / "presets"
@@ -62,14 +69,46 @@ def load_preset(name: str) -> dict[str, Any]:
     return tomllib.loads(preset_text(name))
 
 
+#: Largest config file read [bytes]: a config is a few kB of TOML; anything near this is not one.
+MAX_CONFIG_BYTES = 1_000_000
+
+
 def _read_file(path: str | Path) -> dict[str, Any]:
+    """A user config file's TOML, every way it can fail (missing, unreadable, binary, not UTF-8,
+    too large, too deeply nested, not TOML) reported as a :class:`ConfigError` on ``config``."""
     path = Path(path)
+    if not str(path).strip():
+        raise ConfigError(field_error("--config", "must name a TOML file", str(path)))
     if not path.is_file():
         raise ConfigError(field_error("config", "must name an existing TOML file", str(path)))
     try:
-        return tomllib.loads(path.read_text())
+        with path.open("rb") as stream:
+            raw = stream.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(field_error("config", f"must be readable ({exc.strerror})", str(path),
+                                      "check the file's permissions")) from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(field_error("config", f"must be a TOML file of at most "
+                                      f"{MAX_CONFIG_BYTES} bytes", str(path)))
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(field_error("config", f"must be UTF-8 text (byte {exc.start} is not)",
+                                      str(path), "save it as UTF-8 TOML")) from None
+    if "\x00" in text:
+        raise ConfigError(field_error("config", "must be TOML text, not a binary file",
+                                      str(path)))
+    return _parse_toml(text, f"`config` {path}")
+
+
+def _parse_toml(text: str, what: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"`config` {path} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays / inline tables
+        raise ConfigError(f"{what} nests arrays or tables too deeply to be a flexmech config "
+                          "(fields are at most three levels deep)") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -83,6 +122,9 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:
+        raise ConfigError(f"`--set {path}` nests arrays or tables too deeply to be a value of "
+                          "a flexmech config") from None
     return path, value
 
 
@@ -111,7 +153,8 @@ def _type_name(value: Any) -> str:
 
 
 def _check_value(path: str, value: Any, default: Any, problems: list[str]) -> Any:
-    """Type-check one value against the preset's default (exact types: a bool is no int)."""
+    """Type-check one value against the preset's default (exact types: a bool is no int), and
+    every element of a list against the default's elements."""
     leaf = path.rsplit(".", 1)[-1]
     allowed = (type(default),) + ALTERNATIVE_TYPES.get(leaf, ())
     if type(default) is float and type(value) is int:
@@ -122,9 +165,28 @@ def _check_value(path: str, value: Any, default: Any, problems: list[str]) -> An
                                     f"e.g. --set {path}={example}"))
     elif isinstance(value, float) and not math.isfinite(value):
         problems.append(field_error(path, "must be finite", value))
-    elif isinstance(value, list) and any(isinstance(v, float) and not math.isfinite(v)
-                                         for v in value):
+    elif isinstance(value, list):
+        value = _check_list(path, value, default, problems)
+    return value
+
+
+def _check_list(path: str, value: list, default: Any, problems: list[str]) -> list:
+    """Every element of a list field has the type of the default's elements (numbers: finite,
+    integers read as floats where the default holds floats)."""
+    leaf = path.rsplit(".", 1)[-1]
+    kinds = {type(v) for v in default} if isinstance(default, list) else set()
+    if leaf in LIST_ELEMENTS or not kinds:
+        kinds = set(LIST_ELEMENTS.get(leaf, (float, int)))
+    if float in kinds:
+        kinds.add(int)
+    name = ("numbers" if float in kinds else "integers" if int in kinds else
+            "strings" if str in kinds else "booleans")
+    if any(type(v) not in kinds for v in value):
+        problems.append(field_error(path, f"must be a list of {name}", value))
+    elif float in kinds and not all(math.isfinite(v) for v in value):
         problems.append(field_error(path, "must hold finite numbers", value))
+    elif float in kinds and isinstance(default, list) and default:
+        value = [float(v) for v in value]
     return value
 
 
@@ -150,9 +212,12 @@ def load_config(*, preset: str | None = None, config: str | Path | None = None,
     """
     user = _read_file(config) if config is not None else {}
     base_name = preset or user.get("preset")
+    if base_name is not None and not isinstance(base_name, str):
+        raise ConfigError(field_error("preset", "must be a string naming a shipped preset",
+                                      base_name, "see `flexmech preset list`"))
     if base_name is None:
         kind = user.get("model", model)
-        if kind not in SCHEMA_PRESETS:
+        if not isinstance(kind, str) or kind not in SCHEMA_PRESETS:
             raise ConfigError(field_error("model", f"must be one of {sorted(SCHEMA_PRESETS)}",
                                           kind, "or name a preset with --preset"))
         base_name = SCHEMA_PRESETS[kind]
@@ -182,7 +247,7 @@ def _apply_changes(merged: dict[str, Any], changes: list[tuple[str, Any]], kind:
     problems: list[str] = []
     for path, value in changes:
         if path == "model":
-            if value != kind:
+            if not isinstance(value, str) or value != kind:
                 problems.append(field_error("model", f"must match the preset's model {kind!r}",
                                             value))
             continue
@@ -190,8 +255,8 @@ def _apply_changes(merged: dict[str, Any], changes: list[tuple[str, Any]], kind:
             close = difflib.get_close_matches(path, list(schema), n=1)
             hint = f"did you mean {close[0]!r}?" if close else \
                 f"known fields: {', '.join(sorted(schema))}"
-            problems.append(field_error(path, "is not a field of a " + kind + " config", value,
-                                        hint))
+            # The value is not shown: a misplaced secret would end up in logs.
+            problems.append(f"`{path}` is not a field of a {kind} config; {hint}")
             continue
         _set_path(merged, path, _check_value(path, value, schema[path], problems))
     if problems:

@@ -207,6 +207,17 @@ def from_config(config: dict) -> RotatingBeam:
             check()
         except ConfigError as exc:
             problems += prefixed(exc.problems, "discretization")
+    if not problems:
+        from flexmech.limits import MAX_DESIGN_COORDINATES
+
+        field, count = (("discretization.modes", disc["modes"]) if disc["method"] == "modes" else
+                        ("discretization.nodes", len(nodes) if isinstance(nodes, tuple)
+                         else nodes))
+        if count > MAX_DESIGN_COORDINATES:
+            problems.append(field_error(field, f"must be at most {MAX_DESIGN_COORDINATES} for a "
+                                        "rotating beam, whose LQ and Kalman designs are "
+                                        "O(n^3) Riccati solves (flexmech.limits)", count,
+                                        "use fewer"))
     if problems or beam is None:
         raise ConfigError(problems)
     return RotatingBeam(beam, config["hub"]["inertia"], disc["method"], nodes, disc["modes"],

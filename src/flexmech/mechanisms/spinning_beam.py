@@ -443,6 +443,15 @@ def from_config(config: dict) -> SpinUpCase:
     if integ["samples_per_second"] < 1:
         problems.append(field_error("integrator.samples_per_second", "must be an integer >= 1",
                                     integ["samples_per_second"]))
+    if not problems:
+        from flexmech.limits import MAX_SIMULATED_NODES, count_problem, samples_problems
+
+        count = len(nodes) if isinstance(nodes, list) else nodes
+        problems += count_problem("discretization.nodes", nodes, count, MAX_SIMULATED_NODES,
+                                  "nodes for a simulated beam", "use fewer nodes")
+        problems += samples_problems("manoeuvre.duration", man["duration"],
+                                     1.0 / integ["samples_per_second"], 2 * count,
+                                     "shorten the run or lower integrator.samples_per_second")
     model = None
     if props is not None and not problems:
         try:

@@ -419,6 +419,50 @@ def tracking_failure(time: np.ndarray, speed_error: np.ndarray, torque: np.ndarr
     return None
 
 
+#: solve_ivp's methods (``simulation.method``, ``drive.method``).
+SOLVE_IVP_METHODS = ("RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA")
+
+
+def size_problems(model: FourBarModel, plant: Any, *, sample_time: float, duration: float,
+                  integrator: str, substeps: int, operator_points: int) -> list[str]:
+    """The closed loop's sizes against :mod:`flexmech.limits`: nodes a link of the design and
+    the plant, stored samples and their memory, ETDRK4 steps and operator tables."""
+    from flexmech.limits import (
+        MAX_RESULT_BYTES,
+        MAX_SIMULATED_NODES,
+        MAX_STEPS,
+        MAX_TABLE_POINTS,
+        count_problem,
+        samples_problems,
+    )
+
+    problems: list[str] = []
+    for prefix, mechanism in (("", model), ("plant.", plant)):
+        if not isinstance(mechanism, FourBarModel):
+            continue
+        for link, beam in zip(LINK_NAMES, mechanism.fourbar.beams, strict=True):
+            if beam is not None:
+                problems += count_problem(f"{prefix}{link}.nodes", beam.num_nodes,
+                                          beam.num_nodes, MAX_SIMULATED_NODES,
+                                          "nodes for a simulated link", "use fewer nodes")
+    if problems:
+        return problems
+    states = 2 * (plant.num_dof if isinstance(plant, FourBarModel) else model.num_dof)
+    problems += samples_problems("simulation.duration", duration, sample_time, states,
+                                 "shorten the run or sample more slowly")
+    if not problems and integrator == "etdrk4":
+        problems += count_problem("simulation.substeps", substeps,
+                                  duration / sample_time * substeps, MAX_STEPS,
+                                  "ETDRK4 steps in the run", "4 a sample is the default")
+        table_bytes = operator_points * 7 * states**2 * 8.0
+        problems += count_problem("simulation.operator_points", operator_points,
+                                  operator_points, MAX_TABLE_POINTS, "tabulated angles",
+                                  "72 (every 5 degrees) is the default") or count_problem(
+            "simulation.operator_points", operator_points, table_bytes, MAX_RESULT_BYTES,
+            "bytes of operator tables", "use fewer points")
+    return problems
+
+
 def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                      plant: FourBarModel | None = None, gauge_shift: float = 0.0,
                      controller: str = "noc-lqg", sensors: SensorSet | None = None,
@@ -552,6 +596,16 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     if not (isinstance(sensors.encoder_counts, int) and sensors.encoder_counts >= 1):
         problems.append(field_error("sensors.encoder_counts", "must be a positive integer",
                                     sensors.encoder_counts))
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        problems.append(field_error("simulation.seed", "must be an integer >= 0", seed,
+                                    "e.g. --seed 0"))
+    if method not in SOLVE_IVP_METHODS:
+        problems.append(field_error("simulation.method", f"must be one of {SOLVE_IVP_METHODS}",
+                                    method))
+    if not problems:
+        problems += size_problems(model, plant, sample_time=sample_time, duration=duration,
+                                  integrator=integrator, substeps=substeps,
+                                  operator_points=operator_points)
     if problems:
         raise ConfigError(problems)
     sampling = check_loop_sampling(model, sample_time)

@@ -122,3 +122,42 @@ def test_bad_properties_are_all_reported():
         BeamProperties(-1.0, 0.0, float("nan"), damping=-2)
     assert len(info.value.problems) == 4
     assert "`length` must be a positive finite number (got -1.0)" in str(info.value)
+
+
+@pytest.mark.parametrize("boundary", ["clamped-free", "pinned-pinned"])
+def test_lowest_frequencies_stay_accurate_at_many_nodes(boundary):
+    """Closed-form Euler-Bernoulli frequencies (eqs. 2.26, 2.32) at 250 nodes, where ``eigh(K, M)``
+    alone lost the first eigenvalue (``beam --nodes 200`` printed 0.0 rad/s) and the closed-form
+    roots overflowed beyond the 226th. Tolerance: the spline's discretization error of the first
+    three modes is below 1e-8 at 250 nodes (it falls as h^4: 3e-8 at 100 nodes); rounding through
+    the inverse form is ~1e-12."""
+    from flexmech.beams import eigenvalues
+
+    props = BeamProperties(1.0, 1.0, 1.0)
+    beam = CubicSplineBeam(props, boundary, 250)
+    w = beam.frequencies()
+    exact = eigenvalues(boundary, w.size) ** 2
+    assert np.all(np.isfinite(exact)) and np.all(np.diff(w) > 0)
+    np.testing.assert_allclose(w[:3], exact[:3], rtol=1e-8)
+    # The highest discrete frequency from both forms of the eigenproblem agrees with eigh(K, M),
+    # which resolves the top of the spectrum (relative rounding ~eps there).
+    import scipy.linalg
+
+    top = np.sqrt(scipy.linalg.eigh(beam.Omega, beam.Gamma, eigvals_only=True)[-1])
+    assert w[-1] == pytest.approx(top, rel=1e-9)
+
+
+def test_rigid_body_modes_are_the_null_space_of_the_stiffness():
+    """A free coordinate (zero stiffness row) gives exactly one zero frequency, and the elastic ones
+    are those of the problem restricted to the mass-orthogonal complement."""
+    from flexmech.beams import natural_frequencies
+
+    beam = CubicSplineBeam(BeamProperties(1.0, 1.0, 1.0), "clamped-free", 200)
+    n = beam.num_coordinates
+    K = np.zeros((n + 1, n + 1))
+    K[1:, 1:] = beam.Omega
+    M = np.eye(n + 1)
+    M[1:, 1:] = beam.Gamma          # uncoupled: the elastic frequencies are the beam's own
+    w = natural_frequencies(M, K)
+    assert w[0] == 0.0 and w[1] > 0
+    np.testing.assert_allclose(w[1:4], beam.frequencies()[:3], rtol=1e-12)

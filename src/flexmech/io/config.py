@@ -76,9 +76,9 @@ MAX_CONFIG_BYTES = 1_000_000
 def _read_file(path: str | Path) -> dict[str, Any]:
     """A user config file's TOML, every way it can fail (missing, unreadable, binary, not UTF-8,
     too large, too deeply nested, not TOML) reported as a :class:`ConfigError` on ``config``."""
-    path = Path(path)
     if not str(path).strip():
         raise ConfigError(field_error("--config", "must name a TOML file", str(path)))
+    path = Path(path)
     if not path.is_file():
         raise ConfigError(field_error("config", "must name an existing TOML file", str(path)))
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 import numpy as np
 
@@ -53,11 +54,14 @@ def run(args: argparse.Namespace):
             raise ConfigError(field_error(flag, f"applies to --discretization {applies}, not to "
                                           f"the {method!r} discretization of this run", value,
                                           f"drop {flag} or add --discretization {applies}"))
+    check_design_fields(config)
     model = from_config(config)
     weights = config["design"]
-    design = lq_design(model.state_space(), q_position=weights["q_position"],
-                       q_velocity=weights["q_velocity"], r=weights["r"])
-    estimator = estimator_design(model.state_space(), config["estimator"])
+    with named_fields(LQ_FIELDS):
+        design = lq_design(model.state_space(), q_position=weights["q_position"],
+                           q_velocity=weights["q_velocity"], r=weights["r"])
+    with named_fields(KALMAN_FIELDS):
+        estimator = estimator_design(model.state_space(), config["estimator"])
     data = {"gain": design.gain, "zeta": design.zeta, "frequencies_rad_s": model.frequencies(),
             "state_names": list(model.state_names()), "discretization": model.discretization,
             "closed_loop_poles": {"real": design.lq.poles.real, "imag": design.lq.poles.imag},
@@ -84,6 +88,67 @@ def run(args: argparse.Namespace):
     return data, table(rows)
 
 
+LQ_FIELDS = "`design.q_position`, `design.q_velocity`, `design.r`"
+KALMAN_FIELDS = ("`estimator.process_noise`, `estimator.measurement_noise`, "
+                 "`estimator.measurements`")
+
+
+@contextlib.contextmanager
+def named_fields(fields: str):
+    """A design that fails on the user's numbers says which config fields they came from
+    (the solver's own message speaks of ``Q``, ``R``, ``W`` and ``V``)."""
+    from flexmech.errors import DesignError
+
+    try:
+        yield
+    except DesignError as exc:
+        raise DesignError(f"with {fields} as given: {exc}") from None
+
+
+#: Range of the LQ weights and noise intensities relative to each other: beyond it the
+#: Riccati equations' Hamiltonian spectra span more than float64 resolves.
+MAX_WEIGHT_RATIO = 1e12
+
+
+def check_design_fields(config: dict, estimator: bool = True) -> None:
+    """The rotating beam's LQ weights (eq. 5.36) and Kalman noise intensities, checked by their
+    config names before any Riccati equation is solved (the solver's own failure would only
+    say that ``Q`` or ``V`` is unsuitable)."""
+    from flexmech.errors import is_finite_number
+
+    design, problems = config["design"], []
+    rules = [("design.q_position", design["q_position"], "must be a positive finite number "
+              "(it is the only weight on the hub angle, a marginally stable mode: with 0 the LQ "
+              "Riccati equation has no stabilizing solution)"),
+             ("design.r", design["r"], "must be a positive finite number")]
+    if estimator:
+        noise = config["estimator"]
+        rules += [("estimator.process_noise", noise["process_noise"], "must be a positive finite "
+                   "number (the torque noise is what makes the filter track the hub)"),
+                  ("estimator.measurement_noise", noise["measurement_noise"],
+                   "must be a positive finite number (V must be positive definite)")]
+    for name, value, rule in rules:
+        if not (is_finite_number(value) and value > 0):
+            problems.append(field_error(name, rule, value))
+    velocity = design["q_velocity"]
+    if not (is_finite_number(velocity) and velocity >= 0):
+        problems.append(field_error("design.q_velocity", "must be a non-negative finite number",
+                                    velocity))
+    if not problems:
+        pairs = [("design.q_position", design["q_position"], design["r"]),
+                 ("design.q_velocity", velocity or design["r"], design["r"])]
+        if estimator:
+            pairs.append(("estimator.process_noise", config["estimator"]["process_noise"],
+                          config["estimator"]["measurement_noise"]))
+        for name, value, other in pairs:
+            if not 1 / MAX_WEIGHT_RATIO <= value / other <= MAX_WEIGHT_RATIO:
+                against = "design.r" if name.startswith("design") else "estimator.measurement_noise"
+                problems.append(field_error(name, f"must lie within a factor {MAX_WEIGHT_RATIO:g} "
+                                            f"of `{against}` = {other:g}", value))
+    if problems:
+        raise ConfigError(problems)
+
+
 def _digital(args, plant, weights, estimator, continuous, data, rows):
     """Replace gain/zeta/poles/kalman in ``data`` by the sampled design (Secs. 6.3-6.4)."""
     import warnings
@@ -101,11 +166,13 @@ def _digital(args, plant, weights, estimator, continuous, data, rows):
     names = list(estimator["measurements"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SamplingWarning)
-        design = digital_lqr(plant.A, plant.B, Q, weights["r"], T, operator=args.operator)
-        filt = digital_kalman(plant.A, plant.select_outputs(names).C,
+        with named_fields(LQ_FIELDS + ", `--sample-time`"):
+            design = digital_lqr(plant.A, plant.B, Q, weights["r"], T, operator=args.operator)
+        with named_fields(KALMAN_FIELDS + ", `--sample-time`"):
+            filt = digital_kalman(plant.A, plant.select_outputs(names).C,
                               [[estimator["process_noise"]]],
-                              estimator["measurement_noise"] * np.eye(len(names)), T,
-                              G=plant.B, operator=args.operator)
+                                  estimator["measurement_noise"] * np.eye(len(names)), T,
+                                  G=plant.B, operator=args.operator)
     bound = shift_zeta if args.operator == "shift" else euler_zeta
     zeta = bound(design)
     plane = "z" if args.operator == "shift" else "epsilon"

@@ -38,13 +38,17 @@ def run(args: argparse.Namespace):
     if not 0 < args.target < 1:
         raise ConfigError(field_error("--target", "must lie strictly between 0 and 1",
                                       args.target, "e.g. --target 0.9"))
+    from flexmech.cli.design import check_design_fields
+
+    check_design_fields(config, estimator=False)
     w = config["design"]
-    if not w["r"] > 0:
-        raise ConfigError(field_error("design.r", "must be a positive finite number", w["r"]))
     model = from_config(config)
     plant = model.state_space()
     Q = weights(plant.num_states // 2, w["q_position"], w["q_velocity"])
-    g = sampling_guidance(plant.A, plant.B, Q, w["r"], target=args.target)
+    from flexmech.cli.design import LQ_FIELDS, named_fields
+
+    with named_fields(LQ_FIELDS):
+        g = sampling_guidance(plant.A, plant.B, Q, w["r"], target=args.target)
     T = g.recommended_sample_time
     data = {"preset": config["preset"], "discretization": model.discretization,
             "weights": dict(w), "resonances_rad_s": g.resonances,

@@ -107,11 +107,13 @@ def config_text(draw, kind: str) -> bytes:
 token = st.sampled_from(["-1", "0", "1", "3", "7", "1e-300", "1e308", "-1e-3", "nan", "inf",
                          "-inf", "abc", "", "10000", "1e9", "2.5", "spline", "modes", "euler",
                          "shift", "noc-lqg", "pid", "--json", "\u00e9"])
-override = st.builds(lambda path, item: f"{path}={item}",
-                     st.sampled_from(SCHEMAS["rotating-beam"] + SCHEMAS["fourbar"]
-                                     + [f"beam.{SECRET.lower()}_key"]),
-                     st.sampled_from(["-1", "0", "1e308", "nan", '"FOO"', "[1, 2]", '["a"]',
-                                      "{a = 1}", "true", "[[[]]]", f'"{SECRET}"']))
+override = st.one_of(
+    st.builds(lambda path, item: f"{path}={item}",
+              st.sampled_from(SCHEMAS["rotating-beam"] + SCHEMAS["fourbar"]),
+              st.sampled_from(["-1", "0", "1e308", "nan", '"FOO"', "[1, 2]", '["a"]', "{a = 1}",
+                               "true", "[[[]]]", "[" * 2000, "1e-300"])),
+    st.sampled_from([f'beam.api_token="{SECRET}"', f"password={SECRET}",
+                     f'simulation.x.key = "{SECRET}"']))      # unknown keys, secret values
 
 COMMAND_FLAGS = {
     ("beam",): ["--nodes", "--modes", "--length", "--mass-per-length", "--flexural-rigidity",
@@ -154,7 +156,6 @@ def check_outcome(argv: list[str], capsys, out: Path | None = None) -> None:
     assert code in (0, 2), (argv, code, err)
     assert "Traceback" not in err and "internal error" not in err, (argv, err)
     assert SECRET not in err and SECRET not in captured.out, (argv, err)
-    assert SECRET.lower() not in err.replace(f"beam.{SECRET.lower()}_key", ""), (argv, err)
     if code == 2:
         lines = [line for line in err.splitlines() if not line.startswith("note:")]
         assert len(lines) == 1, (argv, err)

@@ -160,7 +160,7 @@ def test_rotating_beam_damping_gives_flexmech_first_mode_decay():
 
 
 def test_bad_options_and_inputs_are_config_errors(fourbar):
-    with pytest.raises(ConfigError, match=r"`simulation.exudyn.elements` must be an even"):
+    with pytest.raises(ConfigError, match=r"`plant.exudyn.elements` must be an even"):
         AncfOptions(elements=3)
     with pytest.raises(ConfigError, match=r"time_step.*spectral_radius|spectral_radius"):
         AncfOptions(time_step=-1.0, spectral_radius=1.0)

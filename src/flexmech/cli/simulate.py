@@ -200,7 +200,12 @@ def run(args: argparse.Namespace):
     problems += _open_loop_problems(model_sizes(fourbar), drive, args, backend, integrator)
     if problems:
         raise ConfigError(problems)
-    profile = SpinUpProfile(drive["crank_speed"], drive["spin_up_time"])
+    try:
+        profile = SpinUpProfile(drive["crank_speed"], drive["spin_up_time"])
+    except ConfigError as exc:      # the profile's own names -> this config's paths
+        raise ConfigError([p.replace("`omega_s`", "`drive.crank_speed`", 1)
+                           .replace("`spin_up_time`", "`drive.spin_up_time`", 1)
+                           for p in exc.problems]) from None
     crank = CrankTrajectory(profile, drive["initial_angle"])
     model = FourBarModel(fourbar)
     duration = drive["duration"]
@@ -249,13 +254,16 @@ def model_sizes(fourbar) -> tuple[dict[str, int], int]:
 def _open_loop_problems(sizes, drive: dict, args, backend: str, integrator: str) -> list[str]:
     """The open loop's options against solve_ivp's methods and :mod:`flexmech.limits`."""
     from flexmech.limits import MAX_SIMULATED_NODES, MAX_STEPS, count_problem, samples_problems
-    from flexmech.simulation.fourbar_loop import MAX_ANGLE, SOLVE_IVP_METHODS
+    from flexmech.simulation.fourbar_loop import MAX_ANGLE, MAX_CRANK_SPEED, SOLVE_IVP_METHODS
 
     nodes, states = sizes
     problems = []
     if backend == "plain" and drive["method"] not in SOLVE_IVP_METHODS:
         problems.append(field_error("drive.method", f"must be one of {SOLVE_IVP_METHODS}",
                                     drive["method"]))
+    if not abs(drive["crank_speed"]) <= MAX_CRANK_SPEED:
+        problems.append(field_error("drive.crank_speed", f"must be at most {MAX_CRANK_SPEED:g} "
+                                    "rad/s in magnitude", drive["crank_speed"]))
     if not abs(drive["initial_angle"]) <= MAX_ANGLE:
         problems.append(field_error("drive.initial_angle", f"must be a finite angle of at most "
                                     f"{MAX_ANGLE:g} rad in magnitude", drive["initial_angle"],

@@ -55,6 +55,12 @@ KANE_1987_SPIN_UP_TIME = 15.0
 METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
 
 
+#: Longest spin-up time [s]: the profile's angle ``t^2/2 + (cos(a t) - 1)/a^2`` (``a = 2 pi /
+#: T_s``) cancels to an absolute error of ~``eps W T_s / 40`` rad, 6e-12 W at 1e6 s (11.6 days);
+#: beyond 1e150 s ``a^2`` underflows to zero.
+MAX_SPIN_UP_TIME = 1e6
+
+
 @dataclass(frozen=True)
 class SpinUpProfile:
     """Hub angle of the spin-up manoeuvre (Kane, Ryan and Banerjee 1987, eq. 61).
@@ -80,6 +86,9 @@ class SpinUpProfile:
             problems.append(field_error("omega_s", "must be a finite number", self.final_speed))
         if not is_finite_number(self.spin_up_time) or self.spin_up_time <= 0:
             problems.append(field_error("spin_up_time", "must be a positive finite number",
+                                        self.spin_up_time))
+        elif self.spin_up_time > MAX_SPIN_UP_TIME:
+            problems.append(field_error("spin_up_time", f"must be at most {MAX_SPIN_UP_TIME:g} s",
                                         self.spin_up_time))
         if problems:
             raise ConfigError(problems)

@@ -153,23 +153,23 @@ class AncfOptions:
         problems = []
         if not (isinstance(self.elements, (int, np.integer)) and not isinstance(self.elements, bool)
                 and self.elements >= 2 and self.elements % 2 == 0):
-            problems.append(field_error("simulation.exudyn.elements", "must be an even integer "
+            problems.append(field_error("plant.exudyn.elements", "must be an even integer "
                                         ">= 2 (midspan is a node)", self.elements, "16"))
         if not (is_finite_number(self.time_step) and self.time_step > 0):
-            problems.append(field_error("simulation.exudyn.time_step",
+            problems.append(field_error("plant.exudyn.time_step",
                                         "must be a positive number of seconds", self.time_step,
                                         "5e-4 (10 steps a 200 Hz sample)"))
         if not (is_finite_number(self.spectral_radius) and 0 <= self.spectral_radius < 1):
-            problems.append(field_error("simulation.exudyn.spectral_radius",
+            problems.append(field_error("plant.exudyn.spectral_radius",
                                         "must lie in [0, 1) (index-3 constraints)",
                                         self.spectral_radius, "0.9"))
         if self.section_thickness is not None and not (
                 is_finite_number(self.section_thickness) and self.section_thickness > 0):
-            problems.append(field_error("simulation.exudyn.section_thickness",
+            problems.append(field_error("plant.exudyn.section_thickness",
                                         "must be a positive length [m] or None",
                                         self.section_thickness))
         if not (is_finite_number(self.newton_tolerance) and self.newton_tolerance > 0):
-            problems.append(field_error("simulation.exudyn.newton_tolerance",
+            problems.append(field_error("plant.exudyn.newton_tolerance",
                                         "must be a positive number", self.newton_tolerance))
         if problems:
             raise ConfigError(problems)
@@ -266,7 +266,7 @@ class _AncfPlant:
                 and abs(steps * h - duration) <= 1e-9 * duration):
             raise ConfigError(field_error(
                 "duration", f"must be a positive whole number of plant steps h = {h:g} s",
-                duration, "set simulation.exudyn.time_step to the sample time / an integer"))
+                duration, "set plant.exudyn.time_step to the sample time / an integer"))
         if not is_finite_number(torque):
             raise ConfigError(field_error("torque", "must be a finite number [N m]", torque))
         self.torque = float(torque)

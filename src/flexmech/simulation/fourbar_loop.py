@@ -37,7 +37,14 @@ import numpy as np
 from flexmech.control.digital import SamplingWarning, resonances
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg, linear_model
 from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
-from flexmech.errors import ConfigError, ModelError, SimulationError, field_error, prefixed
+from flexmech.errors import (
+    ConfigError,
+    ModelError,
+    SimulationError,
+    field_error,
+    is_finite_number,
+    prefixed,
+)
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.simulation.sampled_data import (
@@ -934,6 +941,19 @@ def sensors_from_config(model: FourBarModel, config: dict) -> SensorSet:
     if len(links) != len(nodes):
         raise ConfigError(field_error("sensors.gauge_nodes",
                                       f"must list one node per gauge link ({len(links)})", nodes))
+    problems = []
+    for name, low in (("gauge_noise", 0.0), ("tachometer_noise", 0.0)):
+        if not (is_finite_number(sec[name]) and sec[name] >= low):
+            problems.append(field_error(f"sensors.{name}", "must be a non-negative finite number",
+                                        sec[name]))
+    if not is_finite_number(sec["gauge_offset"]):
+        problems.append(field_error("sensors.gauge_offset", "must be a finite number [1/m]",
+                                    sec["gauge_offset"]))
+    if not (is_finite_number(sec["gauge_gain_error"]) and sec["gauge_gain_error"] > -1):
+        problems.append(field_error("sensors.gauge_gain_error", "must be a finite number > -1 "
+                                    "(a relative scale error)", sec["gauge_gain_error"]))
+    if problems:
+        raise ConfigError(problems)
     gauges = tuple(Gauge(link, int(node), sec["gauge_noise"], sec["gauge_offset"],
                          sec["gauge_gain_error"]) for link, node in zip(links, nodes, strict=True))
     for gauge in gauges:
@@ -948,10 +968,44 @@ def noc_options_from_config(config: dict) -> NocLqgOptions:
                             if name in sec})
 
 
+#: The reference's own field names -> the config paths they come from.
+REFERENCE_FIELDS = {"reference.crank_speed": "drive.crank_speed",
+                    "reference.profile": "simulation.reference",
+                    "reference.spin_up_time": "simulation.spin_up_time"}
+
+#: Largest crank speed of a run [rad/s] (1600 turns a second; the experiment's is 2.4166):
+#: beyond it the reference angle of a long run leaves the float64 resolution of an angle.
+MAX_CRANK_SPEED = 1e4
+
+
 def reference_from_config(config: dict) -> CrankSpeedReference:
-    return CrankSpeedReference(config["drive"]["crank_speed"], config["simulation"]["reference"],
-                               config["simulation"]["spin_up_time"],
-                               config["drive"]["initial_angle"])
+    """The crank reference of ``[drive]`` and ``[simulation]``; problems name the config paths."""
+    speed = config["drive"]["crank_speed"]
+    problems = []
+    if isinstance(speed, (int, float)) and abs(speed) > MAX_CRANK_SPEED:
+        problems.append(field_error("drive.crank_speed", f"must be at most {MAX_CRANK_SPEED:g} "
+                                    "rad/s in magnitude", speed))
+    elif speed == 0 and config["controller"]["reference_deflection"] == "quasi-static":
+        problems.append(field_error("drive.crank_speed", "must be non-zero with "
+                                    "controller.reference_deflection = \"quasi-static\" (the "
+                                    "deflection in equilibrium with the motion)", speed,
+                                    'or set controller.reference_deflection = "zero"'))
+    try:
+        reference = CrankSpeedReference(speed, config["simulation"]["reference"],
+                                        config["simulation"]["spin_up_time"],
+                                        config["drive"]["initial_angle"])
+    except ConfigError as exc:
+        problems += [_renamed(p, REFERENCE_FIELDS) for p in exc.problems]
+    if problems:
+        raise ConfigError(problems)
+    return reference
+
+
+def _renamed(problem: str, names: dict[str, str]) -> str:
+    for old, new in names.items():
+        if problem.startswith(f"`{old}`"):
+            return f"`{new}`" + problem[len(old) + 2:]
+    return problem
 
 
 PLANTS = ("flexmech", "design", "exudyn-ancf")

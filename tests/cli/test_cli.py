@@ -42,7 +42,7 @@ def test_design_json_contract(flexmech):
     (["design", "--set", "beam.flexural_rigidity=nan"], "`beam.flexural_rigidity` must be finite"),
     (["beam", "--mass-per-length", "0"], "`--mass-per-length` must be a positive finite number"),
     (["beam", "--length", "nan"], "`--length` must be a positive finite number (got nan)"),
-    (["design", "--q-position", "0", "--q-velocity", "0"], "check that (Q, A) is detectable"),
+    (["design", "--q-position", "0", "--q-velocity", "0"], "`design.q_position` must be a positive finite number"),
     (["design", "--r", "0"], "`design.r` must be a positive finite number"),
     (["design", "--set", "beam.colour=1"], "`beam.colour` is not a field"),
     (["study", "fig9.9"], "`study` must be one of"),

@@ -10,7 +10,8 @@ most 0.01 s. Each must end with exit code 0 or 2 (never an internal error or an 
 value of an unknown key, and with nothing written into the ``--out`` folder.
 
 Reproducible and bounded: ``derandomize=True`` and a fixed ``max_examples`` (the same inputs on
-every run), no example database, a deadline per input.
+every run), no example database, a time bound per input (150 config files and 250 argument
+lists: 50-100 s on a shared 2-core machine, depending on its load).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import os
 import re
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -31,10 +33,12 @@ from flexmech.io.config import model_schema
 SECRET = "SECRET-7f3a9c"
 
 #: Every input must be answered within this many seconds (the slowest valid one, a plain
-#: 0.01 s four-bar run, takes ~0.4 s; the margin is for a loaded 2-core machine).
-DEADLINE_MS = 8000
+#: 0.01 s four-bar run, takes ~0.4 s; the margin is for a loaded 2-core machine). Checked by
+#: the test itself rather than Hypothesis' deadline, which reports a slow first call (imports)
+#: followed by a fast replay as a flaky test.
+TIME_BOUND_S = 20.0
 
-FUZZ = settings(derandomize=True, database=None, deadline=DEADLINE_MS,
+FUZZ = settings(derandomize=True, database=None, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much,
                                        HealthCheck.function_scoped_fixture])
@@ -147,11 +151,14 @@ def arguments(draw) -> list[str]:
 
 
 def check_outcome(argv: list[str], capsys, out: Path | None = None) -> None:
+    start = time.perf_counter()
     try:
         code = main(argv)
     except SystemExit as exc:        # argparse's usage errors
         code = exc.code
+    elapsed = time.perf_counter() - start
     captured = capsys.readouterr()
+    assert elapsed < TIME_BOUND_S, (argv, elapsed)
     err = captured.err
     assert code in (0, 2), (argv, code, err)
     assert "Traceback" not in err and "internal error" not in err, (argv, err)

@@ -11,7 +11,7 @@ value of an unknown key, and with nothing written into the ``--out`` folder.
 
 Reproducible and bounded: ``derandomize=True`` and a fixed ``max_examples`` (the same inputs on
 every run), no example database, a time bound per input (150 config files and 250 argument
-lists: 50-100 s on a shared 2-core machine, depending on its load).
+lists: 16 s measured on a 2-core machine at a load average of 6).
 """
 
 from __future__ import annotations

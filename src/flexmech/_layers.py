@@ -12,7 +12,7 @@ rank  layer           modules (a module belongs to the longest prefix listed)
 ====  ==============  ========================================================================
 0     foundation      ``flexmech`` (the root: version and the lazily resolved public names),
                       ``errors``, ``_environment``, ``_kernels``, ``_layers``, ``_progress``
-                      (the progress line a command may listen to)
+                      (the progress line a command may listen to), ``limits`` (problem sizes)
 1     io              ``io``: TOML -> validated plain data (``io.config``), writers of result
                       files (``io.results``), provenance. Knows no physics, so every layer
                       may read a validated configuration
@@ -49,7 +49,7 @@ from pathlib import Path
 #: ``(layer, module prefixes)``, lowest layer first (module notes).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("foundation", ("flexmech", "flexmech.errors", "flexmech._environment", "flexmech._kernels",
-                    "flexmech._layers", "flexmech._progress")),
+                    "flexmech._layers", "flexmech._progress", "flexmech.limits")),
     ("io", ("flexmech.io",)),
     ("linear", ("flexmech.linear",)),
     ("integrators", ("flexmech.integrators",)),

@@ -45,3 +45,26 @@ def test_frequencies_closed_form():
     beam = NormalModeBeam(PROPS, "pinned-pinned", 3)
     np.testing.assert_allclose(beam.frequencies(),
                                (np.pi * np.arange(1, 4)) ** 2 * np.sqrt(14.8535 / 0.6697))
+
+
+def test_clamped_free_shapes_stay_finite_and_orthonormal_past_the_226th_mode():
+    """cosh(beta_L) overflows beyond the 226th clamped-free mode; the shapes are written with
+    e^-beta_L only. Reference: the mass-orthonormality of eq. (2.24) and int EI Y''^2 = w^2,
+    by Gauss-Legendre quadrature fine enough for the 300th mode's wavelength."""
+    import numpy as np
+
+    from flexmech.beams import BeamProperties, NormalModeBeam
+
+    p = BeamProperties(length=1.0, mass_per_length=0.6697, flexural_rigidity=14.8535)
+    beam = NormalModeBeam(p, modes=300)
+    g, w = np.polynomial.legendre.leggauss(12)
+    edges = np.linspace(0.0, 1.0, 3001)
+    half = (edges[1:, None] - edges[:-1, None]) / 2
+    x = ((edges[:-1, None] + edges[1:, None]) / 2 + half * g).ravel()
+    weights = (half * w).ravel()
+    Y, Y2 = beam.shape(x), beam.shape(x, 2)
+    mass = (Y * weights[:, None]).T @ Y * p.mass_per_length
+    stiffness = np.diag((Y2 * weights[:, None]).T @ Y2) * p.flexural_rigidity
+    assert np.all(np.isfinite(beam.Lambda))
+    assert np.max(np.abs(mass - np.eye(300))) < 1e-11
+    assert np.max(np.abs(stiffness / np.asarray(beam.frequencies()) ** 2 - 1)) < 1e-11

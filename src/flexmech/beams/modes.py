@@ -24,6 +24,7 @@ import numpy as np
 
 from flexmech.beams.properties import BeamProperties, check_boundary
 from flexmech.errors import ConfigError, field_error
+from flexmech.limits import MAX_MODES
 
 
 def eigenvalues(boundary: str, count: int) -> np.ndarray:
@@ -34,8 +35,9 @@ def eigenvalues(boundary: str, count: int) -> np.ndarray:
     r = np.arange(1, count + 1)
     if boundary == "pinned-pinned":
         return r * math.pi
-    # cos z cosh z + 1 = 0; divided by cosh z to stay bounded: cos z + 1/cosh z = 0.
-    f = lambda z: math.cos(z) + 1.0 / math.cosh(z)
+    # cos z cosh z + 1 = 0; divided by cosh z to stay bounded: cos z + sech z = 0, with
+    # sech z = 2 e^-z / (1 + e^-2z) (1 / cosh z overflows beyond z ~ 710, the 226th root).
+    f = lambda z: math.cos(z) + 2.0 * math.exp(-z) / (1.0 + math.exp(-2.0 * z))
     roots = []
     for k in r:
         guess = (2 * k - 1) * math.pi / 2
@@ -48,6 +50,9 @@ def check_modes(modes: object) -> int:
     """The number of modes must be an integer >= 1."""
     if not isinstance(modes, (int, np.integer)) or isinstance(modes, bool) or modes < 1:
         raise ConfigError(field_error("modes", "must be an integer >= 1", modes))
+    if modes > MAX_MODES:
+        raise ConfigError(field_error("modes", f"must be at most {MAX_MODES} (flexmech.limits)",
+                                      modes, "use fewer modes"))
     return int(modes)
 
 
@@ -101,11 +106,15 @@ class NormalModeBeam:
             y = math.sqrt(2.0) * parts[derivative](z)
         else:
             bl = self.beta_L
-            sigma = (np.sinh(bl) - np.sin(bl)) / (np.cosh(bl) + np.cos(bl))
+            # sigma = (sinh bl - sin bl) / (cosh bl + cos bl) and 1 - sigma, both divided
+            # through by cosh bl = e^bl (1 + e^-2bl) / 2 so that no term overflows (cosh and
+            # sinh of beta_L overflow beyond the 226th mode; e^-bl only underflows to 0):
+            e = np.exp(-bl)
+            denominator = 1.0 + e * e + 2.0 * np.cos(bl) * e
+            sigma = (1.0 - e * e - 2.0 * np.sin(bl) * e) / denominator
             # cosh z - sigma sinh z = ((1 - sigma) e^z + (1 + sigma) e^-z) / 2, with
-            # (1 - sigma) = (cosh bl + cos bl - sinh bl + sin bl) / (cosh bl + cos bl)
-            one_minus = (np.exp(-bl) + np.cos(bl) + np.sin(bl)) / (np.cosh(bl) + np.cos(bl))
-            grow = one_minus * np.exp(z)
+            # (1 - sigma) e^z = 2 (e^-bl + cos bl + sin bl) e^(z - bl) / denominator
+            grow = 2.0 * (e + np.cos(bl) + np.sin(bl)) * np.exp(z - bl) / denominator
             decay = (1 + sigma) * np.exp(-z)
             # derivatives of (cosh - sigma sinh) alternate between the two forms
             if derivative % 2 == 0:

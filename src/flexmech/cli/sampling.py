@@ -73,15 +73,18 @@ def run(args: argparse.Namespace):
     if not (math.isfinite(args.sample_time) and args.sample_time > 0):
         raise ConfigError(field_error("--sample-time", "must be a positive number of seconds",
                                       args.sample_time, "e.g. --sample-time 0.005 (200 Hz)"))
+    from flexmech.cli.design import check_design_fields
+
+    check_design_fields(config, estimator=False)
     w = config["design"]
-    if not w["r"] > 0:
-        raise ConfigError(field_error("design.r", "must be a positive finite number", w["r"]))
     model = from_config(config)
+    from flexmech.cli.design import LQ_FIELDS, named_fields
 
     def guidance(candidate):
         plant = candidate.state_space()
         Q = weights(plant.num_states // 2, w["q_position"], w["q_velocity"])
-        return plant, Q, sampling_guidance(plant.A, plant.B, Q, w["r"], target=args.target)
+        with named_fields(LQ_FIELDS):
+            return plant, Q, sampling_guidance(plant.A, plant.B, Q, w["r"], target=args.target)
 
     progress(args, f"scanning T: the model with {_size(model)} {_size_name(model)}", now=False)
     plant, Q, g = guidance(model)

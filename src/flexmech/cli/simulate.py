@@ -192,7 +192,8 @@ def run(args: argparse.Namespace):
              f"({backend}" + ("; compiling the kernels, first run: about 20 s)"
                               if backend == "compiled" and not kernels_cached() else ")"))
     run_ = run_open_loop(config, drive=args.drive, backend=backend, integrator=integrator,
-                         substeps=1 if args.substeps is None else args.substeps)
+                         substeps=1 if args.substeps is None else args.substeps,
+                         substeps_name="--substeps")
     summary = open_loop_summary(run_, config)
     summary["provenance"] = provenance(config, args.argv)
     if args.out:

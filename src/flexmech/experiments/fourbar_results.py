@@ -176,7 +176,7 @@ class OpenLoopRun:
 
 def run_open_loop(config: Mapping[str, Any], *, drive: str = "prescribed",
                   backend: str | None = None, integrator: str = "dopri5",
-                  substeps: int = 1) -> OpenLoopRun:
+                  substeps: int = 1, substeps_name: str = "substeps") -> OpenLoopRun:
     """Run the open loop of a ``fourbar`` config's ``[drive]`` table.
 
     Parameters
@@ -194,6 +194,8 @@ def run_open_loop(config: Mapping[str, Any], *, drive: str = "prescribed",
         The compiled backend's integrator.
     substeps : int
         ETDRK4 steps per output step.
+    substeps_name : str
+        How an error names ``substeps`` (the command line: ``"--substeps"``).
 
     Raises
     ------
@@ -226,10 +228,17 @@ def run_open_loop(config: Mapping[str, Any], *, drive: str = "prescribed",
     problems = [field_error(f"drive.{name}", "must be positive", params[name])
                 for name in ("duration", "output_step", "rtol", "atol", "divergence_curvature")
                 if not params[name] > 0]
+    problems += open_loop_problems(fourbar, params, backend=backend, integrator=integrator,
+                                   substeps=substeps, substeps_name=substeps_name)
     if problems:
         raise ConfigError(problems)
-    crank = CrankTrajectory(SpinUpProfile(params["crank_speed"], params["spin_up_time"]),
-                            params["initial_angle"])
+    try:
+        profile = SpinUpProfile(params["crank_speed"], params["spin_up_time"])
+    except ConfigError as exc:      # the profile's own names -> this config's paths
+        raise ConfigError([p.replace("`omega_s`", "`drive.crank_speed`", 1)
+                           .replace("`spin_up_time`", "`drive.spin_up_time`", 1)
+                           for p in exc.problems]) from None
+    crank = CrankTrajectory(profile, params["initial_angle"])
     model = FourBarModel(fourbar)
     duration = params["duration"]
     steps = int(round(duration / params["output_step"]))
@@ -249,6 +258,44 @@ def run_open_loop(config: Mapping[str, Any], *, drive: str = "prescribed",
                             torque=lambda t, x: rigid.inverse_dynamics(*crank(t)), **options)
     return OpenLoopRun(model, response, drive, backend,
                        integrator if backend == "compiled" else params["method"])
+
+
+def open_loop_problems(fourbar, params: Mapping[str, Any], *, backend: str, integrator: str,
+                       substeps: int, substeps_name: str = "substeps") -> list[str]:
+    """The open loop's ``[drive]`` options against solve_ivp's methods and
+    :mod:`flexmech.limits` (nodes a link, stored samples, ETDRK4 steps), before anything runs."""
+    from flexmech.experiments.fourbar_loop import MAX_ANGLE, MAX_CRANK_SPEED, SOLVE_IVP_METHODS
+    from flexmech.limits import MAX_SIMULATED_NODES, MAX_STEPS, count_problem, samples_problems
+
+    flexible = [(name, beam) for name, beam in zip(LINKS, fourbar.beams, strict=True)
+                if beam is not None]
+    states = 2 * (1 + sum(beam.num_coordinates for _, beam in flexible))
+    problems = []
+    if backend == "plain" and params["method"] not in SOLVE_IVP_METHODS:
+        problems.append(field_error("drive.method", f"must be one of {SOLVE_IVP_METHODS}",
+                                    params["method"]))
+    if not abs(params["crank_speed"]) <= MAX_CRANK_SPEED:
+        problems.append(field_error("drive.crank_speed", f"must be at most {MAX_CRANK_SPEED:g} "
+                                    "rad/s in magnitude", params["crank_speed"]))
+    if not abs(params["initial_angle"]) <= MAX_ANGLE:
+        problems.append(field_error("drive.initial_angle", f"must be a finite angle of at most "
+                                    f"{MAX_ANGLE:g} rad in magnitude", params["initial_angle"],
+                                    "angles are periodic: use one in [-pi, pi]"))
+    for link, beam in flexible:
+        problems += count_problem(f"{link}.nodes", beam.num_nodes, beam.num_nodes,
+                                  MAX_SIMULATED_NODES, "nodes for a simulated link",
+                                  "use fewer nodes")
+    if not (isinstance(substeps, int) and substeps >= 1):
+        problems.append(field_error(substeps_name, "must be a positive integer", substeps))
+    if problems or not (params["duration"] > 0 and params["output_step"] > 0):
+        return problems
+    problems += samples_problems("drive.duration", params["duration"], params["output_step"],
+                                 states, "shorten the run or raise drive.output_step")
+    if not problems and integrator == "etdrk4":
+        problems += count_problem(substeps_name, substeps,
+                                  params["duration"] / params["output_step"] * substeps,
+                                  MAX_STEPS, "ETDRK4 steps in the run", "1 is the default")
+    return problems
 
 
 def open_loop_summary(run: OpenLoopRun, config: Mapping[str, Any]) -> dict[str, Any]:

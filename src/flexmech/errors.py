@@ -44,6 +44,10 @@ class SimulationError(FlexmechError, RuntimeError):
     """A simulation diverged or could not continue; the message names the time and quantity."""
 
 
+class OutputError(FlexmechError, OSError):
+    """Results cannot be written (no space left, a file size limit); nothing was written."""
+
+
 def is_finite_number(value: object) -> bool:
     """A real finite scalar (Python or NumPy int/float), not a bool: the test behind every
     "must be a finite number" rule of a config field."""

@@ -9,9 +9,13 @@ payload and the human-readable text. ``main`` prints one or the other (``--json`
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 
@@ -22,6 +26,35 @@ COMMAND_MODULES = ("demo", "beam", "design", "study", "preset", "spinup", "sampl
                    "fourbar", "simulate")
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143      # 128 + SIGINT, 128 + SIGTERM
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` (a result set's staging
+    folder, ...) runs before the command exits."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated
+
+
+@contextlib.contextmanager
+def _command_signals():
+    """For the command's duration: SIGTERM ends it through ``finally`` blocks (exit 143), and
+    SIGXFSZ is ignored (as CPython already does at start-up) so that a write past ``ulimit
+    -f`` fails with EFBIG instead of killing the process. Restored afterwards; a no-op outside
+    the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
+    if hasattr(signal, "SIGXFSZ"):
+        previous[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from flexmech._environment import command_settings
 
     try:
-        with command_settings(), warnings.catch_warnings(record=True) as caught:
+        with _command_signals(), command_settings(), \
+                warnings.catch_warnings(record=True) as caught:
             # Expected conditions the library warns about (sampling slower than a modelled
             # resonance, as in the thesis' own 200 Hz) are notes of the result, not Python
             # warnings with a source line.
@@ -88,11 +122,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"flexmech {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("flexmech: interrupted", file=sys.stderr)
-        return 130
+        print(f"flexmech {args.command}: interrupted (nothing half-written)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        print(f"flexmech {args.command}: terminated (nothing half-written)", file=sys.stderr)
+        return EXIT_TERMINATED
     except Exception as exc:  # an internal fault: say so in one line unless debugging
         if os.environ.get("FLEXMECH_DEBUG"):
             raise
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EFBIG):
+            print(f"flexmech {args.command}: error: {_no_space_message(exc)}", file=sys.stderr)
+            return EXIT_USAGE
         print(f"flexmech {args.command}: internal error: {type(exc).__name__}: {exc} "
               "(set FLEXMECH_DEBUG=1 for the traceback and please report it)", file=sys.stderr)
         return 1
@@ -104,3 +144,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `flexmech design --json | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
+
+
+def _no_space_message(exc: OSError) -> str:
+    """A full disk outside the result files (which say so themselves, ``io.results``): the
+    compiled-kernel cache (Numba saving a kernel), or a file the error names."""
+    import traceback
+
+    from flexmech._environment import kernel_cache_dir
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    if any(os.path.join("numba", "core", "caching") in frame.filename for frame in frames):
+        where = f"while saving compiled kernels in {kernel_cache_dir()}"
+        fix = "or point NUMBA_CACHE_DIR at a folder on another disk"
+    else:
+        where = f"while writing {exc.filename}" if exc.filename else "while writing a file"
+        fix = "or choose another folder"
+    return (f"no space left on the device or file size limit reached {where} "
+            f"({os.strerror(exc.errno)}); free some space, raise the limit (ulimit -f) {fix}")

@@ -51,10 +51,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace):
-    from flexmech.io.results import check_output_folder
+    from flexmech.io.results import output_folder
+
+    # Checked and locked before the studies are computed, held to the end (io.results notes).
+    with output_folder(args.out) as out:
+        return _run_demo(args, out)
+
+
+def _run_demo(args: argparse.Namespace, out):
     from flexmech.studies.ch5 import published_gain_check
 
-    out = check_output_folder(args.out)      # before the studies are computed
     results = {}
     names = args.only or DEMO_STUDIES
     for i, name in enumerate(names, 1):
@@ -75,5 +81,5 @@ def run(args: argparse.Namespace):
             rows.append((label, describe(results[name]["summary"])))
     for name, result in results.items():
         rows.append((f"{name}", f"{len(result['files'])} files, {result['seconds']:.2f} s"))
-    rows.append(("output folder", str(out.resolve())))
-    return {"gain_check": check, "studies": results, "out": str(out.resolve())}, table(rows)
+    rows.append(("output folder", str(out.path.resolve())))
+    return {"gain_check": check, "studies": results, "out": str(out.path.resolve())}, table(rows)

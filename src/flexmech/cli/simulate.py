@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -146,16 +145,21 @@ def loop_overrides_from(args: argparse.Namespace) -> list[str]:
 
 
 def run(args: argparse.Namespace):
-    from flexmech.io.results import check_output_folder
+    from flexmech.io.results import output_folder
 
-    check_output_folder(args.out)            # before anything is computed
+    # Checked and locked before anything is computed, held to the end (io.results notes).
+    with output_folder(args.out) as out:
+        return _run(args, out)
+
+
+def _run(args: argparse.Namespace, out):
     if args.controller:
         if args.drive is not None:
             raise ConfigError(field_error("--drive", "applies to the open loop, not with "
                                           "--controller", args.drive,
                                           "drop it: the closed loop drives the crank by its "
                                           "controller"))
-        return run_closed_loop(args)
+        return run_closed_loop(args, out)
     loop_only = [flag for flag, value in (("--sample-time", args.sample_time),
                                           ("--reference", args.reference),
                                           ("--seed", args.seed), ("--predictor", args.predictor),
@@ -226,7 +230,7 @@ def run(args: argparse.Namespace):
     summary["integrator"] = integrator if backend == "compiled" else drive["method"]
     summary["provenance"] = provenance(config, args.argv)
     if args.out:
-        summary["files"] = _write(Path(args.out), model, columns, units, summary, args.drive)
+        summary["files"] = _write(out, model, columns, units, summary, args.drive)
     rows = [("drive", f"{args.drive} (backend {backend})"), ("duration [s]", f"{duration:g}"),
             ("max |crank torque| [N m]", f"{summary['max_abs_crank_torque_Nm']:.4g}")]
     for link, value in summary["max_abs_midspan_curvature_per_m"].items():
@@ -257,7 +261,7 @@ def _summary(model, response, columns, config, drive_name) -> dict:
             "nfev": response.nfev, "solver_message": response.message}
 
 
-def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
+def _write(out, model, columns, units, summary, drive_name) -> list[str]:
     """The open loop's result files (:func:`_write_set`)."""
     time = columns["time"]
     variables = {name: ("time", values, {"units": units[name]})
@@ -281,21 +285,19 @@ def _write(out: Path, model, columns, units, summary, drive_name) -> list[str]:
     return _write_set(out, variables, coords, attrs, columns, units, summary)
 
 
-def _write_set(out: Path, variables: dict, coords: dict, attrs: dict, columns: dict,
+def _write_set(out, variables: dict, coords: dict, attrs: dict, columns: dict,
                units: dict, summary: dict) -> list[str]:
     """``fourbar.nc``, ``fourbar.csv``, ``config.toml`` (the effective config) and
-    ``summary.json``, all or nothing: each is written to a temporary file, and the four are
-    renamed into place only once all are complete."""
-    from flexmech.io.results import atomic_path, write_csv, write_json, write_netcdf
+    ``summary.json`` into the :class:`~flexmech.io.results.OutputFolder` ``out``, all or
+    nothing (:mod:`flexmech.io.results`)."""
+    from flexmech.io.results import write_csv, write_json, write_netcdf, write_text
 
     names = ["fourbar.nc", "fourbar.csv", "config.toml", "summary.json"]
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / names[0]) as nc, atomic_path(out / names[1]) as csv, \
-            atomic_path(out / names[2]) as toml, atomic_path(out / names[3]) as js:
-        write_netcdf(nc, variables, coords, attrs)
-        write_csv(csv, columns, units)
-        toml.write_text(dumps(summary["provenance"]["config"]))
-        write_json(js, {**summary, "files": names})
+    with out.result_set(names) as staged:
+        write_netcdf(staged / names[0], variables, coords, attrs)
+        write_csv(staged / names[1], columns, units)
+        write_text(staged / names[2], dumps(summary["provenance"]["config"]))
+        write_json(staged / names[3], {**summary, "files": names})
     return names
 
 
@@ -304,7 +306,7 @@ SUMMARY_KEYS = ("rms_speed_error_rad_s", "rms_curvature_coupler_mid", "rms_curva
                 "max_abs_torque_Nm", "realtime_factor", "settling_time_s")
 
 
-def run_closed_loop(args: argparse.Namespace):
+def run_closed_loop(args: argparse.Namespace, out=None):
     import warnings
 
     from flexmech.control.digital import SamplingWarning
@@ -322,7 +324,7 @@ def run_closed_loop(args: argparse.Namespace):
                    sampling_check=result.sampling.message, sampling_warnings=flagged,
                    provenance=provenance(config, args.argv))
     if args.out:
-        summary["files"] = _write_loop(Path(args.out), result, summary)
+        summary["files"] = _write_loop(out, result, summary)
     rows = [("controller", f"{args.controller} (plant backend {metrics['backend']}, "
                             f"{metrics['integrator']})"),
             ("crank speed [rad/s]", f"{metrics['crank_speed_rad_s']:g} "
@@ -342,7 +344,7 @@ def run_closed_loop(args: argparse.Namespace):
     return summary, table(rows)
 
 
-def _write_loop(out: Path, result, summary: dict) -> list[str]:
+def _write_loop(out, result, summary: dict) -> list[str]:
     """The closed loop's result files (:func:`_write_set`)."""
     columns, units = result.columns()
     time = columns["time"]

@@ -28,9 +28,14 @@ def run(args: argparse.Namespace):
         rows = [{"name": s.name, "title": s.title, "model": s.model} for s in studies.values()]
         return {"studies": rows}, "\n".join(f"{r['name']:<12} {r['title']}" for r in rows)
     study = get_study(args.name)
-    from flexmech.io.results import check_output_folder
+    from flexmech.io.results import output_folder
 
-    check_output_folder(args.out)            # before the study is computed
+    # Checked and locked before the study is computed, held to the end (io.results notes).
+    with output_folder(args.out) as out:
+        return _run_study(args, study, out)
+
+
+def _run_study(args: argparse.Namespace, study, out):
     config = None
     if study.model is not None:
         config = config_from_args(args, study.model,
@@ -38,6 +43,6 @@ def run(args: argparse.Namespace):
     progress(args, f"{study.name}: computing {study.title}")
     data = study.compute(config)
     progress(args, "")
-    paths = write_study(study, data, study.plot(data), args.out)
+    paths = write_study(study, data, study.plot(data), out)
     payload = {"study": study.name, "files": [str(p) for p in paths], "summary": data.summary}
     return payload, f"{study.name}: {study.title}\n" + "\n".join(f"  wrote {p}" for p in paths)

@@ -1,21 +1,75 @@
-"""Result files, written atomically: a temporary file in the target folder, then a rename.
+"""Result files and result sets, written so that a reader sees complete results or none.
 
-A reader never sees a half-written file and a failed run leaves no partial output behind.
+One file (:func:`atomic_path`, :func:`write_json`, ...): written to a temporary file in the
+target folder, then renamed onto its name; a replaced file keeps its mode, a symbolic link in
+its place is replaced by the file (its target is not touched).
+
+A command's result set (``fourbar.nc``, ``fourbar.csv``, ``config.toml``, ``summary.json``)
+goes through an :class:`OutputFolder` (:func:`output_folder`), which guarantees:
+
+* **One run at a time.** The folder is locked (``fcntl.flock`` on the folder itself, so no
+  lock file is left behind) for the whole command, before anything is computed. A second run
+  into the same folder fails at once with exit 2, naming the pid of the run that holds it.
+* **All or nothing.** The whole set is written into a hidden staging folder inside it,
+  ``DIR/.flexmech-<pid>-XXXXXXXX.tmp/``; only once every file is complete are the files renamed
+  into ``DIR`` (``os.replace``, atomic per file), with SIGINT and SIGTERM blocked for those few
+  renames. So when the command has exited -- normally, by an error, a full disk, Ctrl-C or
+  SIGTERM -- ``DIR`` holds flexmech's previous set of those files or the complete new one, never
+  a mix. A process killed outright (SIGKILL, power cut) during the renames leaves the staging
+  folder with a ``COMMIT`` mark; the next flexmech run into ``DIR`` completes those renames
+  first. Readers that open the files *while* a run is renaming them may see a mix: the
+  guarantee is for readers that open the set after the run.
+* **Nothing left behind.** A failed run removes its staging folder (and a folder it created,
+  if still empty). Staging folders and single-file temporaries (``.NAME.XXXXXXXX.tmp``) that a
+  killed run left are removed by the next run into the folder, once it holds the lock (so they
+  cannot belong to a live run) and only if they are older than that lock.
+* **A full disk is a message.** No space left (``ENOSPC``), a file size limit (``EFBIG``,
+  ``ulimit -f``) or a quota (``EDQUOT``) while writing is an :class:`~flexmech.errors.OutputError`
+  naming the folder and the fix (exit 2); the folder keeps its previous results.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import io
 import json
 import os
+import re
+import shutil
+import signal
 import tempfile
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from flexmech.errors import ConfigError, OutputError, field_error
+
+#: errno values meaning "the device or a limit has no room for the file".
+NO_SPACE = frozenset({errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)})
+#: The staging folder of a result set, and the mark of a set being renamed into place.
+STAGING = re.compile(r"^\.flexmech-(\d+)-[A-Za-z0-9_]+\.tmp$")
+COMMIT = "COMMIT"
+#: A single-file temporary of :func:`atomic_path` (``tempfile.mkstemp`` names).
+FILE_TEMPORARY = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
+
+
+def _new_file_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _mode_for(path: Path) -> int:
+    """The mode a file written onto ``path`` gets: the replaced file's, else a new file's."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except FileNotFoundError:
+        return _new_file_mode()
 
 
 @contextlib.contextmanager
@@ -29,18 +83,186 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield Path(tmp)
         # mkstemp creates the file 0600: a replaced file keeps its mode, a new one gets the
         # permissions of any new file (0666 less the umask).
-        try:
-            mode = os.stat(path).st_mode & 0o7777
-        except FileNotFoundError:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(tmp, mode)
+        os.chmod(tmp, _mode_for(path))
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def no_space_error(exc: OSError, what: str, folder: str | Path) -> OutputError:
+    """The one-line error for a write that found no room (``exc.errno`` in :data:`NO_SPACE`)."""
+    return OutputError(f"{what}: no space left on the device or file size limit reached while "
+                       f"writing into {folder} ({os.strerror(exc.errno)}); nothing was written "
+                       "and the folder keeps its previous results; free some space, raise the "
+                       "limit (ulimit -f, quota) or choose another folder")
+
+
+@contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (delivered on exit) for a few renames."""
+    mask = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, mask)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _commit(staged: Path, folder: Path, names: Sequence[str]) -> None:
+    """Rename the complete files ``names`` from ``staged`` into ``folder``, marking ``staged``
+    first so that a run killed among the renames is completed by the next (:func:`_recover`)."""
+    os.close(os.open(staged / COMMIT, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    with _signals_blocked():
+        for name in names:
+            os.replace(staged / name, folder / name)
+
+
+def _roll_forward(staged: Path, folder: Path) -> None:
+    for entry in sorted(staged.iterdir()):
+        if entry.name != COMMIT and entry.is_file():
+            os.replace(entry, folder / entry.name)
+
+
+def _recover(folder: Path, locked_at: float) -> None:
+    """Complete or remove what killed runs left in ``folder`` (module notes). Called with the
+    lock held: no live flexmech run owns these; only those older than the lock are touched."""
+    for entry in folder.iterdir():
+        try:
+            info = entry.lstat()
+        except FileNotFoundError:
+            continue
+        if info.st_mtime > locked_at:
+            continue
+        if STAGING.match(entry.name) and entry.is_dir() and not entry.is_symlink():
+            for staged in entry.iterdir():
+                if staged.is_dir() and (staged / COMMIT).exists():
+                    _roll_forward(staged, folder)
+            shutil.rmtree(entry, ignore_errors=True)
+        elif FILE_TEMPORARY.match(entry.name) and entry.is_file() and not entry.is_symlink():
+            with contextlib.suppress(FileNotFoundError):
+                entry.unlink()
+
+
+class OutputFolder:
+    """An output folder this process holds (from :func:`output_folder`): locked, cleaned of
+    what killed runs left, with a staging folder for its result sets."""
+
+    def __init__(self, path: Path, option: str, staging: Path):
+        self.path = path
+        self.option = option
+        self.staging = staging
+
+    def __fspath__(self) -> str:
+        return os.fspath(self.path)
+
+    @contextlib.contextmanager
+    def result_set(self, names: Sequence[str]) -> Iterator[Path]:
+        """Yield an empty folder for the block to write the files ``names`` into; when the block
+        succeeds, they replace ``path / name`` together (module notes), each keeping the mode of
+        the file it replaces. When it fails nothing in ``path`` changes; a full disk raises
+        :class:`~flexmech.errors.OutputError`."""
+        staged = None
+        committing = False
+        try:
+            staged = Path(tempfile.mkdtemp(prefix="set-", dir=self.staging))
+            yield staged
+            missing = [name for name in names if not (staged / name).is_file()]
+            if missing:
+                raise RuntimeError(f"result set: {missing} were not written")
+            for name in names:
+                os.chmod(staged / name, _mode_for(self.path / name))
+            committing = True
+            _commit(staged, self.path, names)
+            committing = False
+        except OSError as exc:
+            if exc.errno in NO_SPACE and not committing:
+                raise no_space_error(exc, self.option, self.path) from None
+            raise
+        finally:
+            if staged is not None and not committing:   # a failed commit stays, marked
+                shutil.rmtree(staged, ignore_errors=True)
+
+
+def _holders(folder: Path) -> list[int]:
+    pids = []
+    with contextlib.suppress(OSError):
+        for entry in folder.iterdir():
+            match = STAGING.match(entry.name)
+            if match:
+                pids.append(int(match.group(1)))
+    return sorted(set(pids))
+
+
+@contextlib.contextmanager
+def output_folder(path: str | Path | None, option: str = "--out") -> Iterator[OutputFolder | None]:
+    """Check, create if missing and lock the output folder ``path`` for a command's whole run
+    (module notes); ``None`` (no output) yields ``None``.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`check_output_folder`, or when another flexmech run holds the folder.
+    OutputError
+        No room to create the folder.
+    """
+    folder = check_output_folder(path, option)
+    if folder is None:
+        yield None
+        return
+    missing = []
+    parent = folder
+    while not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    created: list[Path] = []
+    failed = True
+    fd = None
+    try:
+        try:
+            for directory in reversed(missing):
+                directory.mkdir()
+                created.append(directory)
+            fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+            _lock(fd, folder, option, path)
+            _recover(folder, time.time())
+            staging = Path(tempfile.mkdtemp(prefix=f".flexmech-{os.getpid()}-", suffix=".tmp",
+                                            dir=folder))
+        except OSError as exc:
+            if exc.errno in NO_SPACE:
+                raise no_space_error(exc, option, folder) from None
+            raise
+        try:
+            yield OutputFolder(folder, option, staging)
+            failed = False
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+    finally:
+        if fd is not None:
+            os.close(fd)                       # releases the lock
+        if failed:
+            for directory in reversed(created):
+                with contextlib.suppress(OSError):
+                    directory.rmdir()          # only if still empty
+
+
+def _lock(fd: int, folder: Path, option: str, path: str | Path) -> None:
+    try:
+        import fcntl
+    except ImportError:                        # no flock (Windows): one run at a time is
+        return                                 # the user's to keep
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        pids = _holders(folder)
+        who = f" (pid {', '.join(map(str, pids))})" if pids else ""
+        raise ConfigError(field_error(option, f"is in use by another flexmech run{who}",
+                                      str(path), "wait for that run to finish, or choose "
+                                      "another folder")) from None
 
 
 def check_output_folder(path: str | Path | None, option: str = "--out") -> Path | None:
@@ -54,8 +276,6 @@ def check_output_folder(path: str | Path | None, option: str = "--out") -> Path 
     ConfigError
         Naming ``option``, the rule and the value.
     """
-    from flexmech.errors import ConfigError, field_error
-
     if path is None:
         return None
     text = str(path)
@@ -82,6 +302,12 @@ def check_output_folder(path: str | Path | None, option: str = "--out") -> Path 
 def write_text(path: str | Path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+    return Path(path)
+
+
+def write_bytes(path: str | Path, data: bytes | memoryview) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
     return Path(path)
 
 
@@ -169,17 +395,20 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
             if sizes.setdefault(dim, size) != size:
                 raise ValueError(f"NetCDF variable {name!r}: dimension {dim!r} has size {size}, "
                                  f"another variable gives it {sizes[dim]}")
-    with atomic_path(path) as tmp:
-        with h5netcdf.File(tmp, "w") as f:
-            f.dimensions = sizes
-            for key, value in (attrs or {}).items():
-                f.attrs[key] = value
-            for name, dims, values, var_attrs in entries:
-                floating = np.issubdtype(values.dtype, np.floating)
-                var = f.create_variable(name, dims, values.dtype, data=values,
-                                        fillvalue=values.dtype.type(np.nan) if floating else None)
-                for key, value in var_attrs.items():
-                    var.attrs[key] = value
+    # Built in memory, then written as plain bytes: HDF5 writing straight to a file that
+    # runs out of room (ENOSPC, ``ulimit -f``) fails in its cleanup and crashes the process.
+    image = io.BytesIO()
+    with h5netcdf.File(image, "w") as f:
+        f.dimensions = sizes
+        for key, value in (attrs or {}).items():
+            f.attrs[key] = value
+        for name, dims, values, var_attrs in entries:
+            floating = np.issubdtype(values.dtype, np.floating)
+            var = f.create_variable(name, dims, values.dtype, data=values,
+                                    fillvalue=values.dtype.type(np.nan) if floating else None)
+            for key, value in var_attrs.items():
+                var.attrs[key] = value
+    write_bytes(path, image.getbuffer())
     return Path(path)
 
 

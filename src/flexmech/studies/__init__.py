@@ -70,18 +70,24 @@ def get_study(name: str) -> Study:
     return studies[name]
 
 
-def write_study(study: Study, data: StudyData, figure, out_dir: str | Path) -> list[Path]:
-    """Write ``NAME.png``, ``NAME[-table].csv`` and ``NAME.json`` into ``out_dir`` atomically."""
-    from flexmech.io.results import write_csv, write_figure, write_json
+def write_study(study: Study, data: StudyData, figure, out_dir) -> list[Path]:
+    """Write ``NAME.png``, ``NAME[-table].csv`` and ``NAME.json`` into ``out_dir`` (a folder
+    path, or an :class:`~flexmech.io.results.OutputFolder` the caller holds), all or nothing
+    (:mod:`flexmech.io.results`)."""
+    from flexmech.io.results import OutputFolder, output_folder, write_csv, write_figure, write_json
 
-    out = Path(out_dir)
-    paths = []
-    for table, columns in data.tables.items():
-        suffix = "" if len(data.tables) == 1 else f"-{table}"
-        paths.append(write_csv(out / f"{study.name}{suffix}.csv", columns, data.units))
-    if figure is not None:
-        paths.append(write_figure(out / f"{study.name}.png", figure))
-    summary = {"study": study.name, "title": study.title, **data.summary,
-               "files": [p.name for p in paths] + [f"{study.name}.json"]}
-    paths.append(write_json(out / f"{study.name}.json", summary))
-    return paths
+    if not isinstance(out_dir, OutputFolder):
+        with output_folder(out_dir) as folder:
+            return write_study(study, data, figure, folder)
+    names = [f"{study.name}{'' if len(data.tables) == 1 else f'-{table}'}.csv"
+             for table in data.tables]
+    names += [f"{study.name}.png"] if figure is not None else []
+    names.append(f"{study.name}.json")
+    with out_dir.result_set(names) as staged:
+        for name, columns in zip(names[:len(data.tables)], data.tables.values(), strict=True):
+            write_csv(staged / name, columns, data.units)
+        if figure is not None:
+            write_figure(staged / f"{study.name}.png", figure)
+        summary = {"study": study.name, "title": study.title, **data.summary, "files": names}
+        write_json(staged / f"{study.name}.json", summary)
+    return [out_dir.path / name for name in names]

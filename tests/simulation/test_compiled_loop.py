@@ -162,3 +162,25 @@ def test_compiled_noc_lqg_loop_refuses_and_reports():
         simulate_noc_lqg_compiled(plant, x0, fast, sensors, sample_time=0.005, duration=0.3,
                                   elastic_limit=1e-5)
     assert np.max(np.abs(caught.value.state[1:model.num_dof])) > 1e-5
+
+
+@pytest.mark.parametrize("integrator", ["dopri5", "etdrk4"])
+def test_the_compiled_loop_in_chunks_is_bit_identical_to_one_call(integrator):
+    """The loop is driven in chunks of samples (so that Ctrl-C is seen); the state carried
+    between chunks (plant and estimate, DOPRI5 step, counters) is the whole state, so chunks of
+    1 and 7 samples and the adaptive chunks give exactly, to the last bit, the one-call run."""
+    from flexmech.control.compiled_noc_lqg import compile_controller
+    from flexmech.simulation.compiled_loop import simulate_noc_lqg_compiled
+
+    model, sensors, controller, x0 = _noc_lqg_setup()
+    plant = compile_model(model)
+    fast = compile_controller(controller, plant)
+    common = dict(sample_time=0.005, duration=0.3, input_limit=0.4, rtol=1e-8, atol=1e-11,
+                  seed=3, integrator=integrator, substeps=2)
+    whole = simulate_noc_lqg_compiled(plant, x0, fast, sensors, chunk_samples=60, **common)
+    for chunk in (1, 7, None):
+        parts = simulate_noc_lqg_compiled(plant, x0, fast, sensors, chunk_samples=chunk, **common)
+        for name in ("time", "states", "measurements", "inputs", "estimates"):
+            np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name))
+        assert parts.rhs_evaluations == whole.rhs_evaluations
+        assert parts.saturated_fraction == whole.saturated_fraction

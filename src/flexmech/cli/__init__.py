@@ -100,6 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     from flexmech._environment import command_settings
+    from flexmech._faults import test_hook
 
     try:
         with _command_signals(), command_settings(), \
@@ -108,6 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # resonance, as in the thesis' own 200 Hz) are notes of the result, not Python
             # warnings with a source line.
             warnings.simplefilter("always", FlexmechWarning)
+            test_hook("setup")
             data, text = args.handler(args)
         notes = list(dict.fromkeys(str(w.message) for w in caught
                                    if issubclass(w.category, FlexmechWarning)))

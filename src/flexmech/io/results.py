@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from flexmech._faults import test_hook
 from flexmech.errors import ConfigError, OutputError, field_error
 
 #: errno values meaning "the device or a limit has no room for the file".
@@ -176,6 +177,7 @@ class OutputFolder:
                 raise RuntimeError(f"result set: {missing} were not written")
             for name in names:
                 os.chmod(staged / name, _mode_for(self.path / name))
+            test_hook("write")
             committing = True
             _commit(staged, self.path, names)
             committing = False

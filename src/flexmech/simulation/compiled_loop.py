@@ -25,6 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from flexmech._faults import test_hook
 from flexmech._kernels import kernel
 from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step_kernel, reference_rows_kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
@@ -49,6 +50,9 @@ from flexmech.simulation.sensors import Sensor
 
 #: Status codes of :func:`_noc_lqg_loop` beyond the integrator's.
 REFERENCE_FAILED, INPUT_NOT_FINITE, STATE_LIMIT = 10, 11, 12
+#: Wall time [s] of one compiled call of the closed loop: how late an interrupt is seen at
+#: most (about), and long enough that the calls cost nothing measurable (bench/README.md).
+CHUNK_WALL_TIME = 0.1
 
 
 def simulate_fourbar_sampled(plant: CompiledFourBar, x0: np.ndarray, controller: Controller,
@@ -132,8 +136,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
                               seed: int = 0, state_limit: float = 1e6,
                               elastic_limit: float = np.inf, integrator: str = "dopri5",
                               substeps: int = 1,
-                              operator_points: int = OPERATOR_POINTS
-                              ) -> SampledDataResult:
+                              operator_points: int = OPERATOR_POINTS,
+                              chunk_samples: int | None = None) -> SampledDataResult:
     """The whole NOC-LQG closed loop in one compiled call (module notes); the contract of
     :func:`simulate_fourbar_sampled`, with the controller compiled.
 
@@ -159,6 +163,9 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
         ``rtol``/``atol``; ETDRK4 takes ``substeps`` fixed steps a sample (no error control;
         ``rtol``/``atol`` unused) with its operators tabulated at ``operator_points`` crank
         angles before the run (:mod:`flexmech.simulation.exponential` gives its accuracy).
+    chunk_samples : int, optional
+        Samples per compiled call; by default chosen as the run goes, for calls of about
+        :data:`CHUNK_WALL_TIME`. The result does not depend on it (to the last bit).
 
     Raises
     ------
@@ -215,14 +222,29 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n_design))
     stats = np.zeros(4, dtype=np.int64)
-    status, k = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
-                              controller.data, controller.plant.data, plant.data,
-                              float(sample_time), float(input_limit),
-                              float(rtol), float(atol), float(state_limit), float(elastic_limit),
-                              states, measurements, inputs, estimates,
-                              np.zeros((8, n)), np.zeros((2, max(n, n_design, p))), stats,
-                              int(substeps), table,
-                              exponential.scratch(n))
+    work, scratch, etd_scratch = (np.zeros((8, n)), np.zeros((2, max(n, n_design, p))),
+                                  exponential.scratch(n))
+    # The samples in chunks of about CHUNK_WALL_TIME of wall time, so that Ctrl-C and SIGTERM
+    # (seen by Python between two compiled calls) end a long run at once. The loop's whole
+    # state is carried from one chunk to the next (x, xhat, the DOPRI5 step h, the arrays),
+    # so the result is bit-identical to one call for the whole run (test_compiled_loop.py).
+    status, k, h = 0, 0, 0.0
+    chunk = 1 if chunk_samples is None else chunk_samples
+    while k < steps:
+        stop = min(steps, k + chunk)
+        began = _time.perf_counter()
+        status, k, h = _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution,
+                                     controller.data, controller.plant.data, plant.data,
+                                     float(sample_time), float(input_limit), float(rtol),
+                                     float(atol), float(state_limit), float(elastic_limit),
+                                     states, measurements, inputs, estimates, work, scratch,
+                                     stats, int(substeps), table, etd_scratch, k, stop, h)
+        if status != 0:
+            break
+        if chunk_samples is None:          # the first call also compiles: start small
+            took = max(_time.perf_counter() - began, 1e-6)
+            chunk = max(1, min(8 * chunk, int(chunk * CHUNK_WALL_TIME / took)))
+        test_hook("simulate")
     wall = _time.perf_counter() - start
     if status != 0:
         t = k * sample_time
@@ -252,23 +274,25 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
 @kernel
 def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, design, plant, T, limit,
                   rtol, atol, state_limit, elastic_limit, states, measurements, inputs,
-                  estimates, work, scratch, stats, substeps, table, etd_scratch):
-    """The loop of :func:`simulate_noc_lqg_compiled`; returns ``(status, sample)``, ``x`` the
-    state where it stopped. ``refs``: :meth:`CompiledNocLqg.references` without their terms,
-    which this computes first; ``design``, ``plant``: the controller's model's data and the
-    simulated one's. ``stats``: ``[rhs evaluations, accepted, rejected steps, saturated
-    samples]``. ``table``: the ETDRK4 operators
+                  estimates, work, scratch, stats, substeps, table, etd_scratch, start, stop,
+                  h):
+    """Samples ``start <= k < stop`` of the loop of :func:`simulate_noc_lqg_compiled`; returns
+    ``(status, sample, h)``, ``x`` and ``xhat`` the states where it stopped, ``h`` the DOPRI5
+    step to carry into the next call (0.0 at the start of a run). ``refs``:
+    :meth:`CompiledNocLqg.references` without their terms, which the first call computes;
+    ``design``, ``plant``: the controller's model's data and the simulated one's. ``stats``:
+    ``[rhs evaluations, accepted, rejected steps, saturated samples]``. ``table``: the ETDRK4 operators
     (:func:`~flexmech.simulation.exponential.operator_table`), or None for DOPRI5."""
     n = x.size
     r = n // 2
     p = rows.shape[0]
     n_design = xhat.size                     # the design model's states: not the plant's
     y, xnext = scratch[0, :p], scratch[1, :n_design]
-    h = 0.0
-    reference_rows_kernel(refs, ctrl, design)
-    for a in range(n):
-        states[0, a] = x[a]
-    for k in range(inputs.size):
+    if start == 0:
+        reference_rows_kernel(refs, ctrl, design)
+        for a in range(n):
+            states[0, a] = x[a]
+    for k in range(start, stop):
         t = k * T
         for j in range(p):                   # Sensor.measure, channel by channel
             value = 0.0
@@ -281,9 +305,9 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
             measurements[k, j] = value
         status, u = noc_lqg_step_kernel(refs[k], y, xhat, ctrl, design, xnext)
         if status != 0:
-            return REFERENCE_FAILED, k
+            return REFERENCE_FAILED, k, h
         if not math.isfinite(u):
-            return INPUT_NOT_FINITE, k
+            return INPUT_NOT_FINITE, k, h
         held = min(max(u, -limit), limit)
         if held != u:
             stats[3] += 1
@@ -294,9 +318,9 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
         status, h = exponential.advance(table, None, x, t, t + T, held, x[0], plant, rtol, atol,
                                         h, T / substeps, work, etd_scratch, stats)
         if status != 0:
-            return status, k
+            return status, k, h
         for a in range(n):
             if abs(x[a]) > state_limit or (0 < a < r and abs(x[a]) > elastic_limit):
-                return STATE_LIMIT, k
+                return STATE_LIMIT, k, h
             states[k + 1, a] = x[a]
-    return 0, inputs.size
+    return 0, stop, h

@@ -86,3 +86,141 @@ def test_netcdf_bad_variables_write_nothing(tmp_path):
         write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2))},
                      {"label": ("time", np.arange(2))})
     assert list(tmp_path.iterdir()) == []
+
+
+# -- result sets (io/results.py module notes) ---------------------------------------------------
+
+NAMES = ["a.nc", "b.csv"]
+
+
+def _write_set(folder, text, names=NAMES, fail_after=None):
+    with folder.result_set(names) as staged:
+        for i, name in enumerate(names):
+            if i == fail_after:
+                raise RuntimeError("boom")
+            (staged / name).write_text(f"{text} {name}")
+
+
+def _hidden(path):
+    return sorted(p.name for p in path.iterdir() if p.name.startswith("."))
+
+
+def test_a_result_set_appears_whole_or_not_at_all(tmp_path):
+    from flexmech.io.results import output_folder
+
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError, match="boom"), output_folder(out) as folder:
+        _write_set(folder, "new", fail_after=1)
+    assert not out.exists()                      # created by the run, removed with it
+    with output_folder(out) as folder:
+        _write_set(folder, "old")
+    with pytest.raises(RuntimeError, match="boom"), output_folder(out) as folder:
+        _write_set(folder, "new", fail_after=1)
+    assert {p.name: p.read_text() for p in out.iterdir()} == {n: f"old {n}" for n in NAMES}
+    with output_folder(out) as folder:
+        _write_set(folder, "new")
+    assert {p.name: p.read_text() for p in out.iterdir()} == {n: f"new {n}" for n in NAMES}
+
+
+def test_a_result_set_keeps_modes_and_replaces_links_not_their_targets(tmp_path):
+    from flexmech.io.results import output_folder
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a.nc").write_text("old")
+    os.chmod(out / "a.nc", 0o640)
+    (tmp_path / "target.csv").write_text("target")
+    os.symlink(tmp_path / "target.csv", out / "b.csv")
+    umask = os.umask(0o022)
+    try:
+        with output_folder(out) as folder:
+            _write_set(folder, "new", names=NAMES + ["c.json"])
+    finally:
+        os.umask(umask)
+    assert (out / "a.nc").stat().st_mode & 0o777 == 0o640
+    assert (out / "c.json").stat().st_mode & 0o777 == 0o644
+    assert not (out / "b.csv").is_symlink() and (out / "b.csv").read_text() == "new b.csv"
+    assert (tmp_path / "target.csv").read_text() == "target"
+    assert _hidden(out) == []
+
+
+def test_a_second_run_into_a_held_folder_fails_at_once(tmp_path):
+    from flexmech.errors import ConfigError
+    from flexmech.io.results import output_folder
+
+    with output_folder(tmp_path) as first:
+        with pytest.raises(ConfigError, match=rf"`--out` is in use by another flexmech run "
+                           rf"\(pid {os.getpid()}\).*wait for that run to finish"):
+            with output_folder(tmp_path):
+                pass
+        _write_set(first, "first")                  # the holder is not disturbed
+    with output_folder(tmp_path) as again:          # released when the first run ended
+        _write_set(again, "again")
+    assert (tmp_path / "a.nc").read_text() == "again a.nc"
+
+
+def test_what_a_killed_run_left_is_completed_or_removed_by_the_next(tmp_path):
+    """A staging folder marked COMMIT (killed among its renames) is renamed into place; an
+    unmarked one (killed while writing) and single-file temporaries are removed; entries newer
+    than the lock (not ours to judge) and other hidden files are left alone."""
+    from flexmech.io.results import COMMIT, output_folder
+
+    (tmp_path / "a.nc").write_text("old a.nc")
+    killed = tmp_path / ".flexmech-4242-x1y2z3.tmp"
+    (killed / "set-1").mkdir(parents=True)
+    (killed / "set-1" / "b.csv").write_text("new b.csv")       # a.nc was renamed already
+    (killed / "set-1" / COMMIT).write_text("")
+    (killed / "set-2").mkdir()
+    (killed / "set-2" / "c.json").write_text("half")           # never committed
+    (tmp_path / ".b.csv.k3j_9q0z.tmp").write_text("half")
+    (tmp_path / ".profile").write_text("user's")
+    old = 1_000_000_000
+    for path in (killed, tmp_path / ".b.csv.k3j_9q0z.tmp"):
+        os.utime(path, (old, old))
+    with output_folder(tmp_path):
+        pass
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".profile", "a.nc", "b.csv"]
+    assert (tmp_path / "b.csv").read_text() == "new b.csv"
+
+
+def test_signals_wait_until_the_set_is_renamed_in(tmp_path, monkeypatch):
+    """Ctrl-C between two renames is held back until the last one: the set stays whole."""
+    import signal
+
+    from flexmech.io import results
+
+    rename = os.replace
+    calls = []
+
+    def replace_and_interrupt(src, dst):
+        rename(src, dst)
+        calls.append(dst)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(results.os, "replace", replace_and_interrupt)
+    with pytest.raises(KeyboardInterrupt), results.output_folder(tmp_path) as folder:
+        _write_set(folder, "new")
+    assert len(calls) == 2
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == {n: f"new {n}" for n in NAMES}
+
+
+def test_a_full_disk_is_one_message_and_leaves_the_previous_set(tmp_path):
+    import resource
+
+    from flexmech.errors import OutputError
+    from flexmech.io.results import output_folder
+
+    with output_folder(tmp_path) as folder:
+        _write_set(folder, "old")
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))   # SIGXFSZ is ignored by Python
+    try:
+        with pytest.raises(OutputError, match=r"^--out: no space left on the device or file "
+                           r"size limit reached while writing into .* \(File too large\); "
+                           r"nothing was written"), output_folder(tmp_path) as folder:
+            with folder.result_set(NAMES) as staged:
+                write_csv(staged / "a.nc", {"x": np.arange(10_000.0)})
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == {n: f"old {n}" for n in NAMES}

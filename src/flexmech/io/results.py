@@ -12,7 +12,7 @@ goes through an :class:`OutputFolder` (:func:`output_folder`), which guarantees:
   into the same folder fails at once with exit 2, naming the pid of the run that holds it.
 * **All or nothing.** The whole set is written into a hidden staging folder inside it,
   ``DIR/.flexmech-<pid>-XXXXXXXX.tmp/``; only once every file is complete are the files renamed
-  into ``DIR`` (``os.replace``, atomic per file), with SIGINT and SIGTERM blocked for those few
+  into ``DIR`` (``os.replace``, atomic per file), with SIGINT and SIGTERM held back for those few
   renames. So when the command has exited -- normally, by an error, a full disk, Ctrl-C or
   SIGTERM -- ``DIR`` holds flexmech's previous set of those files or the complete new one, never
   a mix. A process killed outright (SIGKILL, power cut) during the renames leaves the staging
@@ -40,6 +40,7 @@ import re
 import shutil
 import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -101,24 +102,31 @@ def no_space_error(exc: OSError, what: str, folder: str | Path) -> OutputError:
 
 
 @contextlib.contextmanager
-def _signals_blocked() -> Iterator[None]:
-    """SIGINT and SIGTERM held back (delivered on exit) for a few renames."""
-    mask = {signal.SIGINT, signal.SIGTERM}
-    if not hasattr(signal, "pthread_sigmask"):
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back for a few renames, then delivered to the handlers that were
+    in place (the main thread only: Python runs its signal handlers there). A signal mask
+    would not do: a process-directed signal goes to any thread not blocking it (BLAS threads)."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, mask)
+    pending: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, lambda signum, frame: pending.append(signum))
+                for signum in held}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        if pending:
+            signal.raise_signal(pending[0])
 
 
 def _commit(staged: Path, folder: Path, names: Sequence[str]) -> None:
     """Rename the complete files ``names`` from ``staged`` into ``folder``, marking ``staged``
     first so that a run killed among the renames is completed by the next (:func:`_recover`)."""
     os.close(os.open(staged / COMMIT, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-    with _signals_blocked():
+    with _signals_held():
         for name in names:
             os.replace(staged / name, folder / name)
 

@@ -127,13 +127,18 @@ def _limit_file_size():
 
 
 def test_a_file_size_limit_is_one_line_and_changes_nothing(tmp_path, previous):
-    """``ulimit -f 16``: the 23 kB NetCDF file does not fit (the kernels are cached by the
-    fixture's run, so nothing else is written)."""
+    """``ulimit -f 16``: the 23 kB NetCDF file does not fit. The kernels are cached first, by
+    an unlimited run in a private cache (the shared one may be changed by concurrent runs),
+    so that nothing else is written."""
+    env = {**ENV, "NUMBA_CACHE_DIR": str(tmp_path.parent / f"{tmp_path.name}-cache")}
+    warm = subprocess.run([sys.executable, "-m", "flexmech", *OPEN_LOOP], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert warm.returncode == 0, warm.stderr
     _restore(previous, tmp_path / "out")
     for folder in ("new", "out"):
         done = subprocess.run([sys.executable, "-m", "flexmech", *OPEN_LOOP, "--out", folder],
                               cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                              env=ENV, preexec_fn=_limit_file_size)
+                              env=env, preexec_fn=_limit_file_size)
         assert done.returncode == 2, done.stderr
         assert done.stderr.splitlines() == [
             f"flexmech simulate: error: --out: no space left on the device or file size limit "

@@ -53,11 +53,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace):
     """Each study's lines are printed as it finishes (not under ``--json``); the returned text
     is the closing table of headline numbers."""
-    from flexmech.io.results import check_output_folder
+    from flexmech.io.results import output_folder
+
+    # Checked and locked before the studies are computed, held to the end (io.results notes).
+    with output_folder(args.out) as out:
+        return _run_demo(args, out)
+
+
+def _run_demo(args: argparse.Namespace, out):
     from flexmech.studies import split_timing
     from flexmech.studies.ch5 import published_gain_check
 
-    out = check_output_folder(args.out)      # before the studies are computed
     line = getattr(args, "progress_line", None)
     results = {}
     names = args.only or DEMO_STUDIES
@@ -83,8 +89,8 @@ def run(args: argparse.Namespace):
     for name, (label, describe) in HEADLINES.items():
         if name in results:
             rows.append((label, describe(results[name]["summary"])))
-    rows.append(("output folder", str(out.resolve())))
-    return {"gain_check": check, "studies": results, "out": str(out.resolve())}, table(rows)
+    rows.append(("output folder", str(out.path.resolve())))
+    return {"gain_check": check, "studies": results, "out": str(out.path.resolve())}, table(rows)
 
 
 def study_lines(index: int, count: int, name: str, title: str, result: dict) -> str:

@@ -21,7 +21,7 @@ precomputed arrays and the four-bar kernels of :mod:`flexmech.mechanisms.fourbar
 4. ``u = tau_ff - K (xhat - x_r)`` (eq. 6.22), the clipped torque fed to the predictor;
 5. the Euler-form Kalman predictor: ``"nonlinear"`` integrates the coupled equations over the
    sample with classical RK4 (``predictor_substeps`` steps, the compiled ``torque_rhs``) or
-   one ETDRK4 step (:func:`flexmech.simulation.exponential.etdrk4` with the design-time
+   one ETDRK4 step (:func:`flexmech.integrators.etdrk4.etdrk4` with the design-time
    operators of the nearest scheduling angle), or ``"linear"``, the thesis' eq. (6.10) on
    the deviation.
 
@@ -190,7 +190,7 @@ def _matvec_add(A, x, scale, out):
 @kernel
 def reference_rows(rows, ctrl, plant):
     """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
-    :func:`~flexmech.simulation.integrators.dopri5` says); refuses rows too short for the
+    :func:`~flexmech.integrators.dopri5.dopri5` says); refuses rows too short for the
     terms (the kernel checks no bounds)."""
     r = ctrl[9].shape[0]
     if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):

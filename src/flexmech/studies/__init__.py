@@ -97,26 +97,30 @@ def get_study(name: str) -> Study:
     return studies[name]
 
 
-def write_study(study: Study, data: StudyData, figure, out_dir: str | Path) -> list[Path]:
+def write_study(study: Study, data: StudyData, figure, out_dir) -> list[Path]:
     """Write ``NAME.png``, ``NAME[-table].csv``, ``NAME.json`` (results) and, if the summary
-    holds any, ``NAME-timing.json`` (:func:`split_timing`) into ``out_dir``, each atomically."""
-    from flexmech.io.results import write_csv, write_figure, write_json
+    holds any, ``NAME-timing.json`` (:func:`split_timing`) into ``out_dir`` (a folder path, or
+    an :class:`~flexmech.io.results.OutputFolder` the caller holds), all or nothing
+    (:mod:`flexmech.io.results`)."""
+    from flexmech.io.results import OutputFolder, output_folder, write_csv, write_figure, write_json
 
-    out = Path(out_dir)
-    paths = []
-    for table, columns in data.tables.items():
-        suffix = "" if len(data.tables) == 1 else f"-{table}"
-        paths.append(write_csv(out / f"{study.name}{suffix}.csv", columns, data.units))
-    if figure is not None:
-        paths.append(write_figure(out / f"{study.name}.png", figure))
+    if not isinstance(out_dir, OutputFolder):
+        with output_folder(out_dir) as folder:
+            return write_study(study, data, figure, folder)
     results, timing = split_timing(data.summary)
-    names = [p.name for p in paths] + [f"{study.name}.json"]
+    names = [f"{study.name}{'' if len(data.tables) == 1 else f'-{table}'}.csv"
+             for table in data.tables]
+    names += [f"{study.name}.png"] if figure is not None else []
+    names.append(f"{study.name}.json")
     if timing:
         names.append(f"{study.name}-timing.json")
-    paths.append(write_json(out / f"{study.name}.json", {"study": study.name,
-                                                          "title": study.title, **results,
-                                                          "files": names}))
-    if timing:
-        paths.append(write_json(out / f"{study.name}-timing.json",
-                                {"study": study.name, **timing}))
-    return paths
+    with out_dir.result_set(names) as staged:
+        for name, columns in zip(names[:len(data.tables)], data.tables.values(), strict=True):
+            write_csv(staged / name, columns, data.units)
+        if figure is not None:
+            write_figure(staged / f"{study.name}.png", figure)
+        write_json(staged / f"{study.name}.json", {"study": study.name, "title": study.title,
+                                                    **results, "files": names})
+        if timing:
+            write_json(staged / f"{study.name}-timing.json", {"study": study.name, **timing})
+    return [out_dir.path / name for name in names]

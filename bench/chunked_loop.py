@@ -20,9 +20,9 @@ import warnings
 import numpy as np
 
 from flexmech.control.digital import SamplingWarning
+from flexmech.experiments.fourbar_config import run_from_config
 from flexmech.io.config import load_config
 from flexmech.simulation import compiled_loop
-from flexmech.experiments.fourbar_config import run_from_config
 
 
 def main(argv=None) -> int:

@@ -36,10 +36,10 @@ import warnings
 import numpy as np
 
 from flexmech.control.digital import SamplingWarning
+from flexmech.experiments.fourbar_config import run_from_config
 from flexmech.io.config import load_config
 from flexmech.io.provenance import provenance
 from flexmech.io.results import output_folder
-from flexmech.experiments.fourbar_config import run_from_config
 from flexmech.simulation.invariants import energy_balance, loop_closure_residuals
 
 

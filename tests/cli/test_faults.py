@@ -127,33 +127,21 @@ def _limit_file_size():
 
 
 def test_a_file_size_limit_is_one_line_and_changes_nothing(tmp_path, previous):
-    """``ulimit -f 16``: the 23 kB NetCDF file does not fit; exit 2, one error line, the
-    folders as they were. The kernels are cached by an unlimited run first, but a warm cache
-    may still have one entry judged unreadable and compiled again (a false alarm of
-    ``_environment._discard_unreadable``, seen on the base commit too, not yet understood):
-    then saving that kernel is what hits the limit, and the error says so instead (its note
-    line comes first). The exact ``--out`` message is tested in tests/io/test_results.py."""
-    env = {**ENV, "NUMBA_CACHE_DIR": str(tmp_path.parent / f"{tmp_path.name}-cache")}
-    warm = subprocess.run([sys.executable, "-m", "flexmech", *OPEN_LOOP], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=600, env=env)
-    assert warm.returncode == 0, warm.stderr
+    """``ulimit -f 16``: the 23 kB NetCDF file does not fit; exit 2, one error line naming the
+    folder, the folders as they were. The kernels are cached by the ``previous`` run (a sound
+    cache entry is kept: ``_environment._readable_index`` parses Numba's index instead of
+    unpickling it), so it is the result set that hits the limit."""
     _restore(previous, tmp_path / "out")
     for folder in ("new", "out"):
         done = subprocess.run([sys.executable, "-m", "flexmech", *OPEN_LOOP, "--out", folder],
                               cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                              env=env, preexec_fn=_limit_file_size)
+                              env=ENV, preexec_fn=_limit_file_size)
         assert done.returncode == 2, done.stderr
-        *notes, error = done.stderr.splitlines()
-        assert all(note.startswith("flexmech: discarded 1 unreadable") for note in notes), notes
-        assert error in (
+        assert done.stderr.splitlines() == [
             f"flexmech simulate: error: --out: no space left on the device or file size limit "
             f"reached while writing into {folder} (File too large); nothing was written and the "
             "folder keeps its previous results; free some space, raise the limit (ulimit -f, "
-            "quota) or choose another folder",
-            "flexmech simulate: error: no space left on the device or file size limit reached "
-            f"while saving compiled kernels in {env['NUMBA_CACHE_DIR']}/flexmech/"
-            f"{error.split('/flexmech/')[-1].split(' ')[0]} (File too large); free some space, "
-            "raise the limit (ulimit -f) or point NUMBA_CACHE_DIR at a folder on another disk"), error
+            "quota) or choose another folder"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
     assert _snapshot(tmp_path / "out") == previous
 

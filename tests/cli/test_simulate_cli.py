@@ -112,6 +112,9 @@ def test_provenance_of_a_run_with_overrides(flexmech, tmp_path):
         assert ds.attrs["Conventions"].startswith("CF-")
         assert record["command"] in ds.attrs["history"]
         assert tomllib.loads(ds.attrs["flexmech_config"]) == config
+        assert ds.attrs["flexmech_seed"] == "7" and ds.attrs["flexmech_command"] == record["command"]
+        assert ds.attrs["date_created"] == record["date"]
+        assert ds.attrs["flexmech_version"] == record["flexmech_version"]
     again = json.loads(flexmech("simulate", "--controller", "pid", "--config",
                                 str(out / "config.toml"), "--json").stdout)
     assert again["rms_speed_error_rad_s"] == data["rms_speed_error_rad_s"]

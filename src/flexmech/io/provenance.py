@@ -39,10 +39,19 @@ def provenance(config: Mapping[str, Any], argv: Sequence[str] | None) -> dict[st
 
 
 def netcdf_attributes(record: Mapping[str, Any]) -> dict[str, str]:
-    """Global NetCDF attributes of a :func:`provenance` record (the config as TOML text)."""
+    """Global NetCDF attributes of a :func:`provenance` record: CF's ``Conventions``,
+    ``history`` (date and command line) and ``source``, the ACDD ``date_created``, and the
+    record's own fields (``flexmech_version``, ``flexmech_command``, ``flexmech_seed`` where the
+    run has one, ``flexmech_config``: the effective config as TOML text)."""
     from flexmech.io.config import dumps
 
-    return {"Conventions": CONVENTIONS,
-            "history": f"{record['date']}: {record['command']}",
-            "source": f"flexmech {record['flexmech_version']}",
-            "flexmech_config": dumps(record["config"])}
+    attrs = {"Conventions": CONVENTIONS,
+             "history": f"{record['date']}: {record['command']}",
+             "source": f"flexmech {record['flexmech_version']}",
+             "date_created": record["date"],
+             "flexmech_version": record["flexmech_version"],
+             "flexmech_command": record["command"]}
+    if record.get("seed") is not None:
+        attrs["flexmech_seed"] = str(record["seed"])
+    attrs["flexmech_config"] = dumps(record["config"])
+    return attrs

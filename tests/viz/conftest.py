@@ -1,21 +1,10 @@
 """A small recorded run for the viewer's tests: ``flexmech simulate`` as a user runs it."""
 
-import subprocess
-import sys
-
 import pytest
 
 
-def flexmech(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "flexmech", *args], capture_output=True,
-                            text=True, timeout=300)
-    if check and result.returncode != 0:
-        raise AssertionError(f"exit {result.returncode}: {result.stderr}")
-    return result
-
-
 @pytest.fixture(scope="session")
-def result_folder(tmp_path_factory):
+def result_folder(tmp_path_factory, flexmech):
     """0.3 s of the open-loop four-bar spinning up to 6 rad/s (plain backend: no kernels to
     compile; about 4 CPU-s)."""
     out = tmp_path_factory.mktemp("run") / "run"
@@ -23,7 +12,3 @@ def result_folder(tmp_path_factory):
              "--crank-speed", "6", "--out", str(out), "--quiet")
     return out
 
-
-@pytest.fixture
-def cli():
-    return flexmech

@@ -1,4 +1,5 @@
-"""The ``flexmech`` fixture: run the command line as a subprocess, as a user would."""
+"""The ``flexmech`` fixture of the whole suite: run the command line as a subprocess, as a user
+would."""
 
 import subprocess
 import sys
@@ -14,7 +15,7 @@ def _run(*args, check=True):
     return result
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def flexmech():
     """``flexmech(*args, check=True) -> CompletedProcess``; raises on a non-zero exit if check."""
     return _run

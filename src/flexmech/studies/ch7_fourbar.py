@@ -321,21 +321,24 @@ _study("fig7.5", "NOC-LQG: crank speed", noc_lqg_run,
                                   ("crank_speed_estimate", "Kalman estimate", "estimate")],
                               "Fig. 7.5: crank speed, NOC-LQG", "crank speed [rad/s]",
                               difference_from="crank_speed"))
+
+
+def _midspan_estimate_plot(link: str, figure: str):
+    """Fig. 7.6 / 7.7: a link's midspan curvature as the gauge measures it, as it is, and as
+    the Kalman filter estimates it (with the difference from the true curvature)."""
+    name = f"{link}_mid_curvature"
+    return lambda d: time_series(d, [(f"{name}_measured", "strain gauge", "measured"),
+                                     (name, "true", "true"),
+                                     (f"{name}_estimate", "Kalman estimate", "estimate")],
+                                 f"Fig. {figure}: {link} midspan curvature", "curvature [1/m]",
+                                 difference_from=name)
+
+
 _study("fig7.6", "NOC-LQG: coupler midspan curvature", estimation_run,
-       lambda d: time_series(d, [("coupler_mid_curvature_measured", "strain gauge", "measured"),
-                                  ("coupler_mid_curvature", "true", "true"),
-                                  ("coupler_mid_curvature_estimate", "Kalman estimate",
-                                   "estimate")],
-                              "Fig. 7.6: coupler midspan curvature", "curvature [1/m]",
-                              difference_from="coupler_mid_curvature"))
+       _midspan_estimate_plot("coupler", "7.6"))
 _study("fig7.7", "NOC-LQG: rocker midspan curvature", estimation_run,
-       lambda d: time_series(d, [("rocker_mid_curvature_measured", "strain gauge", "measured"),
-                                  ("rocker_mid_curvature", "true", "true"),
-                                  ("rocker_mid_curvature_estimate", "Kalman estimate",
-                                   "estimate")],
-                              "Fig. 7.7: rocker midspan curvature", "curvature [1/m]",
-                              difference_from="rocker_mid_curvature"))
-_study("fig7.14", "PID (ZN on the rigid motion): crank speed", pid_run,
+       _midspan_estimate_plot("rocker", "7.7"))
+_study("fig7.14", "PID (the preset's controller.pid_rule, SIMC): crank speed", pid_run,
        lambda d: time_series(d, [("crank_speed_measured", "measured (encoder difference)",
                                    "measured"),
                                   ("crank_speed", "true", "true"),

@@ -27,6 +27,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from flexmech.errors import ConfigError, field_error
+from flexmech.experiments import CONTROLLERS, DRIVES, PLANTS
+from flexmech.simulation import BACKENDS
 
 if TYPE_CHECKING:
     import xarray
@@ -37,8 +39,6 @@ if TYPE_CHECKING:
     from flexmech.mechanisms.fourbar.dynamics import FourBarModel
     from flexmech.mechanisms.rotating_beam import RotatingBeam
 
-CONTROLLERS = ("noc-lqg", "pid")
-PLANTS = ("flexmech", "design", "exudyn-ancf")
 
 
 def _resolve(kind: str, preset: str | None, config: str | Path | None,
@@ -262,8 +262,7 @@ def simulate(system: FourBarSystem, *, duration: float | None = None,
                "integrator": integrator, "substeps": substeps}
     given = {name: value for name, value in options.items() if value is not None}
     for name, allowed in (("controller", CONTROLLERS), ("plant", PLANTS),
-                          ("drive", ("prescribed", "rigid-torque")),
-                          ("backend", ("compiled", "plain"))):
+                          ("drive", DRIVES), ("backend", BACKENDS)):
         if name in given and given[name] not in allowed:
             raise ConfigError(field_error(name, f"must be one of {allowed}", given[name]))
     call = "flexmech.simulate(" + ", ".join(

@@ -45,7 +45,7 @@ from flexmech.cli.common import (
     with_progress,
 )
 from flexmech.errors import ConfigError, field_error
-from flexmech.experiments import CONTROLLERS, PLANTS
+from flexmech.experiments import CONTROLLERS, DRIVES, PLANTS
 from flexmech.io.config import dumps
 from flexmech.io.provenance import provenance
 from flexmech.simulation import BACKENDS
@@ -56,7 +56,6 @@ from flexmech.simulation.sampled_data import INTEGRATORS
 
 HELP = "open-loop simulation of the flexible four-bar (prescribed crank or rigid-body torque)"
 DEFAULT_PRESET = "cho1995-fourbar"
-DRIVES = ("prescribed", "rigid-torque")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -15,3 +15,6 @@ CONTROLLERS = ("noc-lqg", "pid")
 #: The plants ``simulation.plant`` may name
 #: (:func:`flexmech.experiments.fourbar_config.plant_from_config`).
 PLANTS = ("flexmech", "design", "exudyn-ancf")
+#: The open loop's crank drives (``--drive``): the spin-up profile prescribed, or the torque
+#: that drives the rigid counterpart through it applied (Sec. 7.5.1).
+DRIVES = ("prescribed", "rigid-torque")

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from flexmech.errors import ConfigError, field_error
+from flexmech.experiments import DRIVES
 from flexmech.io.provenance import netcdf_attributes
 
 if TYPE_CHECKING:
@@ -34,8 +35,6 @@ if TYPE_CHECKING:
     from flexmech.simulation.responses import FourBarResponse
 
 LINKS = ("crank", "coupler", "rocker")
-#: Open-loop crank drives: the spin-up profile prescribed, or the rigid-body torque applied.
-DRIVES = ("prescribed", "rigid-torque")
 
 
 @dataclass(frozen=True)

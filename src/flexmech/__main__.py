@@ -1,5 +1,3 @@
-import sys
+from flexmech.cli import command
 
-from flexmech.cli import main
-
-sys.exit(main())
+command()

@@ -98,6 +98,23 @@ def _join_negative_numbers(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def command() -> None:
+    """The ``flexmech`` executable: :func:`main`, then exit with its code.
+
+    An interrupted or terminated run ends with ``os._exit`` once its own cleanup has run (the
+    result sets are complete or removed, the message printed and the streams flushed): a
+    Ctrl-C that lands inside Numba's compiler leaves half-built llvmlite objects whose
+    finalizers print "Exception ignored ..." tracebacks at interpreter shutdown, and nothing is
+    left to finalize that the user needs.
+    """
+    code = main()
+    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -160,3 +160,37 @@ def test_ctrl_c_while_compiling_a_cold_cache(tmp_path):
     assert (code, lines) == (130, ["flexmech simulate: interrupted (nothing half-written)"])
     assert time.monotonic() - sent < 20.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
+
+
+FAILING_FINALIZER = """
+import sys
+import flexmech.cli
+
+class Part:                       # an llvmlite object left half-built by an interrupt
+    def __del__(self):
+        raise AttributeError("no attribute '_as_parameter_'")
+
+def run():
+    part = Part()
+    del part
+    return int(sys.argv[1])
+
+flexmech.cli.main = run
+flexmech.cli.command()
+"""
+
+
+@pytest.mark.parametrize("code", [0, 1, 130, 143])
+def test_failing_finalizers_are_reported_unless_the_run_was_interrupted(code):
+    """What a Ctrl-C inside Numba's compiler leaves: an object whose ``__del__`` fails. The
+    executable drops that report after an interrupted or terminated run (whose one line is
+    all the user should see) and prints it as Python would after any other outcome."""
+    done = subprocess.run([sys.executable, "-c", FAILING_FINALIZER, str(code)],
+                          capture_output=True, text=True, timeout=60, env=ENV)
+    assert done.returncode == code
+    reported = done.stderr.splitlines()
+    if code in (130, 143):
+        assert reported == []
+    else:
+        assert reported[0].startswith("Exception ignored in: <function Part.__del__")
+        assert reported[-1] == "AttributeError: no attribute '_as_parameter_'"

@@ -101,18 +101,36 @@ def _join_negative_numbers(argv: Sequence[str]) -> list[str]:
 def command() -> None:
     """The ``flexmech`` executable: :func:`main`, then exit with its code.
 
-    An interrupted or terminated run ends with ``os._exit`` once its own cleanup has run (the
-    result sets are complete or removed, the message printed and the streams flushed): a
-    Ctrl-C that lands inside Numba's compiler leaves half-built llvmlite objects whose
-    finalizers print "Exception ignored ..." tracebacks at interpreter shutdown, and nothing is
-    left to finalize that the user needs.
+    A Ctrl-C that lands inside Numba's compiler leaves half-built llvmlite objects whose
+    finalizers fail, and Python reports each as an "Exception ignored ..." traceback whenever
+    the object is collected: while the interrupted run unwinds or at interpreter shutdown. The
+    executable owns its process, so it holds such reports until the command's outcome is known:
+    an interrupted or terminated run (its result sets complete or removed, its message printed)
+    drops them and ends with ``os._exit``; any other outcome prints them as Python would.
     """
-    code = main()
+    held: list[str] = []
+    python_hook, sys.unraisablehook = sys.unraisablehook, lambda u: held.append(_report(u))
+    try:
+        code = main()
+    finally:
+        sys.unraisablehook = python_hook
     if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
+    sys.stderr.write("".join(held))
     sys.exit(code)
+
+
+def _report(unraisable) -> str:
+    """The text Python's own hook prints for an unraisable exception, made at once so that
+    nothing being finalized is kept alive."""
+    import traceback
+
+    where = unraisable.err_msg or "Exception ignored in"
+    head = f"{where}: {unraisable.object!r}\n" if unraisable.object is not None else f"{where}\n"
+    return head + "".join(traceback.format_exception(
+        unraisable.exc_type, unraisable.exc_value, unraisable.exc_traceback))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

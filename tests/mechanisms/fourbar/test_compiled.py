@@ -146,15 +146,9 @@ def test_shortening_polynomials_reproduce_the_plain_matrices(profile):
         _shortening_polynomials(beam, wrong)
 
 
-def test_a_model_without_shortening_compiles_no_quadrature():
-    """The shortening quadrature is chosen by the type of the model data, like the solve:
-    reference, the LLVM IR that Numba keeps for ``accelerations`` of each kind."""
-    calls = {}
-    for chord in (False, True):
-        fast = compile_model(FourBarModel(table_7_1(chord_shortening=chord)))
-        assert (fast.data[5] is None) is not chord
-        vector = np.zeros(fast.num_dof)
-        signature = tuple(numba.typeof(a) for a in (vector, vector, 0.1, fast.data, vector))
-        accelerations.compile(signature)
-        calls[chord] = "_link_quadrature" in accelerations.overloads[signature].library.get_llvm_str()
-    assert calls == {False: False, True: True}
+def test_models_with_and_without_shortening_share_one_type_of_data():
+    """The plant (chord shortening) and the controller's model (none) of a closed loop compile
+    one set of kernels: their data have the same Numba type."""
+    kinds = {numba.typeof(compile_model(FourBarModel(table_7_1(chord_shortening=chord))).data)
+             for chord in (False, True)}
+    assert len(kinds) == 1

@@ -38,13 +38,12 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   for small ``r`` (where it is faster) and whenever a flexible link shortens (its ``M_qq``
   depends on ``q``).
 
-Compile time (issue 6, B6; measured with ``bench/startup.py --compile-profile``). Numba links
-every callee's code into its caller and, at each level of calls, re-optimizes the whole linked
-tree and emits it as machine code again (but for ``flexmech._kernels``' "One optimization per
-entry point" and "Machine code on demand", which leave both to the entry point for kernels
-without a CPython wrapper), so the cold compile of a kernel cost about (levels above the big
-code) x (size of the tree); the first cold ``dopri5`` on the torque RHS took 28.7 s here. Hence:
-``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) are inlined at Numba IR level
+Compile time (measured with ``bench/startup.py --compile-profile`` and the ``timers`` of each
+kernel's ``get_metadata``). Numba compiles each kernel into a library of its own, and each
+library, when it is finished, optimizes and emits as machine code its own code and that of every
+callee linked into it: the cold compile of a kernel costs about (levels above the big code) x
+(size of the tree), and every entry point called from Python pays for its whole tree again.
+Hence: ``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) are inlined at Numba IR level
 (``inline="always"``: no level of their own); the workspace views ``_w1/_w2/_w3`` are
 intrinsics (``flexmech._kernels.table_view``), built where they are called, with no function
 for Numba to inline at each of their ~45 call sites (as inlined functions they cost 1.2-2.8 s
@@ -52,13 +51,17 @@ of a 15 s cold ``flexmech simulate --controller noc-lqg --backend compiled``; a 
 per literal workspace index, before that, made 30 kernels); kernels only other kernels call
 have no CPython wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so
 that type inference does not first compile a callee for ``Literal[int](1)`` and then again for
-``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower:
-their code is then copied into every call site. The dense Cholesky or the Woodbury solve is
-chosen by type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no
-Woodbury code, and the cold NOC-LQG command executes 9.8 % fewer instructions (cachegrind,
-62.82 -> 56.65 G). So is the shortening quadrature (``data[5]`` is None when no flexible
-link shortens, as in the preset): 48.38 -> 46.32 G. The price: a process that uses both
-kinds compiles the kernels twice, once for each type of ``data``.
+``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower,
+and so was inlining every small kernel of the link terms and of ETDRK4 (cold NOC-LQG command
+59 + 8 CPU-s against 44 + 3): their code is then copied and typed again at every call site.
+The shortening quadrature is in every model's data (empty for links that do not shorten,
+skipped by a test on the link), so that the plant and the controller of a closed loop, one
+with chord shortening and one without, share one compiled set of kernels: the cold NOC-LQG
+command 44.4 + 2.8 -> 35.8 + 1.8 CPU-s, when the quadrature chosen by type (None without
+shortening) compiled everything twice. The dense Cholesky or the Woodbury solve is chosen by
+type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no Woodbury
+code (the cold NOC-LQG command executed 9.8 % fewer instructions, cachegrind 62.82 -> 56.65
+G); a process that simulates both kinds compiles the kernels twice.
 
 Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
 close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
@@ -333,9 +336,9 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     x_Phi = np.zeros((3, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    # None when no link shortens: its kernels are then compiled without the quadrature.
-    shortening = (None if all(poly is None for poly in polynomials)
-                  else (slopes, t_powers, h_powers, interval))
+    # Always present (empty intervals when no link shortens): one type of data for every
+    # model, so a closed loop compiles its kernels once for the plant and the controller.
+    shortening = (slopes, t_powers, h_powers, interval)
     data = (ints, floats, quad_x, quad_w, Phi, shortening, Gamma, int_Phi, Omega, Lambda, Ups,
             tip, Ginv, *_workspace(r, nq_max, E_max), x_Phi)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
@@ -511,8 +514,12 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         hi[a] = 0.0
         for b in range(nz):
             Mi[a, b] = 0.0
-    sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_sums(data[5], i, n, omega, q, qd, off, data,
-                                                    Mi, hi)
+    if ints[8 + i] == 1 and ints[12 + i] > 0:       # the link shortens: its quadrature
+        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
+                                                              Mi, hi)
+    else:
+        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_moments(i, n, omega, q, qd, off, data,
+                                                           Mi, hi)
     Mi[0, 0] = mass
     Mi[1, 1] = mass
     Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
@@ -540,31 +547,6 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         for b in range(n):
             acc += Omega[i, a, b] * q[off + b] + Lambda[i, a, b] * qd[off + b]
         hi[3 + a] += acc
-
-
-def _link_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
-    """:func:`_link_quadrature` for a link that shortens, else :func:`_link_moments`; chosen
-    when the kernel is typed if no link shortens (``data[5]``, the shortening polynomials, is
-    then None and the code has no quadrature in it; module notes, "Compile time")."""
-    raise NotImplementedError("only callable from compiled code")
-
-
-def _moments_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
-    return _link_moments(i, n, omega, q, qd, off, data, Mi, hi)
-
-
-def _shortening_sums(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
-    ints = data[0]
-    if ints[8 + i] == 1 and ints[12 + i] > 0:
-        return _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi)
-    return _link_moments(i, n, omega, q, qd, off, data, Mi, hi)
-
-
-@overload(_link_sums, inline="always", jit_options=OVERLOAD_OPTIONS)
-def _link_sums_overload(polynomials, i, n, omega, q, qd, off, data, Mi, hi):
-    if isinstance(polynomials, types.NoneType):
-        return _moments_sums
-    return _shortening_sums
 
 
 @kernel(no_cpython_wrapper=True)

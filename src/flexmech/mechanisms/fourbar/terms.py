@@ -87,7 +87,9 @@ def operator_table(plant: CompiledFourBar, h: float, points: int, *,
     """``(points, 7, m, m)`` ETDRK4 operators of the step ``h`` [s] (layout of
     :data:`flexmech.integrators.etdrk4.ETDRK4_OPERATORS`) for the four-bar at the crank angles
     ``2 pi j / points``, undeformed and at rest: ``A`` is the stiff part of the Jacobian
-    (:meth:`FourBarModel.stiff_terms`) there, ``M''`` from the compiled kernels and the
+    (:meth:`FourBarModel.stiff_terms`) there, ``M''`` from the model's own (NumPy) equations,
+    0.55 ms an angle: the compiled ``coupled_terms`` would be an entry point of its own whose
+    cold compile, the whole ``M''`` tree again, cost 3 CPU-s of the closed loop's, and the
     operators mode by mode (:func:`flexmech.integrators.etdrk4.modal_etdrk4_operators`; 72 angles:
     35 ms on 5-node links, 0.12 s on 17-node ones, before the run). ``prescribed``: for the
     elastic state ``[q, q_dot]`` under a prescribed crank motion (``m = 2 (r - 1)``), else for
@@ -98,7 +100,7 @@ def operator_table(plant: CompiledFourBar, h: float, points: int, *,
     for j in range(points):
         phi, v = np.zeros(r), np.zeros(r)
         phi[0] = 2 * math.pi * j / points
-        mass, _ = plant.coupled(phi, v)
+        mass = plant.model.coupled(phi, v).mass
         terms = plant.model.stiff_terms(phi, v, prescribed=prescribed, mass=mass)
         table[j] = modal_etdrk4_operators(*terms, h)
     return table

@@ -45,13 +45,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import types
 from numba.extending import overload
 
 from flexmech._kernels import OVERLOAD_OPTIONS, c_view, kernel
-from flexmech.control.noc_lqg import ESTIMATORS, NocLqgController
+from flexmech.control.noc_lqg import NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.integrators.etdrk4 import etdrk4_kernel
 from flexmech.integrators.etdrk4 import scratch as exponential_scratch
@@ -81,6 +82,34 @@ def row_width(r: int) -> int:
     return ROW_ACCEL + r + 4 * (r - 1)
 
 
+class ControllerData(NamedTuple):
+    """What the compiled step reads of a :class:`NocLqgController`, by name
+    (:func:`compile_controller` builds it). ``S`` scheduling angles, ``n`` states, ``p``
+    measurements."""
+
+    schedule_points: int         #: ``S``, the angles of the gain schedule
+    substeps: int                #: RK4 steps of the nonlinear predictor a sample
+    linear: bool                 #: the linear predictor (eq. 6.10) instead of the nonlinear
+    deformed_reference: bool     #: the reference carries the quasi-static deflection
+    sample_time: float           #: ``T`` [s]
+    input_limit: float           #: the torque limit [N m]
+    A_e: np.ndarray              #: (S, n, n) the error dynamics, an angle
+    E_e: np.ndarray              #: (S, n, n) the drift's input to them
+    B: np.ndarray                #: (S, n) the torque input
+    K: np.ndarray                #: (S, n) LQ gains (eq. 6.22)
+    H: np.ndarray                #: (S, n, p) Kalman predictor gains
+    C: np.ndarray                #: (p, n) the measurement matrix
+    #: (10, max(n, p, 9)) scratch rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference
+    #: rows, 3 the NOC column, 4 the drift, 5-8 the RK4 stages k1..k4, 9 the RK4 stage state
+    work: np.ndarray
+    mass: np.ndarray             #: (r, r) ``M''`` at the reference
+    #: (S, 7, n, n) the ETDRK4 predictor's operators, or None for RK4 (typed: an RK4
+    #: controller never compiles ETDRK4)
+    operators: np.ndarray | None
+    etd_scratch: np.ndarray      #: ETDRK4's scratch (:func:`flexmech.integrators.etdrk4.scratch`)
+    etd_stats: np.ndarray        #: (2,) ETDRK4's counters
+
+
 @dataclass(frozen=True)
 class CompiledNocLqg:
     """A :class:`NocLqgController` with its step compiled; build with :func:`compile_controller`.
@@ -91,7 +120,7 @@ class CompiledNocLqg:
 
     controller: NocLqgController
     plant: CompiledFourBar
-    data: tuple
+    data: ControllerData
 
     @property
     def sample_time(self) -> float:
@@ -156,23 +185,19 @@ def compile_controller(controller: NocLqgController,
         raise ValueError("plant must be compile_model(controller.model)")
     n = controller.num_states
     p = controller.C.shape[0]
-    ints = np.array([controller.angles.size, controller.predictor_substeps,
-                     ESTIMATORS.index(controller.options.estimator),
-                     int(controller.deflection_coefficients is not None)], dtype=np.int64)
-    floats = np.array([controller.sample_time, controller.input_limit])
-    # Rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column,
-    # 4 the drift, 5-8 the RK4 stages k1..k4, 9 the RK4 stage state.
-    work = np.zeros((10, max(n, p, 9)))
-    mass = np.zeros((n // 2, n // 2))
-    # The ETDRK4 predictor's operators, or None for RK4 (typed, so RK4 never compiles ETDRK4).
     operators = controller.predictor_operators
-    if operators is not None:
-        operators = np.ascontiguousarray(operators)
-    etd_scratch = exponential_scratch(n)
-    data = (ints, floats, np.ascontiguousarray(controller.A_e), np.ascontiguousarray(controller.E_e),
-            np.ascontiguousarray(controller.B), np.ascontiguousarray(controller.K),
-            np.ascontiguousarray(controller.H), np.ascontiguousarray(controller.C), work, mass,
-            operators, etd_scratch, np.zeros(2, dtype=np.int64))
+    data = ControllerData(
+        schedule_points=int(controller.angles.size),
+        substeps=int(controller.predictor_substeps),
+        linear=controller.options.estimator == "linear",
+        deformed_reference=controller.deflection_coefficients is not None,
+        sample_time=float(controller.sample_time), input_limit=float(controller.input_limit),
+        A_e=np.ascontiguousarray(controller.A_e), E_e=np.ascontiguousarray(controller.E_e),
+        B=np.ascontiguousarray(controller.B), K=np.ascontiguousarray(controller.K),
+        H=np.ascontiguousarray(controller.H), C=np.ascontiguousarray(controller.C),
+        work=np.zeros((10, max(n, p, 9))), mass=np.zeros((n // 2, n // 2)),
+        operators=None if operators is None else np.ascontiguousarray(operators),
+        etd_scratch=exponential_scratch(n), etd_stats=np.zeros(2, dtype=np.int64))
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
 
 
@@ -192,7 +217,7 @@ def reference_rows(rows, ctrl, plant):
     """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
     :func:`~flexmech.integrators.dopri5.dopri5` says); refuses rows too short for the
     terms (the kernel checks no bounds)."""
-    r = ctrl[9].shape[0]
+    r = ctrl.mass.shape[0]
     if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("rows must be (K, 17 + r + 4 (r - 1)), as CompiledNocLqg.references "
                          "makes them")
@@ -205,13 +230,13 @@ def reference_rows_kernel(rows, ctrl, plant):
     acc]`` in its first three columns), into its columns from :data:`ROW_STATUS` on: status
     (0, or :data:`REFERENCE_CANNOT_CLOSE`), the rigid torque ``p^T N^T w_r``, ``w_r`` and the
     reference accelerations ``M''^-1 (rhs + tau_r e_0)`` of eq. (4.61) -- with the
-    quasi-static reference (the row's elastic columns, ``ctrl[0][3] == 1``) those of the
+    quasi-static reference (the row's elastic columns, ``ctrl.deformed_reference``) those of the
     coupled equations at the deformed reference state under ``tau_r`` (``torque_rhs``, the
     plain ``reference_terms``)."""
-    ints, work, mass = ctrl[0], ctrl[8], ctrl[9]
+    work, mass = ctrl.work, ctrl.mass
     r = mass.shape[0]
     ne = r - 1
-    deformed = ints[3] == 1
+    deformed = ctrl.deformed_reference
     elastic = ROW_ACCEL + r
     w_ref, rhs = c_view(work[2], 0, (3, 3)), work[4, :r]
     state, rate_of = work[5, :2 * r], work[6, :2 * r]
@@ -269,15 +294,14 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
         Measurements.
     xhat : (n,) array
         A-priori estimate ``[phi, v]``.
-    ctrl : tuple
+    ctrl : ControllerData
         :attr:`CompiledNocLqg.data`.
-    plant : tuple
+    plant : MechanismData
         :attr:`CompiledFourBar.data` of the design model.
     """
-    ints, floats = ctrl[0], ctrl[1]
-    A_e, E_e, B, K, H, C, work = ctrl[2], ctrl[3], ctrl[4], ctrl[5], ctrl[6], ctrl[7], ctrl[8]
-    S, substeps, linear = ints[0], ints[1], ints[2] == 1
-    T, limit = floats[0], floats[1]
+    A_e, E_e, B, K, H, C, work = ctrl.A_e, ctrl.E_e, ctrl.B, ctrl.K, ctrl.H, ctrl.C, ctrl.work
+    S, substeps, linear = ctrl.schedule_points, ctrl.substeps, ctrl.linear
+    T, limit = ctrl.sample_time, ctrl.input_limit
     n = xhat.size
     r = n // 2
     ne = r - 1
@@ -367,11 +391,11 @@ def _predict(x0, torque, T, steps, plant, ctrl, nearest, out):
     """The nonlinear predictor's ``x(T)`` into ``out``: RK4 (:func:`_rk4`) or one ETDRK4 step
     with the operators of the scheduling angle ``nearest``. Status. Which one is decided when
     the step is typed (:func:`_nonlinear_predictor`), so a controller compiles only its own."""
-    return _nonlinear_predictor(ctrl[10], x0, torque, T, steps, plant, ctrl, nearest, out)
+    return _nonlinear_predictor(ctrl.operators, x0, torque, T, steps, plant, ctrl, nearest, out)
 
 
 def _nonlinear_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
-    """RK4 if ``table`` (``ctrl[10]``) is None, else one ETDRK4 step with ``table[nearest]``
+    """RK4 if ``table`` (``ctrl.operators``) is None, else one ETDRK4 step with ``table[nearest]``
     (typed at compile time by the overload below: B6 cold start)."""
     raise NotImplementedError("only callable from compiled code")
 
@@ -380,14 +404,14 @@ def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     for a in range(x0.size):
         out[a] = x0[a]
     return etdrk4_kernel(None, out, 0.0, np.int64(1), T, torque, plant, table[nearest],
-                         ctrl[11], ctrl[12])
+                         ctrl.etd_scratch, ctrl.etd_stats)
 
 
 @overload(_nonlinear_predictor, jit_options=OVERLOAD_OPTIONS)
 def _nonlinear_predictor_overload(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     if isinstance(table, types.NoneType):
         return lambda table, x0, torque, T, steps, plant, ctrl, nearest, out: \
-            _rk4(x0, torque, T, steps, plant, ctrl[8], out)
+            _rk4(x0, torque, T, steps, plant, ctrl.work, out)
     return _etdrk4_predictor
 
 

@@ -47,7 +47,7 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     steps of ``h_etd`` with those operators (every output time a multiple of it) in the
     scratch ``etd_work`` (:func:`~flexmech.integrators.etdrk4.scratch`)."""
     n = x.size
-    r = data[0][0]
+    r = data.num_dof
     work = np.zeros((8, n))
     out = np.empty(n)
     phi = np.zeros(r)
@@ -55,7 +55,7 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     rr = np.zeros((3, 2))
     R = np.zeros((3, 2, 2))
     p3 = np.zeros(2)
-    a1 = data[1][0]
+    a1 = data.ground_length
     h = 0.0
     t = 0.0
     for k in range(times.size):

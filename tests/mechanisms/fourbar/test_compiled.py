@@ -83,7 +83,7 @@ def test_a_dense_model_compiles_no_woodbury_solve():
     fourbar = table_7_1(nodes=(5, 9, 9))
     model = FourBarModel(fourbar)
     dense, woodbury = (compile_model(model, structured=kind) for kind in (False, True))
-    assert dense.data[12] is None and woodbury.data[12].shape == (model.num_dof,) * 2
+    assert dense.data.G_inv is None and woodbury.data.G_inv.shape == (model.num_dof,) * 2
     vector = np.zeros(model.num_dof)
     calls = {}
     for kind, fast in (("dense", dense), ("woodbury", woodbury)):

@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import types
@@ -93,16 +94,71 @@ OK, CANNOT_CLOSE, SINGULAR = 0, 1, 2
 STRUCTURED_MIN_DOF = 40
 
 
+# ============================================================================ data
+class MechanismData(NamedTuple):
+    """What the kernels read of a four-bar, by name (:func:`compile_model` builds it).
+
+    Per-link entries are over the moving links, crank, coupler and rocker (``i = 0, 1, 2``);
+    arrays are stacked over them and zero-padded to the largest link (``K`` integration points,
+    ``nq`` curvatures, ``E`` spline intervals). Scalars and per-link scalars are plain numbers
+    and tuples: in compiled code a tuple costs one value an entry, an array seven.
+    """
+
+    num_dof: int                 #: ``r`` (eq. 3.78)
+    branch: int                  #: ``K`` of eqs. (3.30)-(3.31), the assembly branch
+    ground_length: float         #: ``a1`` [m]
+    length: tuple                #: ``a_i`` [m]
+    nq: tuple                    #: elastic coordinates (curvatures) of each link
+    points: tuple                #: ``K_i``, integration points of each link
+    shortens: tuple              #: ``s(x, q)`` of eq. (4.10) enters link ``i`` (bool)
+    intervals: tuple             #: ``E_i``, intervals of the shortening polynomials (0: none)
+    mass: tuple                  #: ``sum w`` [kg]
+    first_moment: tuple          #: ``m1 = sum w x`` [kg m]
+    second_moment: tuple         #: ``m2 = sum w x^2`` [kg m^2]
+    x: np.ndarray                #: (3, K) integration points [m]
+    w: np.ndarray                #: (3, K) mass weights [kg]
+    Phi: np.ndarray              #: (3, K, nq) shape functions at the points
+    #: the shortening polynomials of :func:`_shortening_polynomials`: ``slopes (3, E, 3, nq)``,
+    #: ``t_powers (3, K, 5)``, ``h_powers (3, E, 5)``, ``interval (3, K)``
+    shortening: tuple
+    Gamma: np.ndarray            #: (3, nq, nq) ``sum w Phi^T Phi``
+    int_Phi: np.ndarray          #: (3, nq) ``sum w Phi``
+    Omega: np.ndarray            #: (3, nq, nq) stiffness (eqs. 4.25, 4.40)
+    Lambda: np.ndarray           #: (3, nq, nq) damping (eqs. 4.30, 4.41; zero without damping)
+    Upsilon: np.ndarray          #: (3, nq, nq) ``S(a_i)``: ``s(a_i) = q^T Upsilon q / 2`` (3.9)
+    tip: np.ndarray              #: (3, nq) ``u(a_i) = tip . q`` (eq. 3.10)
+    #: (r, r) inverse of the constant ``G`` of the Woodbury solve; None in a dense model,
+    #: whose kernels are then compiled without the Woodbury solve
+    G_inv: np.ndarray | None
+    work: np.ndarray             #: the kernels' scratch memory, flat (:func:`_workspace`)
+    layout: np.ndarray           #: (views, 4) offset and shape of each view ``W_...`` of it
+    x_Phi: np.ndarray            #: (3, nq) ``sum w x Phi``
+
+
+#: The views of the workspace, by their row of its layout (:func:`_workspace` sizes them):
+#: loop closure and NOC (eqs. 3.25-3.77) ...
+(W_THETA, W_ENDS, W_R, W_P3, W_N_DENSE, W_J_INV, W_ER_R, W_R_Q_TOP, W_Z_DOT, W_RR_DOT,
+ W_RRQ_QDOT, W_NDOT_V,
+ # ... the per-link inertia terms (eqs. 4.15-4.45) ...
+ W_M_LINK, W_H_LINK, W_MN_LINK, W_PRIMITIVES,
+ # ... the Woodbury solve ...
+ W_L, W_G_INV_L, W_COLUMN, W_G_INV_COLUMN, W_G_INV_B, W_CAPACITANCE, W_CAPACITANCE_RHS,
+ # ... the coupled equations (eq. 4.61) and their solves ...
+ W_RHS, W_L_COLS, W_M_DD, W_EMPTY, W_MASS, W_V_DOT, W_PHI, W_V, W_M0E, W_M_EE, W_B_E, W_Q_DDOT,
+ # ... and the shortening quadrature of a link (eq. 4.10).
+ W_SLOPE_COEF, W_S_Q, W_S_FORMS, W_G_E, W_Z_E, W_U_E) = range(41)
+
+
 @dataclass(frozen=True)
 class CompiledFourBar:
     """Arrays of a :class:`FourBarModel` laid out for the compiled kernels.
 
-    ``data`` is the tuple passed to every kernel (see :func:`compile_model` for its fields);
+    ``data`` (:class:`MechanismData`) is what every kernel reads;
     ``num_dof`` is ``r``. Build it with :func:`compile_model`, once per model.
     """
 
     model: FourBarModel
-    data: tuple
+    data: MechanismData
     num_dof: int
     structured: bool
 
@@ -157,24 +213,62 @@ class CompiledFourBar:
 
 def _workspace(r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
-    allocates nothing): one flat array and the ``(offset, shape)`` of each view into it. One
-    flat array instead of a tuple of arrays keeps the compiled signatures small (compile time)
-    and the reference counting per call low. One model's kernels must not run concurrently."""
+    allocates nothing): one flat array and the ``(offset, shape)`` of each view ``W_...`` into
+    it. One flat array instead of a tuple of arrays keeps the compiled signatures small
+    (compile time) and the reference counting per call low. One model's kernels must not run
+    concurrently."""
     nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
-    shapes = [(3,), (3, 2), (3, 2, 2), (2,), (3, 3, r), (2, 2), (3, 2), (3, nq_max),
-              (3, 3), (3, 2), (3, 2), (3, 3), (nz, nz), (nz,), (3, r), (4,),
-              (r, k), (r, k), (r,), (r,), (r,), (k, k), (k, 1),
-              (r,), (r, 10), (5, 5), (0, 0), (r, r), (r,), (r,), (r,),
-              (ne,), (ne, ne), (ne,), (ne,),
-              (E_max, 6), (E_max, nq_max), (E_max, 3), (E_max, 4, 4), (E_max, 3, 4), (nq_max, 4)]
-    meta = np.zeros((len(shapes), 4), dtype=np.int64)
+    shapes = {
+        W_THETA: (3,),                  # frame angles theta_i
+        W_ENDS: (3, 2),                 # r_i(a_i, q_i)
+        W_R: (3, 2, 2),                 # R(theta_i)
+        W_P3: (2,),                     # coupler origin
+        W_N_DENSE: (3, 3, r),           # the dense rows [p_x, p_y, theta] of N
+        W_J_INV: (2, 2),                # inverse loop Jacobian
+        W_ER_R: (3, 2),                 # E R_i r_i
+        W_R_Q_TOP: (3, nq_max),         # top rows -(Upsilon q) of dr/dq
+        W_Z_DOT: (3, 3),                # dense-row velocities [p_dot, theta_dot]
+        W_RR_DOT: (3, 2),               # d/dt (R r)
+        W_RRQ_QDOT: (3, 2),             # (d/dt (R r_q)) q_dot
+        W_NDOT_V: (3, 3),               # dense rows of N_dot v
+        W_M_LINK: (nz, nz),             # M_i
+        W_H_LINK: (nz,),                # h_i + f_i
+        W_MN_LINK: (3, r),              # M_dd D + M_dq P of one link
+        W_PRIMITIVES: (4,),             # [1, F0, F1, F2]
+        W_L: (r, k),                    # low-rank factor of the Woodbury solve
+        W_G_INV_L: (r, k),
+        W_COLUMN: (r,),
+        W_G_INV_COLUMN: (r,),
+        W_G_INV_B: (r,),
+        W_CAPACITANCE: (k, k),
+        W_CAPACITANCE_RHS: (k, 1),
+        W_RHS: (r,),                    # right-hand side of eq. (4.61)
+        W_L_COLS: (r, 10),              # low-rank columns of M''
+        W_M_DD: (5, 5),                 # dense-row block of the Woodbury solve
+        W_EMPTY: (0, 0),                # "not wanted" for optional outputs
+        W_MASS: (r, r),                 # M''
+        W_V_DOT: (r,),                  # accelerations
+        W_PHI: (r,),                    # coordinates assembled from a prescribed motion
+        W_V: (r,),                      # speeds assembled from a prescribed motion
+        W_M0E: (ne,),                   # crank-elastic row of M''
+        W_M_EE: (ne, ne),               # elastic block of M''
+        W_B_E: (ne,),
+        W_Q_DDOT: (ne,),
+        W_SLOPE_COEF: (E_max, 6),       # Phi' q, Phi' q_dot coefficients an interval
+        W_S_Q: (E_max, nq_max),         # S(x_e) q
+        W_S_FORMS: (E_max, 3),          # q^T S q, q_dot^T S q, q_dot^T S q_dot at x_e
+        W_G_E: (E_max, 4, 4),           # Gram matrices sum w y y^T
+        W_Z_E: (E_max, 3, 4),           # weighted sums of y
+        W_U_E: (nq_max, 4),             # V_e G_e
+    }
+    assert sorted(shapes) == list(range(len(shapes)))
+    layout = np.zeros((len(shapes), 4), dtype=np.int64)
     offset = 0
-    for j, shape in enumerate(shapes):
-        size = int(np.prod(shape))
-        meta[j, 0] = offset
-        meta[j, 1:1 + len(shape)] = shape
-        offset += size
-    return np.zeros(offset), meta
+    for j, shape in shapes.items():
+        layout[j, 0] = offset
+        layout[j, 1:1 + len(shape)] = shape
+        offset += int(np.prod(shape))
+    return np.zeros(offset), layout
 
 
 def _shortening_polynomials(beam, quad) -> tuple[np.ndarray, ...]:
@@ -250,20 +344,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
 
     Notes
     -----
-    ``data`` holds, in order: ``ints = [r, branch, nq0, nq1, nq2, K0, K1, K2, short0, short1,
-    short2, structured, E0, E1, E2]`` (``E``: spline intervals of a link that shortens;
-    ``structured`` for the reader: the kernels choose the solve by the
-    type of ``G^-1``, below); ``floats = [a1, a2, a3, a4, mass0, mass1, mass2, sum w x (3),
-    sum w x^2 (3)]``; per-link arrays padded to the largest link (``quad_x (3, K)``,
-    ``quad_w (3, K)``, ``Phi (3, K, nq)``, the shortening polynomials (``slopes (3, E, 3,
-    nq)``, ``t_powers (3, K, 5)``, ``h_powers (3, E, 5)``, ``interval (3, K)``;
-    :func:`_shortening_polynomials`; None when no flexible link shortens), ``Gamma (3, nq,
-    nq)``,
-    ``int_Phi (3, nq)``, ``Omega``, ``Lambda`` (zeroed without damping), ``Upsilon`` and
-    ``tip (3, nq)`` of the link ends); the inverse of the constant ``G`` of the Woodbury solve
-    (``(r, r)``; None in a dense model, whose kernels are then compiled without the Woodbury
-    solve); the workspace and its layout; ``x_Phi (3, nq)`` =
-    ``sum w x Phi``.
+    ``data`` is a :class:`MechanismData`; its fields say what each holds.
     """
     fourbar = model.fourbar
     links = model.links
@@ -328,19 +409,23 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
             if n:
                 Ginv[start:start + n, start:start + n] = np.linalg.inv(quads[i].Gamma)
             start += n
-    ints = np.array([r, fourbar.branch, *nq, *K, *(int(s) for s in short), int(structured), *E],
-                    dtype=np.int64)
-    floats = np.array([fourbar.ground_length, *(spec.length for spec in fourbar.links),
-                       *(q.mass for q in quads), *(q.w @ q.x for q in quads),
-                       *(q.w @ q.x ** 2 for q in quads)], dtype=float)
     x_Phi = np.zeros((3, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    # Always present (empty intervals when no link shortens): one type of data for every
-    # model, so a closed loop compiles its kernels once for the plant and the controller.
-    shortening = (slopes, t_powers, h_powers, interval)
-    data = (ints, floats, quad_x, quad_w, Phi, shortening, Gamma, int_Phi, Omega, Lambda, Ups,
-            tip, Ginv, *_workspace(r, nq_max, E_max), x_Phi)
+    work, layout = _workspace(r, nq_max, E_max)
+    data = MechanismData(
+        num_dof=r, branch=int(fourbar.branch), ground_length=float(fourbar.ground_length),
+        length=tuple(float(spec.length) for spec in fourbar.links), nq=tuple(nq),
+        points=tuple(K), shortens=tuple(short), intervals=tuple(E),
+        mass=tuple(float(q.mass) for q in quads),
+        first_moment=tuple(float(q.w @ q.x) for q in quads),
+        second_moment=tuple(float(q.w @ q.x ** 2) for q in quads),
+        x=quad_x, w=quad_w, Phi=Phi,
+        # Always present (empty intervals when no link shortens): one type of data for every
+        # model, so a closed loop compiles its kernels once for the plant and the controller.
+        shortening=(slopes, t_powers, h_powers, interval),
+        Gamma=Gamma, int_Phi=int_Phi, Omega=Omega, Lambda=Lambda, Upsilon=Ups, tip=tip,
+        G_inv=Ginv, work=work, layout=layout, x_Phi=x_Phi)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -372,13 +457,13 @@ def _end_r(i, q, off, n, short, length, Ups, tip, out):
 def _kinematics(phi, data, theta, rr, R, p3):
     """Loop closure (eqs. 3.13-3.34): frame angles ``theta (3,)``, link ends ``rr (3, 2)``,
     rotations ``R (3, 2, 2)`` and the coupler origin ``p3 (2,)``. Returns a status."""
-    ints, floats, Ups, tip = data[0], data[1], data[10], data[11]
-    branch = ints[1]
+    Ups, tip = data.Upsilon, data.tip
+    branch = data.branch
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         tmp = rr[i]
-        _end_r(i, phi, off, n, ints[8 + i] == 1, floats[1 + i], Ups, tip, tmp)
+        _end_r(i, phi, off, n, data.shortens[i], data.length[i], Ups, tip, tmp)
         off += n
     theta2 = phi[0]
     c, s = math.cos(theta2), math.sin(theta2)
@@ -389,7 +474,7 @@ def _kinematics(phi, data, theta, rr, R, p3):
     d = psi2 - theta2
     psi2 = theta2 + math.atan2(math.sin(d), math.cos(d))
     theta3, theta4, _, _ = erls_joint_angles(  # the plain path's own function
-        floats[0], a2p, rr[1, 0], rr[2, 0], psi2, branch)
+        data.ground_length, a2p, rr[1, 0], rr[2, 0], psi2, branch)
     if math.isnan(theta3) or math.isnan(theta4):
         return CANNOT_CLOSE
     theta[0], theta[1], theta[2] = theta2, theta3, theta4
@@ -407,8 +492,8 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
     theta]`` of ``N`` for crank, coupler, rocker. Also ``J^-1 (2, 2)``, ``E R_i r_i (3, 2)``
     and the top rows ``-(Upsilon q)`` of ``dr/dq`` (``rq_top (3, nq)``). Returns a status."""
-    ints, Ups, tip = data[0], data[10], data[11]
-    r = ints[0]
+    Ups, tip = data.Upsilon, data.tip
+    r = data.num_dof
     for i in range(3):
         # E R r = [-(R r)_y, (R r)_x]
         x = R[i, 0, 0] * rr[i, 0] + R[i, 0, 1] * rr[i, 1]
@@ -417,10 +502,10 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
         ERr[i, 1] = x
     off = 1
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         for a in range(n):
             acc = 0.0
-            if ints[8 + i] == 1:
+            if data.shortens[i]:
                 for b in range(n):
                     acc += Ups[i, a, b] * phi[off + b]
             rq_top[i, a] = -acc
@@ -450,7 +535,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     Dn[2, 2, 0] = -(Jinv[1, 0] * G0 + Jinv[1, 1] * G1)
     off = 1
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         sign = -1.0 if i == 2 else 1.0
         for a in range(n):
             gx = sign * (R[i, 0, 0] * rq_top[i, a] + R[i, 0, 1] * tip[i, a])
@@ -469,9 +554,15 @@ def _configuration(phi, data):
     """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
     ``phi``, in the workspace: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``; the arrays are
     meaningful only when ``status`` is 0. The common start of every kernel that needs ``N``."""
-    ws, meta = data[13], data[14]
-    theta, rr, R, p3 = _w1(ws, meta, 0), _w2(ws, meta, 1), _w3(ws, meta, 2), _w1(ws, meta, 3)
-    Dn, Jinv, ERr, rq_top = _w3(ws, meta, 4), _w2(ws, meta, 5), _w2(ws, meta, 6), _w2(ws, meta, 7)
+    ws, meta = data.work, data.layout
+    theta = _w1(ws, meta, W_THETA)
+    rr = _w2(ws, meta, W_ENDS)
+    R = _w3(ws, meta, W_R)
+    p3 = _w1(ws, meta, W_P3)
+    Dn = _w3(ws, meta, W_N_DENSE)
+    Jinv = _w2(ws, meta, W_J_INV)
+    ERr = _w2(ws, meta, W_ER_R)
+    rq_top = _w2(ws, meta, W_R_Q_TOP)
     status = _kinematics(phi, data, theta, rr, R, p3)
     if status == 0:
         status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
@@ -481,15 +572,14 @@ def _configuration(phi, data):
 @kernel
 def noc_matrix(phi, data, N):
     """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
-    ints = data[0]
-    r = ints[0]
+    r = data.num_dof
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
     row = 0
     off = 1
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         for a in range(3):
             for b in range(r):
                 N[row + a, b] = Dn[i, a, b]
@@ -504,17 +594,16 @@ def noc_matrix(phi, data, N):
 def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
-    ints = data[0]
-    n = ints[2 + i]
-    mass = data[1][4 + i]
-    Gamma, int_Phi, Omega, Lambda = data[6], data[7], data[8], data[9]
+    n = data.nq[i]
+    mass = data.mass[i]
+    Gamma, int_Phi, Omega, Lambda = data.Gamma, data.int_Phi, data.Omega, data.Lambda
     c, s = math.cos(theta_i), math.sin(theta_i)
     nz = 3 + n
     for a in range(nz):
         hi[a] = 0.0
         for b in range(nz):
             Mi[a, b] = 0.0
-    if ints[8 + i] == 1 and ints[12 + i] > 0:       # the link shortens: its quadrature
+    if data.shortens[i] and data.intervals[i] > 0:       # the link shortens: its quadrature
         sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
                                                               Mi, hi)
     else:
@@ -575,13 +664,15 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     ``S(x_k) q`` by the slope polynomials of the point's spline interval (module notes, from
     :func:`_shortening_polynomials`), which makes every sum over the points ``O(1)`` or ``O(nq)``
     a point; the ``(S_k q)(S_k q)^T`` of ``M_qq`` is summed as ``V_e G_e V_e^T`` an interval."""
-    X, W, Phi = data[2], data[3], data[4]
-    slopes, t_powers, h_powers, interval = data[5]
-    ints = data[0]
-    Kp, E = ints[5 + i], ints[12 + i]
-    ws, meta = data[13], data[14]
-    coef, Pq, Ps = _w2(ws, meta, 35), _w2(ws, meta, 36), _w2(ws, meta, 37)
-    G, Z, U, y = _w3(ws, meta, 38), _w3(ws, meta, 39), _w2(ws, meta, 40), _w1(ws, meta, 15)
+    X, W, Phi = data.x, data.w, data.Phi
+    slopes, t_powers, h_powers, interval = data.shortening
+    Kp, E = data.points[i], data.intervals[i]
+    ws, meta = data.work, data.layout
+    coef, Pq, Ps = _w2(ws, meta, W_SLOPE_COEF), _w2(ws, meta, W_S_Q), _w2(ws, meta, W_S_FORMS)
+    G = _w3(ws, meta, W_G_E)
+    Z = _w3(ws, meta, W_Z_E)
+    U = _w2(ws, meta, W_U_E)
+    y = _w1(ws, meta, W_PRIMITIVES)
     # Each interval: g = Phi' q = a + b t + c t^2 and gd = Phi' q_dot (coef), the prefixes
     # S(x_e) q (Pq) and q^T S(x_e) q, q_dot^T S(x_e) q, q_dot^T S(x_e) q_dot (Ps).
     for a in range(n):
@@ -684,8 +775,8 @@ def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
     ``sum w g2 = -w^2 int_Phi q``, ``sum w (g2 x - g1 u) = 2 w q_dot^T Gamma q`` (the ``w^2``
     terms cancel), ``sum w g2 Phi = -w^2 Gamma q`` and ``sum w (x^2 + u^2) = m2 + q^T Gamma q``:
     ``O(nq^2)`` instead of ``O(K nq)`` (the same numbers to round-off)."""
-    floats, Gamma, int_Phi, x_Phi = data[1], data[6], data[7], data[15]
-    m1, m2 = floats[7 + i], floats[10 + i]
+    Gamma, int_Phi, x_Phi = data.Gamma, data.int_Phi, data.x_Phi
+    m1, m2 = data.first_moment[i], data.second_moment[i]
     om2 = omega * omega
     sum_wu = 0.0
     sum_wud = 0.0
@@ -710,11 +801,11 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
     and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
     :func:`_kinematics` and :func:`_dense_rows` at the same ``phi``."""
-    ints, Uq, tip = data[0], data[10], data[11]
-    r = ints[0]
+    Uq, tip = data.Upsilon, data.tip
+    r = data.num_dof
     # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
-    ws, meta = data[13], data[14]
-    Rr_dot, Rrq_qd = _w2(ws, meta, 9), _w2(ws, meta, 10)
+    ws, meta = data.work, data.layout
+    Rr_dot, Rrq_qd = _w2(ws, meta, W_RR_DOT), _w2(ws, meta, W_RRQ_QDOT)
     for i in range(3):
         for a in range(3):
             acc = 0.0
@@ -726,7 +817,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     #   (d/dt(R r_q)) q_dot  = w E R r_q q_dot + R r_q_rate q_dot,  r_q_rate = [-(Ups q_dot), 0]
     off = 1
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         w = zd[i, 2]
         tq = 0.0
         bq = 0.0
@@ -734,7 +825,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
         for a in range(n):
             tq += rq_top[i, a] * v[off + a]
             bq += tip[i, a] * v[off + a]
-            if ints[8 + i] == 1:
+            if data.shortens[i]:
                 acc = 0.0
                 for b in range(n):
                     acc += Uq[i, a, b] * v[off + b]
@@ -774,25 +865,24 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     acceleration ``acc0`` and no elastic acceleration (:func:`rigid_motion_forces`): the same
     link terms, so the controller's reference needs one assembly, not two. Returns a status.
     """
-    ints = data[0]
-    r = ints[0]
+    r = data.num_dof
     structured = Lcols.shape[1] > 0
     forces = w_dense.shape[0] > 0
-    ws, meta = data[13], data[14]
+    ws, meta = data.work, data.layout
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
-    zd, bias = _w2(ws, meta, 8), _w2(ws, meta, 11)
+    zd, bias = _w2(ws, meta, W_Z_DOT), _w2(ws, meta, W_NDOT_V)
     _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias)
     for a in range(r):
         rhs_out[a] = 0.0
         if not structured:
             for b in range(r):
                 mass_out[a, b] = 0.0
-    Mi, hi, T1 = _w2(ws, meta, 12), _w1(ws, meta, 13), _w2(ws, meta, 14)
+    Mi, hi, T1 = _w2(ws, meta, W_M_LINK), _w1(ws, meta, W_H_LINK), _w2(ws, meta, W_MN_LINK)
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
         if forces:
             for a in range(3):
@@ -869,7 +959,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
 @kernel(inline="always")
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
-    empty = _w2(data[13], data[14], 26)
+    empty = _w2(data.work, data.layout, W_EMPTY)
     return _assemble(phi, v, data, mass_out, rhs_out, empty, empty, 0.0, empty)
 
 
@@ -937,11 +1027,11 @@ def _lu_solve_small(A, b, n):
 @kernel(no_cpython_wrapper=True)
 def _apply_Ginv(data, x, out):
     """``G^-1 x`` with the block-diagonal ``G^-1`` of the structured solve (O(sum nq^2))."""
-    ints, Ginv = data[0], data[12]
+    Ginv = data.G_inv
     out[0] = Ginv[0, 0] * x[0]
     off = 1
     for i in range(3):
-        n = ints[2 + i]
+        n = data.nq[i]
         for a in range(n):
             acc = 0.0
             for b in range(n):
@@ -961,13 +1051,13 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
     ``M''^-1 b = G^-1 b - G^-1 L (C^-1 + L^T G^-1 L)^-1 L^T G^-1 b`` with
     ``C^-1 = [[0, I, 0], [I, -M_dd, 0], [0, 0, -1/g0]]``.
     """
-    r = data[0][0]
-    g0 = 1.0 / data[12][0, 0]
+    r = data.num_dof
+    g0 = 1.0 / data.G_inv[0, 0]
     k = 11
-    ws, meta = data[13], data[14]
-    L, GL = _w2(ws, meta, 16), _w2(ws, meta, 17)
-    col, res, Gb = _w1(ws, meta, 18), _w1(ws, meta, 19), _w1(ws, meta, 20)
-    cap, rhs = _w2(ws, meta, 21), _w2(ws, meta, 22)
+    ws, meta = data.work, data.layout
+    L, GL = _w2(ws, meta, W_L), _w2(ws, meta, W_G_INV_L)
+    col, res, Gb = _w1(ws, meta, W_COLUMN), _w1(ws, meta, W_G_INV_COLUMN), _w1(ws, meta, W_G_INV_B)
+    cap, rhs = _w2(ws, meta, W_CAPACITANCE), _w2(ws, meta, W_CAPACITANCE_RHS)
     for a in range(r):
         for j in range(10):
             L[a, j] = Lcols[a, j]
@@ -1011,10 +1101,10 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
 def accelerations(phi, v, torque, data, out):
     """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status.
 
-    The Woodbury solve or the dense Cholesky, chosen when the kernel is typed: ``data[12]``
+    The Woodbury solve or the dense Cholesky, chosen when the kernel is typed: ``data.G_inv``
     (``G^-1``) is None in a dense model (:func:`compile_model`), so a dense model's code has
     no Woodbury solve in it (B6, ``bench/README.md``)."""
-    return _solve_accelerations(data[12], phi, v, torque, data, out)
+    return _solve_accelerations(data.G_inv, phi, v, torque, data, out)
 
 
 def _solve_accelerations(Ginv, phi, v, torque, data, out):
@@ -1024,9 +1114,9 @@ def _solve_accelerations(Ginv, phi, v, torque, data, out):
 
 
 def _dense_accelerations(Ginv, phi, v, torque, data, out):
-    r = data[0][0]
-    ws, meta = data[13], data[14]
-    rhs, mass, empty = _w1(ws, meta, 23), _w2(ws, meta, 27), _w2(ws, meta, 26)
+    r = data.num_dof
+    ws, meta = data.work, data.layout
+    rhs, mass, empty = _w1(ws, meta, W_RHS), _w2(ws, meta, W_MASS), _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
         return status
@@ -1037,9 +1127,9 @@ def _dense_accelerations(Ginv, phi, v, torque, data, out):
 
 
 def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
-    ws, meta = data[13], data[14]
-    rhs, Lcols, Mdd = _w1(ws, meta, 23), _w2(ws, meta, 24), _w2(ws, meta, 25)
-    empty = _w2(ws, meta, 26)
+    ws, meta = data.work, data.layout
+    rhs, Lcols, Mdd = _w1(ws, meta, W_RHS), _w2(ws, meta, W_L_COLS), _w2(ws, meta, W_M_DD)
+    empty = _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, empty, rhs, Lcols, Mdd, 0.0, empty)
     if status != 0:
         return status
@@ -1058,10 +1148,10 @@ def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
 @kernel(inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
-    r = data[0][0]
+    r = data.num_dof
     phi = x[:r]
     v = x[r:]
-    acc = _w1(data[13], data[14], 28)
+    acc = _w1(data.work, data.layout, W_V_DOT)
     status = accelerations(phi, v, torque, data, acc)
     for a in range(r):
         out[a] = v[a]
@@ -1073,21 +1163,24 @@ def torque_rhs(x, torque, data, out):
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
-    r = data[0][0]
+    r = data.num_dof
     ne = r - 1
-    ws, meta = data[13], data[14]
-    phi, v = _w1(ws, meta, 29), _w1(ws, meta, 30)
+    ws, meta = data.work, data.layout
+    phi, v = _w1(ws, meta, W_PHI), _w1(ws, meta, W_V)
     phi[0] = theta2
     v[0] = rate
     for a in range(ne):
         phi[1 + a] = x[a]
         v[1 + a] = x[ne + a]
-    mass, rhs, empty = _w2(ws, meta, 27), _w1(ws, meta, 23), _w2(ws, meta, 26)
+    mass, rhs, empty = _w2(ws, meta, W_MASS), _w1(ws, meta, W_RHS), _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
         return status, math.nan
     m00 = mass[0, 0]
-    m0e, Mee, be, qdd = _w1(ws, meta, 31), _w2(ws, meta, 32), _w1(ws, meta, 33), _w1(ws, meta, 34)
+    m0e = _w1(ws, meta, W_M0E)
+    Mee = _w2(ws, meta, W_M_EE)
+    be = _w1(ws, meta, W_B_E)
+    qdd = _w1(ws, meta, W_Q_DDOT)
     for a in range(ne):
         m0e[a] = mass[0, 1 + a]
     for a in range(ne):
@@ -1131,15 +1224,15 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense, mass_out, rhs_out):
     not enter ``N^T w`` through the crank column, whose curvature rows are zero; hence
     ``torque = (N^T w)_0 = M''_00 acc - rhs_0`` (row 0 of eq. 4.61 with ``v_dot = acc e0``).
     """
-    r = data[0][0]
-    ws, meta = data[13], data[14]
-    phi, v = _w1(ws, meta, 29), _w1(ws, meta, 30)
+    r = data.num_dof
+    ws, meta = data.work, data.layout
+    phi, v = _w1(ws, meta, W_PHI), _w1(ws, meta, W_V)
     for a in range(r):
         phi[a] = 0.0
         v[a] = 0.0
     phi[0] = theta2
     v[0] = rate
-    empty = _w2(ws, meta, 26)
+    empty = _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, mass_out, rhs_out, empty, empty, acc, w_dense)
     if status != 0:
         return status, math.nan

@@ -96,17 +96,22 @@ STRUCTURED_MIN_DOF = 40
 
 # ============================================================================ data
 class MechanismData(NamedTuple):
-    """What the kernels read of a four-bar, by name (:func:`compile_model` builds it).
+    """What the kernels read of a mechanism, by name (:func:`compile_model` builds it from the
+    mechanism's description, :class:`~flexmech.mechanisms.planar.PlanarMechanism`).
 
-    Per-link entries are over the moving links, crank, coupler and rocker (``i = 0, 1, 2``);
-    arrays are stacked over them and zero-padded to the largest link (``K`` integration points,
-    ``nq`` curvatures, ``E`` spline intervals). Scalars and per-link scalars are plain numbers
-    and tuples: in compiled code a tuple costs one value an entry, an array seven.
+    Per-link entries are over its ``L`` links in the order of the description (the four-bar:
+    crank, coupler, rocker); arrays are stacked over them and zero-padded to the largest link
+    (``K`` integration points, ``nq`` curvatures, ``E`` spline intervals). Scalars and
+    per-link scalars are plain numbers and tuples: in compiled code a tuple costs one value an
+    entry, an array seven. The loop closure and the NOC's dense rows (``branch``,
+    ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
+    the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61) and
+    the solves take any number of links.
     """
 
     num_dof: int                 #: ``r`` (eq. 3.78)
     branch: int                  #: ``K`` of eqs. (3.30)-(3.31), the assembly branch
-    ground_length: float         #: ``a1`` [m]
+    ground_length: float         #: ``a1`` [m], between the ground pivots
     length: tuple                #: ``a_i`` [m]
     nq: tuple                    #: elastic coordinates (curvatures) of each link
     points: tuple                #: ``K_i``, integration points of each link
@@ -115,24 +120,24 @@ class MechanismData(NamedTuple):
     mass: tuple                  #: ``sum w`` [kg]
     first_moment: tuple          #: ``m1 = sum w x`` [kg m]
     second_moment: tuple         #: ``m2 = sum w x^2`` [kg m^2]
-    x: np.ndarray                #: (3, K) integration points [m]
-    w: np.ndarray                #: (3, K) mass weights [kg]
-    Phi: np.ndarray              #: (3, K, nq) shape functions at the points
-    #: the shortening polynomials of :func:`_shortening_polynomials`: ``slopes (3, E, 3, nq)``,
-    #: ``t_powers (3, K, 5)``, ``h_powers (3, E, 5)``, ``interval (3, K)``
+    x: np.ndarray                #: (L, K) integration points [m]
+    w: np.ndarray                #: (L, K) mass weights [kg]
+    Phi: np.ndarray              #: (L, K, nq) shape functions at the points
+    #: the shortening polynomials of :func:`_shortening_polynomials`: ``slopes (L, E, 3, nq)``,
+    #: ``t_powers (L, K, 5)``, ``h_powers (L, E, 5)``, ``interval (L, K)``
     shortening: tuple
-    Gamma: np.ndarray            #: (3, nq, nq) ``sum w Phi^T Phi``
-    int_Phi: np.ndarray          #: (3, nq) ``sum w Phi``
-    Omega: np.ndarray            #: (3, nq, nq) stiffness (eqs. 4.25, 4.40)
-    Lambda: np.ndarray           #: (3, nq, nq) damping (eqs. 4.30, 4.41; zero without damping)
-    Upsilon: np.ndarray          #: (3, nq, nq) ``S(a_i)``: ``s(a_i) = q^T Upsilon q / 2`` (3.9)
-    tip: np.ndarray              #: (3, nq) ``u(a_i) = tip . q`` (eq. 3.10)
+    Gamma: np.ndarray            #: (L, nq, nq) ``sum w Phi^T Phi``
+    int_Phi: np.ndarray          #: (L, nq) ``sum w Phi``
+    Omega: np.ndarray            #: (L, nq, nq) stiffness (eqs. 4.25, 4.40)
+    Lambda: np.ndarray           #: (L, nq, nq) damping (eqs. 4.30, 4.41; zero without damping)
+    Upsilon: np.ndarray          #: (L, nq, nq) ``S(a_i)``: ``s(a_i) = q^T Upsilon q / 2`` (3.9)
+    tip: np.ndarray              #: (L, nq) ``u(a_i) = tip . q`` (eq. 3.10)
     #: (r, r) inverse of the constant ``G`` of the Woodbury solve; None in a dense model,
     #: whose kernels are then compiled without the Woodbury solve
     G_inv: np.ndarray | None
     work: np.ndarray             #: the kernels' scratch memory, flat (:func:`_workspace`)
     layout: np.ndarray           #: (views, 4) offset and shape of each view ``W_...`` of it
-    x_Phi: np.ndarray            #: (3, nq) ``sum w x Phi``
+    x_Phi: np.ndarray            #: (L, nq) ``sum w x Phi``
 
 
 #: The views of the workspace, by their row of its layout (:func:`_workspace` sizes them):
@@ -211,26 +216,26 @@ class CompiledFourBar:
         return N
 
 
-def _workspace(r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
+def _workspace(L: int, r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
     allocates nothing): one flat array and the ``(offset, shape)`` of each view ``W_...`` into
-    it. One flat array instead of a tuple of arrays keeps the compiled signatures small
+    it, for ``L`` links. One flat array instead of a tuple of arrays keeps the compiled signatures small
     (compile time) and the reference counting per call low. One model's kernels must not run
     concurrently."""
     nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
     shapes = {
-        W_THETA: (3,),                  # frame angles theta_i
-        W_ENDS: (3, 2),                 # r_i(a_i, q_i)
-        W_R: (3, 2, 2),                 # R(theta_i)
+        W_THETA: (L,),                  # frame angles theta_i
+        W_ENDS: (L, 2),                 # r_i(a_i, q_i)
+        W_R: (L, 2, 2),                 # R(theta_i)
         W_P3: (2,),                     # coupler origin
-        W_N_DENSE: (3, 3, r),           # the dense rows [p_x, p_y, theta] of N
+        W_N_DENSE: (L, 3, r),           # the dense rows [p_x, p_y, theta] of N
         W_J_INV: (2, 2),                # inverse loop Jacobian
-        W_ER_R: (3, 2),                 # E R_i r_i
-        W_R_Q_TOP: (3, nq_max),         # top rows -(Upsilon q) of dr/dq
-        W_Z_DOT: (3, 3),                # dense-row velocities [p_dot, theta_dot]
-        W_RR_DOT: (3, 2),               # d/dt (R r)
-        W_RRQ_QDOT: (3, 2),             # (d/dt (R r_q)) q_dot
-        W_NDOT_V: (3, 3),               # dense rows of N_dot v
+        W_ER_R: (L, 2),                 # E R_i r_i
+        W_R_Q_TOP: (L, nq_max),         # top rows -(Upsilon q) of dr/dq
+        W_Z_DOT: (L, 3),                # dense-row velocities [p_dot, theta_dot]
+        W_RR_DOT: (L, 2),               # d/dt (R r)
+        W_RRQ_QDOT: (L, 2),             # (d/dt (R r_q)) q_dot
+        W_NDOT_V: (L, 3),               # dense rows of N_dot v
         W_M_LINK: (nz, nz),             # M_i
         W_H_LINK: (nz,),                # h_i + f_i
         W_MN_LINK: (3, r),              # M_dd D + M_dq P of one link
@@ -347,30 +352,35 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     ``data`` is a :class:`MechanismData`; its fields say what each holds.
     """
     fourbar = model.fourbar
-    links = model.links
+    mechanism = model.mechanism
+    if mechanism.loop != "fourbar":
+        raise ModelError(f"compiled kinematics exist for the four-bar loop only, not "
+                         f"{mechanism.loop!r}")
+    links = tuple(member.model for member in mechanism.links)
+    L = len(links)
     ends = link_ends(fourbar)
     nq = [link.num_elastic for link in links]
     quads = [link._quad for link in links]
     K = [q.x.size for q in quads]
     nq_max, K_max = max(max(nq), 1), max(K)
-    quad_x = np.zeros((3, K_max))
-    quad_w = np.zeros((3, K_max))
-    Phi = np.zeros((3, K_max, nq_max))
-    Gamma = np.zeros((3, nq_max, nq_max))
-    int_Phi = np.zeros((3, nq_max))
-    Omega = np.zeros((3, nq_max, nq_max))
-    Lambda = np.zeros((3, nq_max, nq_max))
-    Ups = np.zeros((3, nq_max, nq_max))
-    tip = np.zeros((3, nq_max))
+    quad_x = np.zeros((L, K_max))
+    quad_w = np.zeros((L, K_max))
+    Phi = np.zeros((L, K_max, nq_max))
+    Gamma = np.zeros((L, nq_max, nq_max))
+    int_Phi = np.zeros((L, nq_max))
+    Omega = np.zeros((L, nq_max, nq_max))
+    Lambda = np.zeros((L, nq_max, nq_max))
+    Ups = np.zeros((L, nq_max, nq_max))
+    tip = np.zeros((L, nq_max))
     short = [bool(link.axial_shortening) for link in links]
     polynomials = [_shortening_polynomials(link.beam, quad) if short[i] and nq[i] else None
                    for i, (link, quad) in enumerate(zip(links, quads, strict=True))]
     E = [0 if poly is None else poly[0].shape[0] for poly in polynomials]
     E_max = max(max(E), 1)
-    slopes = np.zeros((3, E_max, 3, nq_max))
-    t_powers = np.zeros((3, K_max, 5))
-    h_powers = np.zeros((3, E_max, 5))
-    interval = np.zeros((3, K_max), dtype=np.int64)
+    slopes = np.zeros((L, E_max, 3, nq_max))
+    t_powers = np.zeros((L, K_max, 5))
+    h_powers = np.zeros((L, E_max, 5))
+    interval = np.zeros((L, K_max), dtype=np.int64)
     for i, (link, quad, end) in enumerate(zip(links, quads, ends, strict=True)):
         n, k = nq[i], K[i]
         quad_x[i, :k] = quad.x
@@ -404,18 +414,20 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
         g0 = sum(link.mass for link in links) * fourbar.crank.length ** 2
         Ginv[0, 0] = 1.0 / g0
         start = 1
-        for i in range(3):
+        for i in range(L):
             n = nq[i]
             if n:
                 Ginv[start:start + n, start:start + n] = np.linalg.inv(quads[i].Gamma)
             start += n
-    x_Phi = np.zeros((3, nq_max))
+    x_Phi = np.zeros((L, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    work, layout = _workspace(r, nq_max, E_max)
+    work, layout = _workspace(L, r, nq_max, E_max)
     data = MechanismData(
-        num_dof=r, branch=int(fourbar.branch), ground_length=float(fourbar.ground_length),
-        length=tuple(float(spec.length) for spec in fourbar.links), nq=tuple(nq),
+        num_dof=r, branch=mechanism.branch,
+        ground_length=float(np.linalg.norm(mechanism.ground_point("O4")
+                                           - mechanism.ground_point("O2"))),
+        length=tuple(float(member.length) for member in mechanism.links), nq=tuple(nq),
         points=tuple(K), shortens=tuple(short), intervals=tuple(E),
         mass=tuple(float(q.mass) for q in quads),
         first_moment=tuple(float(q.w @ q.x) for q in quads),
@@ -501,7 +513,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
         ERr[i, 0] = -y
         ERr[i, 1] = x
     off = 1
-    for i in range(3):
+    for i in range(len(data.nq)):
         n = data.nq[i]
         for a in range(n):
             acc = 0.0
@@ -881,7 +893,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
                 mass_out[a, b] = 0.0
     Mi, hi, T1 = _w2(ws, meta, W_M_LINK), _w1(ws, meta, W_H_LINK), _w2(ws, meta, W_MN_LINK)
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
-    for i in range(3):
+    for i in range(len(data.nq)):
         n = data.nq[i]
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
         if forces:
@@ -1030,7 +1042,7 @@ def _apply_Ginv(data, x, out):
     Ginv = data.G_inv
     out[0] = Ginv[0, 0] * x[0]
     off = 1
-    for i in range(3):
+    for i in range(len(data.nq)):
         n = data.nq[i]
         for a in range(n):
             acc = 0.0

@@ -67,6 +67,7 @@ from flexmech.mechanisms.fourbar.kinematics import (
 )
 from flexmech.mechanisms.fourbar.noc import noc, noc_rate
 from flexmech.mechanisms.links import LinkModel
+from flexmech.mechanisms.planar import PlanarMechanism, fourbar_mechanism
 
 #: Crank motion at one instant: (theta2 [rad], theta2_dot [rad/s], theta2_ddot [rad/s^2]).
 CrankMotion = tuple[float, float, float]
@@ -122,12 +123,16 @@ class FourBarModel:
     links: tuple[LinkModel, LinkModel, LinkModel] = field(init=False, repr=False,
                                                           compare=False)
     layout: Layout = field(init=False, repr=False, compare=False)
+    #: The four-bar as a planar mechanism (links, joints, ground points, actuated joint), from
+    #: which the compiled equations are built (:mod:`flexmech.mechanisms.planar`).
+    mechanism: PlanarMechanism = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.fourbar, FourBar):
             raise ConfigError(field_error("fourbar", "must be a FourBar", self.fourbar))
         object.__setattr__(self, "links", link_models(self.fourbar))
         object.__setattr__(self, "layout", Layout.of(self.fourbar))
+        object.__setattr__(self, "mechanism", fourbar_mechanism(self.fourbar, self.links))
 
     # ------------------------------------------------------------------ sizes
     @property

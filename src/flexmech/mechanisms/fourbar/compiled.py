@@ -447,6 +447,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
 _PAIR_LINK = np.array([0, 1, 1, 1, 2])
 _PAIR_ROW = np.array([2, 0, 1, 2, 2])
 
+# ---- loop closure (eqs. 3.9-3.10, 3.17-3.34) ----------------------------------------------------
 @kernel(no_cpython_wrapper=True)
 def _end_r(i, q, off, n, short, length, Ups, tip, out):
     """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
@@ -499,6 +500,7 @@ def _kinematics(phi, data, theta, rr, R, p3):
     return 0
 
 
+# ---- NOC, eqs. 3.74-3.77, and its rate ----------------------------------------------------------
 @kernel(no_cpython_wrapper=True)
 def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
@@ -602,6 +604,64 @@ def noc_matrix(phi, data, N):
     return 0
 
 
+@kernel(no_cpython_wrapper=True)
+def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
+    """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
+    and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
+    :func:`_kinematics` and :func:`_dense_rows` at the same ``phi``."""
+    Uq, tip = data.Upsilon, data.tip
+    r = data.num_dof
+    # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
+    ws, meta = data.work, data.layout
+    Rr_dot, Rrq_qd = _w2(ws, meta, W_RR_DOT), _w2(ws, meta, W_RRQ_QDOT)
+    for i in range(3):
+        for a in range(3):
+            acc = 0.0
+            for b in range(r):
+                acc += Dn[i, a, b] * v[b]
+            zd[i, a] = acc
+    # N_dot v on the dense rows (module notes), per link, from x = R r_q q_dot:
+    #   d/dt(R r)            = w E R r + R r_q q_dot
+    #   (d/dt(R r_q)) q_dot  = w E R r_q q_dot + R r_q_rate q_dot,  r_q_rate = [-(Ups q_dot), 0]
+    off = 1
+    for i in range(3):
+        n = data.nq[i]
+        w = zd[i, 2]
+        tq = 0.0
+        bq = 0.0
+        tqq = 0.0
+        for a in range(n):
+            tq += rq_top[i, a] * v[off + a]
+            bq += tip[i, a] * v[off + a]
+            if data.shortens[i]:
+                acc = 0.0
+                for b in range(n):
+                    acc += Uq[i, a, b] * v[off + b]
+                tqq -= acc * v[off + a]
+        x = R[i, 0, 0] * tq + R[i, 0, 1] * bq
+        y = R[i, 1, 0] * tq + R[i, 1, 1] * bq
+        Rr_dot[i, 0] = w * ERr[i, 0] + x
+        Rr_dot[i, 1] = w * ERr[i, 1] + y
+        Rrq_qd[i, 0] = -w * y + R[i, 0, 0] * tqq
+        Rrq_qd[i, 1] = w * x + R[i, 1, 0] * tqq
+        off += n
+    w0 = v[0]
+    for i in range(3):                # N_dot v on the dense rows of each link
+        for a in range(3):
+            bias[i, a] = 0.0
+    # p3: E Rr_dot_0 v0 + Rrq_dot_0 q0_dot
+    bias[1, 0] = -Rr_dot[0, 1] * w0 + Rrq_qd[0, 0]
+    bias[1, 1] = Rr_dot[0, 0] * w0 + Rrq_qd[0, 1]
+    # theta3, theta4: -J^-1 (J_dot [w3, w4] + G_dot v)
+    w3, w4 = zd[1, 2], zd[2, 2]
+    gx = (-Rr_dot[1, 1]) * w3 - (-Rr_dot[2, 1]) * w4 + bias[1, 0] \
+        + Rrq_qd[1, 0] - Rrq_qd[2, 0]
+    gy = Rr_dot[1, 0] * w3 - Rr_dot[2, 0] * w4 + bias[1, 1] + Rrq_qd[1, 1] - Rrq_qd[2, 1]
+    bias[1, 2] = -(Jinv[0, 0] * gx + Jinv[0, 1] * gy)
+    bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
+
+
+# ---- per-link inertia and elastic terms (eqs. 4.15-4.45) ----------------------------------------
 @kernel(no_cpython_wrapper=True)
 def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
@@ -808,63 +868,7 @@ def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
             2.0 * omega * qdGq)
 
 
-@kernel(no_cpython_wrapper=True)
-def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
-    """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
-    and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
-    :func:`_kinematics` and :func:`_dense_rows` at the same ``phi``."""
-    Uq, tip = data.Upsilon, data.tip
-    r = data.num_dof
-    # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
-    ws, meta = data.work, data.layout
-    Rr_dot, Rrq_qd = _w2(ws, meta, W_RR_DOT), _w2(ws, meta, W_RRQ_QDOT)
-    for i in range(3):
-        for a in range(3):
-            acc = 0.0
-            for b in range(r):
-                acc += Dn[i, a, b] * v[b]
-            zd[i, a] = acc
-    # N_dot v on the dense rows (module notes), per link, from x = R r_q q_dot:
-    #   d/dt(R r)            = w E R r + R r_q q_dot
-    #   (d/dt(R r_q)) q_dot  = w E R r_q q_dot + R r_q_rate q_dot,  r_q_rate = [-(Ups q_dot), 0]
-    off = 1
-    for i in range(3):
-        n = data.nq[i]
-        w = zd[i, 2]
-        tq = 0.0
-        bq = 0.0
-        tqq = 0.0
-        for a in range(n):
-            tq += rq_top[i, a] * v[off + a]
-            bq += tip[i, a] * v[off + a]
-            if data.shortens[i]:
-                acc = 0.0
-                for b in range(n):
-                    acc += Uq[i, a, b] * v[off + b]
-                tqq -= acc * v[off + a]
-        x = R[i, 0, 0] * tq + R[i, 0, 1] * bq
-        y = R[i, 1, 0] * tq + R[i, 1, 1] * bq
-        Rr_dot[i, 0] = w * ERr[i, 0] + x
-        Rr_dot[i, 1] = w * ERr[i, 1] + y
-        Rrq_qd[i, 0] = -w * y + R[i, 0, 0] * tqq
-        Rrq_qd[i, 1] = w * x + R[i, 1, 0] * tqq
-        off += n
-    w0 = v[0]
-    for i in range(3):                # N_dot v on the dense rows of each link
-        for a in range(3):
-            bias[i, a] = 0.0
-    # p3: E Rr_dot_0 v0 + Rrq_dot_0 q0_dot
-    bias[1, 0] = -Rr_dot[0, 1] * w0 + Rrq_qd[0, 0]
-    bias[1, 1] = Rr_dot[0, 0] * w0 + Rrq_qd[0, 1]
-    # theta3, theta4: -J^-1 (J_dot [w3, w4] + G_dot v)
-    w3, w4 = zd[1, 2], zd[2, 2]
-    gx = (-Rr_dot[1, 1]) * w3 - (-Rr_dot[2, 1]) * w4 + bias[1, 0] \
-        + Rrq_qd[1, 0] - Rrq_qd[2, 0]
-    gy = Rr_dot[1, 0] * w3 - Rr_dot[2, 0] * w4 + bias[1, 1] + Rrq_qd[1, 1] - Rrq_qd[2, 1]
-    bias[1, 2] = -(Jinv[0, 0] * gx + Jinv[0, 1] * gy)
-    bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
-
-
+# ---- coupled equations (eqs. 4.61-4.65) ---------------------------------------------------------
 @kernel(no_cpython_wrapper=True)
 def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     """``M''`` and ``-N^T (M N_dot v + h + f)`` (eqs. 4.61-4.65) by link blocks.
@@ -975,6 +979,7 @@ def coupled_terms(phi, v, data, mass_out, rhs_out):
     return _assemble(phi, v, data, mass_out, rhs_out, empty, empty, 0.0, empty)
 
 
+# ---- solves of M'' v_dot = b --------------------------------------------------------------------
 @kernel
 def cholesky_solve(A, b, n, out):
     """Solve ``A out = b`` for SPD ``A`` (leading ``n x n``) by Cholesky; ``A`` is overwritten
@@ -1157,6 +1162,7 @@ def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
     return _woodbury_accelerations
 
 
+# ---- right-hand sides of the integrators (eq. 4.67) ---------------------------------------------
 @kernel(inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
@@ -1209,6 +1215,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
     return 0, torque
 
 
+# ---- terms of the NOC-LQG controller (eqs. 4.46, 6.3) -------------------------------------------
 @kernel(inline="always")
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows

@@ -101,25 +101,29 @@ class MechanismData(NamedTuple):
 
     Per-link entries are over its ``L`` links in the order of the description (the four-bar:
     crank, coupler, rocker); arrays are stacked over them and zero-padded to the largest link
-    (``K`` integration points, ``nq`` curvatures, ``E`` spline intervals). Scalars and
-    per-link scalars are plain numbers and tuples: in compiled code a tuple costs one value an
-    entry, an array seven. The loop closure and the NOC's dense rows (``branch``,
-    ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
-    the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61) and
-    the solves take any number of links.
+    (``K`` integration points, ``nq`` curvatures, ``E`` spline intervals). A link's numbers are
+    the named columns of two small arrays rather than tuples: a tuple indexed by a run-time
+    link index made the compiled right-hand side 2x slower (7.9 against 3.6 us at 5 nodes),
+    and every array field lengthens the argument list of each kernel call (Numba passes a
+    tuple as its flattened members: seven fields more cost ~15 % of the right-hand side).
+    The loop closure and the NOC's dense rows (``branch``, ``ground_length``;
+    :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are the four-bar's
+    (the description's ``loop``); the link terms, the assembly of eq. (4.61) and the solves
+    take any number of links.
     """
 
     num_dof: int                 #: ``r`` (eq. 3.78)
     branch: int                  #: ``K`` of eqs. (3.30)-(3.31), the assembly branch
     ground_length: float         #: ``a1`` [m], between the ground pivots
-    length: tuple                #: ``a_i`` [m]
-    nq: tuple                    #: elastic coordinates (curvatures) of each link
-    points: tuple                #: ``K_i``, integration points of each link
-    shortens: tuple              #: ``s(x, q)`` of eq. (4.10) enters link ``i`` (bool)
-    intervals: tuple             #: ``E_i``, intervals of the shortening polynomials (0: none)
-    mass: tuple                  #: ``sum w`` [kg]
-    first_moment: tuple          #: ``m1 = sum w x`` [kg m]
-    second_moment: tuple         #: ``m2 = sum w x^2`` [kg m^2]
+    num_links: int               #: ``L``
+    #: (L, 4) int64, a row a link: columns ``NQ`` (its curvatures), ``POINTS`` (``K_i``, its
+    #: integration points), ``SHORTENS`` (1 if ``s(x, q)`` of eq. 4.10 enters), ``INTERVALS``
+    #: (``E_i``, intervals of its shortening polynomials; 0: none)
+    link_ints: np.ndarray
+    #: (L, 4) float, a row a link: columns ``LENGTH`` (``a_i`` [m]), ``MASS`` (``sum w`` [kg]),
+    #: ``FIRST_MOMENT`` (``m1 = sum w x`` [kg m]), ``SECOND_MOMENT`` (``m2 = sum w x^2``
+    #: [kg m^2])
+    link_floats: np.ndarray
     x: np.ndarray                #: (L, K) integration points [m]
     w: np.ndarray                #: (L, K) mass weights [kg]
     Phi: np.ndarray              #: (L, K, nq) shape functions at the points
@@ -138,6 +142,11 @@ class MechanismData(NamedTuple):
     work: np.ndarray             #: the kernels' scratch memory, flat (:func:`_workspace`)
     layout: np.ndarray           #: (views, 4) offset and shape of each view ``W_...`` of it
     x_Phi: np.ndarray            #: (L, nq) ``sum w x Phi``
+
+
+#: Columns of :attr:`MechanismData.link_ints` and :attr:`MechanismData.link_floats`.
+NQ, POINTS, SHORTENS, INTERVALS = range(4)
+LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = range(4)
 
 
 #: The views of the workspace, by their row of its layout (:func:`_workspace` sizes them):
@@ -219,8 +228,8 @@ class CompiledFourBar:
 def _workspace(L: int, r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
     allocates nothing): one flat array and the ``(offset, shape)`` of each view ``W_...`` into
-    it, for ``L`` links. One flat array instead of a tuple of arrays keeps the compiled signatures small
-    (compile time) and the reference counting per call low. One model's kernels must not run
+    it, for ``L`` links. One flat array instead of a tuple of arrays keeps the compiled
+    signatures small (compile time) and the reference counting per call low. One model's kernels must not run
     concurrently."""
     nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
     shapes = {
@@ -427,11 +436,13 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
         num_dof=r, branch=mechanism.branch,
         ground_length=float(np.linalg.norm(mechanism.ground_point("O4")
                                            - mechanism.ground_point("O2"))),
-        length=tuple(float(member.length) for member in mechanism.links), nq=tuple(nq),
-        points=tuple(K), shortens=tuple(short), intervals=tuple(E),
-        mass=tuple(float(q.mass) for q in quads),
-        first_moment=tuple(float(q.w @ q.x) for q in quads),
-        second_moment=tuple(float(q.w @ q.x ** 2) for q in quads),
+        num_links=L,
+        link_ints=np.array([[nq[i], K[i], int(short[i]), E[i]] for i in range(L)],
+                           dtype=np.int64).reshape(L, 4),
+        link_floats=np.array([[float(member.length), float(q.mass), float(q.w @ q.x),
+                               float(q.w @ q.x ** 2)]
+                              for member, q in zip(mechanism.links, quads, strict=True)]
+                             ).reshape(L, 4),
         x=quad_x, w=quad_w, Phi=Phi,
         # Always present (empty intervals when no link shortens): one type of data for every
         # model, so a closed loop compiles its kernels once for the plant and the controller.
@@ -474,9 +485,10 @@ def _kinematics(phi, data, theta, rr, R, p3):
     branch = data.branch
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
-        n = data.nq[i]
+        n = data.link_ints[i, NQ]
         tmp = rr[i]
-        _end_r(i, phi, off, n, data.shortens[i], data.length[i], Ups, tip, tmp)
+        _end_r(i, phi, off, n, data.link_ints[i, SHORTENS] == 1, data.link_floats[i, LENGTH],
+               Ups, tip, tmp)
         off += n
     theta2 = phi[0]
     c, s = math.cos(theta2), math.sin(theta2)
@@ -515,11 +527,11 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
         ERr[i, 0] = -y
         ERr[i, 1] = x
     off = 1
-    for i in range(len(data.nq)):
-        n = data.nq[i]
+    for i in range(data.num_links):
+        n = data.link_ints[i, NQ]
         for a in range(n):
             acc = 0.0
-            if data.shortens[i]:
+            if data.link_ints[i, SHORTENS] == 1:
                 for b in range(n):
                     acc += Ups[i, a, b] * phi[off + b]
             rq_top[i, a] = -acc
@@ -549,7 +561,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     Dn[2, 2, 0] = -(Jinv[1, 0] * G0 + Jinv[1, 1] * G1)
     off = 1
     for i in range(3):
-        n = data.nq[i]
+        n = data.link_ints[i, NQ]
         sign = -1.0 if i == 2 else 1.0
         for a in range(n):
             gx = sign * (R[i, 0, 0] * rq_top[i, a] + R[i, 0, 1] * tip[i, a])
@@ -593,7 +605,7 @@ def noc_matrix(phi, data, N):
     row = 0
     off = 1
     for i in range(3):
-        n = data.nq[i]
+        n = data.link_ints[i, NQ]
         for a in range(3):
             for b in range(r):
                 N[row + a, b] = Dn[i, a, b]
@@ -625,7 +637,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     #   (d/dt(R r_q)) q_dot  = w E R r_q q_dot + R r_q_rate q_dot,  r_q_rate = [-(Ups q_dot), 0]
     off = 1
     for i in range(3):
-        n = data.nq[i]
+        n = data.link_ints[i, NQ]
         w = zd[i, 2]
         tq = 0.0
         bq = 0.0
@@ -633,7 +645,7 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
         for a in range(n):
             tq += rq_top[i, a] * v[off + a]
             bq += tip[i, a] * v[off + a]
-            if data.shortens[i]:
+            if data.link_ints[i, SHORTENS] == 1:
                 acc = 0.0
                 for b in range(n):
                     acc += Uq[i, a, b] * v[off + b]
@@ -666,8 +678,8 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
 def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
-    n = data.nq[i]
-    mass = data.mass[i]
+    n = data.link_ints[i, NQ]
+    mass = data.link_floats[i, MASS]
     Gamma, int_Phi, Omega, Lambda = data.Gamma, data.int_Phi, data.Omega, data.Lambda
     c, s = math.cos(theta_i), math.sin(theta_i)
     nz = 3 + n
@@ -675,7 +687,7 @@ def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
         hi[a] = 0.0
         for b in range(nz):
             Mi[a, b] = 0.0
-    if data.shortens[i] and data.intervals[i] > 0:       # the link shortens: its quadrature
+    if data.link_ints[i, SHORTENS] == 1 and data.link_ints[i, INTERVALS] > 0:  # its quadrature
         sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
                                                               Mi, hi)
     else:
@@ -738,7 +750,7 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     a point; the ``(S_k q)(S_k q)^T`` of ``M_qq`` is summed as ``V_e G_e V_e^T`` an interval."""
     X, W, Phi = data.x, data.w, data.Phi
     slopes, t_powers, h_powers, interval = data.shortening
-    Kp, E = data.points[i], data.intervals[i]
+    Kp, E = data.link_ints[i, POINTS], data.link_ints[i, INTERVALS]
     ws, meta = data.work, data.layout
     coef, Pq, Ps = _w2(ws, meta, W_SLOPE_COEF), _w2(ws, meta, W_S_Q), _w2(ws, meta, W_S_FORMS)
     G = _w3(ws, meta, W_G_E)
@@ -848,7 +860,7 @@ def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
     terms cancel), ``sum w g2 Phi = -w^2 Gamma q`` and ``sum w (x^2 + u^2) = m2 + q^T Gamma q``:
     ``O(nq^2)`` instead of ``O(K nq)`` (the same numbers to round-off)."""
     Gamma, int_Phi, x_Phi = data.Gamma, data.int_Phi, data.x_Phi
-    m1, m2 = data.first_moment[i], data.second_moment[i]
+    m1, m2 = data.link_floats[i, FIRST_MOMENT], data.link_floats[i, SECOND_MOMENT]
     om2 = omega * omega
     sum_wu = 0.0
     sum_wud = 0.0
@@ -897,8 +909,8 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
                 mass_out[a, b] = 0.0
     Mi, hi, T1 = _w2(ws, meta, W_M_LINK), _w1(ws, meta, W_H_LINK), _w2(ws, meta, W_MN_LINK)
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
-    for i in range(len(data.nq)):
-        n = data.nq[i]
+    for i in range(data.num_links):
+        n = data.link_ints[i, NQ]
         _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
         if forces:
             for a in range(3):
@@ -1047,8 +1059,8 @@ def _apply_Ginv(data, x, out):
     Ginv = data.G_inv
     out[0] = Ginv[0, 0] * x[0]
     off = 1
-    for i in range(len(data.nq)):
-        n = data.nq[i]
+    for i in range(data.num_links):
+        n = data.link_ints[i, NQ]
         for a in range(n):
             acc = 0.0
             for b in range(n):

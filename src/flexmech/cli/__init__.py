@@ -98,16 +98,26 @@ def _join_negative_numbers(argv: Sequence[str]) -> list[str]:
     return out
 
 
+#: The exception that ended the last interrupted or terminated :func:`main`, kept (with its
+#: traceback, and so every object its frames hold) until :func:`command` leaves the process:
+#: freeing the half-built LLVM objects of a compile that Ctrl-C cut short ran their
+#: finalizers, which failed, and once crashed the process (SIGSEGV) after its message.
+_INTERRUPTION: list[BaseException] = []
+
+
 def command() -> None:
     """The ``flexmech`` executable: :func:`main`, then exit with its code.
 
     A Ctrl-C that lands inside Numba's compiler leaves half-built llvmlite objects whose
-    finalizers fail, and Python reports each as an "Exception ignored ..." traceback whenever
+    finalizers fail (Python reports each as an "Exception ignored ..." traceback) or crash, when
     the object is collected: while the interrupted run unwinds or at interpreter shutdown. The
-    executable owns its process, so it holds such reports until the command's outcome is known:
-    an interrupted or terminated run (its result sets complete or removed, its message printed)
-    drops them and ends with ``os._exit``; any other outcome prints them as Python would.
+    executable owns its process: it keeps the interruption's objects alive
+    (:data:`_INTERRUPTION`) and holds such reports until the command's outcome is known; an
+    interrupted or terminated run (its result sets complete or removed, its message printed)
+    drops them and ends with ``os._exit``, which runs no finalizer; any other outcome prints
+    them as Python would.
     """
+    _INTERRUPTION.clear()
     held: list[str] = []
     python_hook, sys.unraisablehook = sys.unraisablehook, lambda u: held.append(_report(u))
     try:
@@ -165,10 +175,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FlexmechError as exc:
         print(f"flexmech {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        _INTERRUPTION[:] = [exc]
         print(f"flexmech {args.command}: interrupted (nothing half-written)", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except _Terminated:
+    except _Terminated as exc:
+        _INTERRUPTION[:] = [exc]
         print(f"flexmech {args.command}: terminated (nothing half-written)", file=sys.stderr)
         return EXIT_TERMINATED
     except Exception as exc:  # an internal fault: say so in one line unless debugging

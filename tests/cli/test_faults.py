@@ -194,3 +194,30 @@ def test_failing_finalizers_are_reported_unless_the_run_was_interrupted(code):
     else:
         assert reported[0].startswith("Exception ignored in: <function Part.__del__")
         assert reported[-1] == "AttributeError: no attribute '_as_parameter_'"
+
+
+SWALLOWED_INTERRUPT = """
+import ctypes, sys, time
+import flexmech.cli
+
+def run():                        # as main: a KeyboardInterrupt ends the command with 130
+    callback = ctypes.CFUNCTYPE(None)(lambda: (_ for _ in ()).throw(KeyboardInterrupt))
+    try:
+        callback()                # as LLVM calling Numba's cache hook: the exception is dropped
+        for _ in range(100):
+            time.sleep(0.01)      # the run goes on, where the signal marked again ends it
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+flexmech.cli.main = run
+flexmech.cli.command()
+"""
+
+
+def test_a_ctrl_c_swallowed_by_a_callback_from_c_still_ends_the_run():
+    """Seen with a cold cache: Ctrl-C inside LLVM's object-cache callback was printed as
+    "Exception ignored on calling ctypes callback function" and the run finished (exit 0)."""
+    done = subprocess.run([sys.executable, "-c", SWALLOWED_INTERRUPT], capture_output=True,
+                          text=True, timeout=60, env=ENV)
+    assert (done.returncode, done.stderr) == (130, "")

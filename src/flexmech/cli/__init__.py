@@ -8,6 +8,7 @@ payload and the human-readable text. ``main`` prints one or the other (``--json`
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import contextlib
 import errno
@@ -115,11 +116,24 @@ def command() -> None:
     (:data:`_INTERRUPTION`) and holds such reports until the command's outcome is known; an
     interrupted or terminated run (its result sets complete or removed, its message printed)
     drops them and ends with ``os._exit``, which runs no finalizer; any other outcome prints
-    them as Python would.
+    them as Python would. A signal whose exception a callback from C swallowed is sent again.
     """
     _INTERRUPTION.clear()
     held: list[str] = []
-    python_hook, sys.unraisablehook = sys.unraisablehook, lambda u: held.append(_report(u))
+
+    def hold(unraisable) -> None:
+        # A Ctrl-C (or SIGTERM) that lands in a callback from C (LLVM notifying Numba's object
+        # cache) is "ignored" there. A moment later (from another thread: signalled here, it
+        # would be raised here and ignored again) mark it as arrived again, so that its handler
+        # ends the run once control is back in Python, instead of the run finishing as if
+        # nothing happened.
+        for kind, signum in ((KeyboardInterrupt, signal.SIGINT), (_Terminated, signal.SIGTERM)):
+            if unraisable.exc_type is not None and issubclass(unraisable.exc_type, kind):
+                threading.Timer(0.01, _thread.interrupt_main, (signum,)).start()
+                return
+        held.append(_report(unraisable))
+
+    python_hook, sys.unraisablehook = sys.unraisablehook, hold
     try:
         code = main()
     finally:

@@ -32,12 +32,14 @@ examples): ``base[a:b].reshape(shape)`` calls Numba's C reshape helper for every
 closed loop of B1 (10 s, linear predictor, ETDRK4) took 219 ms that way against 110 ms with the
 intrinsic, same numbers (one measurement each, machine under load).
 
-What Numba as shipped costs against the former patched Numba (same hour, 2-core machine at
-load ~4): the cold NOC-LQG ``flexmech simulate`` 33.4 CPU-seconds against 13.4, the B1 loop
-above 59-61 ms against 27-47 ms (best of 9). Not measured apart here; earlier sessions
-(``bench/README.md``) put most of it in Numba's reference counting in the kernels
-(``_nrt=False`` is a private option), in runtime loop unrolling and in every callee being
-optimized and emitted as machine code on its own.
+What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``, one
+run, interleaved processes; ``bench/last_compiled_bench.txt``): the cold NOC-LQG ``flexmech
+simulate`` 46 CPU-seconds against 20, the B1 closed loop 9-13 % longer, the right-hand side
+1.6x at 5 nodes and 0.9-1.1x at 17, a controller step called from Python 2.7x (linear
+predictor: 9.4 against 3.4 us). The patches skipped the optimization and machine code of
+every callee on its own (compiled.py's module notes, "Compile time"), dropped Numba's
+reference counting in the kernels (``_nrt=False`` is a private option) and memoized the typing
+of each call's arguments.
 """
 
 from __future__ import annotations

@@ -721,11 +721,19 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
                 f"simulation.divergence_curvature = {max_curvature:g} 1/m: the loop diverged "
                 f"(held torque {float(u[0]):.3g} N m)")
 
+    # The compiled NOC-LQG loop is one compiled call that integrates the plant itself (with
+    # ETDRK4 operators of its own: building the Python loop's as well cost 0.27 s of a warm
+    # start); every other loop advances the plant a sample at a time from Python.
+    compiled_loop = backend == "compiled" and controller == "noc-lqg"
     if backend == "compiled":
         from flexmech.mechanisms.fourbar.compiled import compile_model
-        from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
 
         compiled_plant = compile_model(plant)
+    if compiled_loop:
+        advance = None
+    elif backend == "compiled":
+        from flexmech.simulation.compiled_loop import dopri5_advance, etdrk4_advance
+
         compiled = (etdrk4_advance(compiled_plant, sample_time, substeps=substeps,
                                    operator_points=operator_points)
                     if integrator == "etdrk4" else dopri5_advance(compiled_plant, rtol=rtol,
@@ -750,7 +758,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
 
     x0 = np.zeros(n)
     x0[0] = initial_angle
-    if backend == "compiled" and controller == "noc-lqg":
+    if compiled_loop:
         report(f"closed loop {controller}: simulating {duration:g} s (compiled"
                + ("; compiling the kernels, first run: 30-45 s)" if not kernels_cached()
                   else ")"))

@@ -166,7 +166,7 @@ FAILING_FINALIZER = """
 import sys
 import flexmech.cli
 
-class Part:                       # an llvmlite object left half-built by an interrupt
+class Part:                       # an LLVM binding object left half-built by an interrupt
     def __del__(self):
         raise AttributeError("no attribute '_as_parameter_'")
 

@@ -109,7 +109,7 @@ _INTERRUPTION: list[BaseException] = []
 def command() -> None:
     """The ``flexmech`` executable: :func:`main`, then exit with its code.
 
-    A Ctrl-C that lands inside Numba's compiler leaves half-built llvmlite objects whose
+    A Ctrl-C that lands inside Numba's compiler leaves half-built LLVM binding objects whose
     finalizers fail (Python reports each as an "Exception ignored ..." traceback) or crash, when
     the object is collected: while the interrupted run unwinds or at interpreter shutdown. The
     executable owns its process: it keeps the interruption's objects alive

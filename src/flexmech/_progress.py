@@ -37,3 +37,15 @@ def listening(listener: Callable[[str], None]) -> Iterator[None]:
         yield
     finally:
         _LISTENER.reset(token)
+
+
+def sample_instants(steps: int, sample_time: float,
+                    duration: float) -> Iterator[tuple[int, float]]:
+    """``(k, t = k T)`` for the samples of a closed loop, reporting "closed loop: t = ... of
+    ... s" every 1 % of them: the progress of every sample-by-sample loop, said once."""
+    every = max(steps // 100, 1)
+    for k in range(steps):
+        t = k * sample_time
+        if k % every == 0:
+            report(f"closed loop: t = {t:.2f} of {duration:g} s")
+        yield k, t

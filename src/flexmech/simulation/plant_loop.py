@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from flexmech._progress import report
+from flexmech._progress import sample_instants
 from flexmech.control.interface import DigitalController
 from flexmech.errors import ConfigError, SimulationError, field_error, is_finite_number
 from flexmech.plants import Plant
@@ -254,11 +254,7 @@ def run_with_plant(plant: Plant, controller: DigitalController, sensors: Sequenc
     saturated = 0
     plant_torque = 0.0
     start = _time.perf_counter()
-    every = max(steps // 100, 1)
-    for k in range(steps):
-        t = k * sample_time
-        if k % every == 0:
-            report(f"closed loop: t = {t:.2f} of {duration:g} s")
+    for k, t in sample_instants(steps, sample_time, duration):
         angle[k] = checked(t, "angle", plant.angle)
         rate[k] = checked(t, "rate", plant.rate)
         for link in plant.links:

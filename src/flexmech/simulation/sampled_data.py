@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from flexmech._progress import report
+from flexmech._progress import sample_instants
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.simulation.sensors import Sensor, measure_all
 
@@ -163,11 +163,7 @@ def run_sampled_loop(advance: Advance, x0: np.ndarray, controller: Controller,
     evaluations = 0
     saturated = 0
     start = _time.perf_counter()
-    every = max(steps // 100, 1)
-    for k in range(steps):
-        t = k * sample_time
-        if k % every == 0:
-            report(f"closed loop: t = {t:.2f} of {duration:g} s")
+    for _, t in sample_instants(steps, sample_time, duration):
         y = measure_all(sensors, x, rng)
         u, state, estimate = controller.step(t, y, state)
         u = np.atleast_1d(np.asarray(u, dtype=float))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from flexmech._kernels import c_view, kernel, table_view
+from flexmech._kernels import borrowed, c_view, kernel, table_view
 
 _t1, _t2, _t3 = (table_view(ndim) for ndim in (1, 2, 3))
 
@@ -104,8 +104,8 @@ def test_table_views_are_the_views_their_rows_describe():
 
 
 def test_table_view_names_the_dimensions_it_supports():
-    with pytest.raises(ValueError, match=r"`ndim` must be 1, 2 or 3, got 4"):
-        table_view(4)
+    with pytest.raises(ValueError, match=r"`ndim` must be 1, 2, 3 or 4, got 5"):
+        table_view(5)
 
 
 @kernel
@@ -128,3 +128,33 @@ def test_defining_a_kernel_leaves_numbas_cache_setting_as_it_was():
 
     assert local(1.0) == 2.0
     assert numba.config.CACHE_DIR == before
+
+
+@njit
+def _through_borrowed(data):
+    """Writes through and reads from ``borrowed(data)``: a named tuple holding an array, a
+    nested tuple of arrays, None and a scalar."""
+    view = borrowed(data)
+    view.values[0] = 7.0
+    view.pair[1][2] = view.scale * view.pair[0][2]
+    total = 0.0
+    for a in view.values:
+        total += a
+    return total, view.nothing is None
+
+
+def test_borrowed_data_is_the_same_memory():
+    """`borrowed` (what every entry point hands its kernels): the views read and write the
+    caller's arrays, nested tuples included, and leave the rest of the value alone."""
+    from typing import NamedTuple
+
+    class Data(NamedTuple):
+        values: np.ndarray
+        pair: tuple
+        nothing: None
+        scale: float
+
+    data = Data(np.arange(4.0), (np.ones(3), np.zeros((3,))), None, 2.5)
+    total, is_none = _through_borrowed(data)
+    assert total == 7.0 + 1.0 + 2.0 + 3.0 and is_none
+    assert data.values[0] == 7.0 and data.pair[1][2] == 2.5 and data.pair[1][:2].sum() == 0.0

@@ -141,6 +141,38 @@ def c_view(typingctx, base, offset, shape):
     return view(base, offset, shape), codegen
 
 
+def _borrowed_value(context, builder, typ, value):
+    if isinstance(typ, types.Array):
+        ary = context.make_array(typ)(context, builder, value)
+        ary.meminfo = context.get_constant_null(types.MemInfoPointer(typ.dtype))
+        ary.parent = context.get_constant_null(types.pyobject)
+        return ary._getvalue()
+    if isinstance(typ, types.BaseTuple):
+        for k, member in enumerate(typ):
+            item = _borrowed_value(context, builder, member, builder.extract_value(value, k))
+            value = builder.insert_value(value, item, k)
+    return value
+
+
+@intrinsic
+def borrowed(typingctx, value):
+    """``value`` with each array in it (itself, or the members of a tuple or named tuple, nested)
+    replaced by the same view holding no reference to its memory (compiled code only).
+
+    Numba counts references to arrays: a kernel that calls another takes and drops a
+    reference to every array of its arguments on entry and exit, an atomic add each (its
+    pruning pass removes them only in kernels without calls). An entry point called from
+    Python therefore hands its kernels ``borrowed(data)``: the caller's ``data`` keeps the
+    memory alive for the whole call, and a reference count of no array is then touched
+    (Numba skips an array whose reference is null). A borrowed array must not outlive the
+    call: never return it or store it where Python can see it. Measured on the compiled
+    right-hand side at 5 nodes: 3.7-4.0 -> 3.5-3.6 us (``bench/README.md``, B5)."""
+    def codegen(context, builder, signature, args):
+        return _borrowed_value(context, builder, value, args[0])
+
+    return value(value), codegen
+
+
 @register_jitable
 def _view1(base, table, j):
     return c_view(base, table[j, 0], (table[j, 1],))
@@ -156,11 +188,16 @@ def _view3(base, table, j):
     return c_view(base, table[j, 0], (table[j, 1], table[j, 2], table[j, 3]))
 
 
+@register_jitable
+def _view4(base, table, j):
+    return c_view(base, table[j, 0], (table[j, 1], table[j, 2], table[j, 3], table[j, 4]))
+
+
 def table_view(ndim: int):
     """A compiled function ``view(base, table, j)``: ``c_view(base, table[j, 0], (table[j, 1],
-    ..., table[j, ndim]))``, the ``ndim``-D view (1 to 3) that row ``j`` of an integer table
+    ..., table[j, ndim]))``, the ``ndim``-D view (1 to 4) that row ``j`` of an integer table
     describes (offset, then shape; ``compile_model``'s workspace table)."""
-    views = {1: _view1, 2: _view2, 3: _view3}
+    views = {1: _view1, 2: _view2, 3: _view3, 4: _view4}
     if ndim not in views:
-        raise ValueError(f"table_view: `ndim` must be 1, 2 or 3, got {ndim!r}")
+        raise ValueError(f"table_view: `ndim` must be 1, 2, 3 or 4, got {ndim!r}")
     return views[ndim]

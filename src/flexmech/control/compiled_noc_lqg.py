@@ -51,7 +51,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, c_view, kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, c_view, kernel
 from flexmech.control.noc_lqg import NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.integrators.etdrk4 import etdrk4_kernel
@@ -221,7 +221,7 @@ def reference_rows(rows, ctrl, plant):
     if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("rows must be (K, 17 + r + 4 (r - 1)), as CompiledNocLqg.references "
                          "makes them")
-    reference_rows_kernel(rows, ctrl, plant)
+    reference_rows_kernel(rows, borrowed(ctrl), borrowed(plant))
 
 
 @kernel(no_cpython_wrapper=True)
@@ -270,7 +270,7 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     if ref.size < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r + 4 (r - 1) "
                          "entries)")
-    return noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next)
+    return noc_lqg_step_kernel(ref, y, xhat, borrowed(ctrl), borrowed(plant), xhat_next)
 
 
 @kernel(no_cpython_wrapper=True)

@@ -47,7 +47,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel
 
 # Dormand-Prince 5(4) tableau (Hairer-Norsett-Wanner Table II.5.2).
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -94,7 +94,8 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     """:func:`dopri5_kernel` from Python: the same arguments and result. Compiled code calls
     ``dopri5_kernel`` itself, which has no CPython wrapper and so no machine code of its own
     (:mod:`flexmech._kernels`, "Machine code on demand")."""
-    return dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps)
+    return dopri5_kernel(rhs, x, t0, t1, u, borrowed(data), rtol, atol, h, work, stats,
+                         max_steps)
 
 
 @kernel(no_cpython_wrapper=True)

@@ -66,7 +66,7 @@ import scipy.linalg
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel
 from flexmech.integrators.dopri5 import NOT_FINITE, dopri5_kernel, rhs_call
 
 #: Layout of :func:`etdrk4_operators` (the order :func:`etdrk4_kernel` reads).
@@ -211,7 +211,7 @@ def _matvec_add(M, v, out, scale, accumulate):
 def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     """:func:`etdrk4_kernel` from Python: the same arguments and result (compiled code calls
     ``etdrk4_kernel``, as :func:`~flexmech.integrators.dopri5.dopri5` says)."""
-    return etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats)
+    return etdrk4_kernel(rhs, x, t, steps, h, u, borrowed(plant), ops, scratch, stats)
 
 
 @kernel(no_cpython_wrapper=True)

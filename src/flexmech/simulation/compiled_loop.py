@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from flexmech._faults import test_hook
-from flexmech._kernels import kernel
+from flexmech._kernels import borrowed, kernel
 from flexmech.control.compiled_noc_lqg import CompiledNocLqg, noc_lqg_step_kernel, reference_rows_kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.integrators import etdrk4 as exponential
@@ -280,6 +280,7 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     ``design``, ``plant``: the controller's model's data and the simulated one's. ``stats``:
     ``[rhs evaluations, accepted, rejected steps, saturated samples]``. ``table``: the ETDRK4 operators
     (:func:`~flexmech.mechanisms.fourbar.terms.operator_table`), or None for DOPRI5."""
+    ctrl, design, plant = borrowed(ctrl), borrowed(design), borrowed(plant)
     n = x.size
     r = n // 2
     p = rows.shape[0]

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from flexmech._kernels import kernel
+from flexmech._kernels import borrowed, kernel
 from flexmech.errors import ConfigError, SimulationError, field_error
 from flexmech.integrators.etdrk4 import advance, scratch
 from flexmech.mechanisms.fourbar.compiled import _kinematics, compile_model, prescribed_rhs
@@ -46,6 +46,7 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
     steps of ``h_etd`` with those operators (every output time a multiple of it) in the
     scratch ``etd_work`` (:func:`~flexmech.integrators.etdrk4.scratch`)."""
+    data = borrowed(data)
     n = x.size
     r = data.num_dof
     work = np.zeros((8, n))

@@ -152,3 +152,28 @@ def test_models_with_and_without_shortening_share_one_type_of_data():
     kinds = {numba.typeof(compile_model(FourBarModel(table_7_1(chord_shortening=chord))).data)
              for chord in (False, True)}
     assert len(kinds) == 1
+
+
+def test_memory_holds_each_link_table_once():
+    """`MechanismData.memory`: each named table view holds the link model's own arrays (the
+    reference) zero-padded to the largest link, the views tile the memory without overlap, and
+    the scratch starts zeroed."""
+    from flexmech.mechanisms.fourbar import compiled
+
+    model = FourBarModel(table_7_1(nodes=(5, 9, 7)))
+    data = compile_model(model).data
+    for i, member in enumerate(model.mechanism.links):
+        link, quad = member.model, member.model._quad
+        n, k = link.num_elastic, quad.x.size
+        np.testing.assert_array_equal(data.view(compiled.T_X)[i, :k], quad.x)
+        np.testing.assert_array_equal(data.view(compiled.T_PHI)[i, :k, :n], quad.Phi)
+        np.testing.assert_array_equal(data.view(compiled.T_GAMMA)[i, :n, :n], quad.Gamma)
+        np.testing.assert_array_equal(data.view(compiled.T_OMEGA)[i, :n, :n], link.stiffness)
+        assert not data.view(compiled.T_PHI)[i, k:].any()
+        assert not data.view(compiled.T_PHI)[i, :, n:].any()
+    spans = sorted((int(row[0]), int(row[0] + np.prod(row[1:1 + row[5]])))
+                   for row in data.layout)
+    assert spans[0][0] == 0 and spans[-1][1] == data.memory.size
+    assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:]))
+    assert not data.view(compiled.W_MASS).any() and data.view(compiled.W_MASS).shape == (
+        model.num_dof, model.num_dof)

@@ -3,8 +3,9 @@
 Same equations as :mod:`flexmech.mechanisms.fourbar.dynamics` (eqs. 4.46-4.67), the per-link
 terms of :mod:`flexmech.mechanisms.links` (Tables 4.1-4.2) and the NOC of
 :mod:`flexmech.mechanisms.fourbar.noc` (eqs. 3.70-3.80), written as kernels
-(:func:`flexmech._kernels.kernel`: ``njit``, cached, without reference counting) over arrays
-extracted once from a :class:`FourBarModel` by :func:`compile_model`.
+(:func:`flexmech._kernels.kernel`: ``njit``, cached) over arrays extracted once from a
+:class:`FourBarModel` by :func:`compile_model`; the entry points hand their kernels
+:func:`~flexmech._kernels.borrowed` data, whose arrays count no references.
 ``tests/mechanisms/fourbar/test_compiled.py`` checks them against the plain path entry by entry.
 
 What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 6, B5):
@@ -54,6 +55,12 @@ that type inference does not first compile a callee for ``Literal[int](1)`` and 
 ``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower,
 and so was inlining every small kernel of the link terms and of ETDRK4 (cold NOC-LQG command
 59 + 8 CPU-s against 44 + 3): their code is then copied and typed again at every call site.
+The four kernels of one right-hand side that its assembly calls once each (``_kinematics``,
+``_dense_rows``, ``_velocity_terms``, ``_link_terms``) are inlined: a call of a kernel that
+calls another costs a reference-count call per array argument on entry and exit
+(:func:`~flexmech._kernels.borrowed`), and inlined they made the right-hand side at 5 nodes
+2.9-3.1 -> 2.3-2.5 us (B5, interleaved runs) with the cold command unchanged (49.1 against
+48.8 CPU-s, one run each).
 The shortening quadrature is in every model's data (empty for links that do not shorten,
 skipped by a test on the link), so that the plant and the controller of a closed loop, one
 with chord shortening and one without, share one compiled set of kernels: the cold NOC-LQG
@@ -79,7 +86,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, kernel, table_view
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel, table_view
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -100,16 +107,19 @@ class MechanismData(NamedTuple):
     mechanism's description, :class:`~flexmech.mechanisms.planar.PlanarMechanism`).
 
     Per-link entries are over its ``L`` links in the order of the description (the four-bar:
-    crank, coupler, rocker); arrays are stacked over them and zero-padded to the largest link
+    crank, coupler, rocker); tables are stacked over them and zero-padded to the largest link
     (``K`` integration points, ``nq`` curvatures, ``E`` spline intervals). A link's numbers are
-    the named columns of two small arrays rather than tuples: a tuple indexed by a run-time
-    link index made the compiled right-hand side 2x slower (7.9 against 3.6 us at 5 nodes),
-    and every array field lengthens the argument list of each kernel call (Numba passes a
-    tuple as its flattened members: seven fields more cost ~15 % of the right-hand side).
-    The loop closure and the NOC's dense rows (``branch``, ``ground_length``;
-    :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are the four-bar's
-    (the description's ``loop``); the link terms, the assembly of eq. (4.61) and the solves
-    take any number of links.
+    the named columns of two small arrays rather than tuples (a tuple indexed by a run-time
+    link index made the compiled right-hand side 2x slower, 7.9 against 3.6 us at 5 nodes).
+    The link tables and the kernels' scratch are named views ``T_...`` and ``W_...`` of one
+    flat array, ``memory`` (:func:`_memory`), rather than fields of their own: Numba passes a
+    named tuple to a kernel as every member of every array in it and, in a kernel that calls
+    another, takes and drops a reference to each array on entry and exit, so that thirteen
+    array fields more cost 40 % of the right-hand side at 5 nodes (3.4 against 2.4 us,
+    ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
+    ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
+    the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61)
+    and the solves take any number of links.
     """
 
     num_dof: int                 #: ``r`` (eq. 3.78)
@@ -124,24 +134,22 @@ class MechanismData(NamedTuple):
     #: ``FIRST_MOMENT`` (``m1 = sum w x`` [kg m]), ``SECOND_MOMENT`` (``m2 = sum w x^2``
     #: [kg m^2])
     link_floats: np.ndarray
-    x: np.ndarray                #: (L, K) integration points [m]
-    w: np.ndarray                #: (L, K) mass weights [kg]
-    Phi: np.ndarray              #: (L, K, nq) shape functions at the points
-    #: the shortening polynomials of :func:`_shortening_polynomials`: ``slopes (L, E, 3, nq)``,
-    #: ``t_powers (L, K, 5)``, ``h_powers (L, E, 5)``, ``interval (L, K)``
-    shortening: tuple
-    Gamma: np.ndarray            #: (L, nq, nq) ``sum w Phi^T Phi``
-    int_Phi: np.ndarray          #: (L, nq) ``sum w Phi``
-    Omega: np.ndarray            #: (L, nq, nq) stiffness (eqs. 4.25, 4.40)
-    Lambda: np.ndarray           #: (L, nq, nq) damping (eqs. 4.30, 4.41; zero without damping)
-    Upsilon: np.ndarray          #: (L, nq, nq) ``S(a_i)``: ``s(a_i) = q^T Upsilon q / 2`` (3.9)
-    tip: np.ndarray              #: (L, nq) ``u(a_i) = tip . q`` (eq. 3.10)
+    #: (L, K) int64: the spline interval of each integration point (the shortening
+    #: polynomials of :func:`_shortening_polynomials`)
+    interval: np.ndarray
     #: (r, r) inverse of the constant ``G`` of the Woodbury solve; None in a dense model,
     #: whose kernels are then compiled without the Woodbury solve
     G_inv: np.ndarray | None
-    work: np.ndarray             #: the kernels' scratch memory, flat (:func:`_workspace`)
-    layout: np.ndarray           #: (views, 4) offset and shape of each view ``W_...`` of it
-    x_Phi: np.ndarray            #: (L, nq) ``sum w x Phi``
+    memory: np.ndarray           #: the link tables, then the kernels' scratch, flat
+    #: (views, 6) int64, a row a view ``T_...``/``W_...`` of ``memory``: its offset, its shape
+    #: (up to four extents, zero-padded), its number of dimensions
+    layout: np.ndarray
+
+    def view(self, row: int) -> np.ndarray:
+        """The view ``row`` (``T_...`` or ``W_...``) of :attr:`memory`, from Python."""
+        offset, ndim = self.layout[row, 0], self.layout[row, 5]
+        shape = tuple(int(d) for d in self.layout[row, 1:1 + ndim])
+        return self.memory[offset:offset + int(np.prod(shape))].reshape(shape)
 
 
 #: Columns of :attr:`MechanismData.link_ints` and :attr:`MechanismData.link_floats`.
@@ -149,7 +157,19 @@ NQ, POINTS, SHORTENS, INTERVALS = range(4)
 LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = range(4)
 
 
-#: The views of the workspace, by their row of its layout (:func:`_workspace` sizes them):
+#: The link tables in :attr:`MechanismData.memory`, by their row of its layout (stacked over
+#: the links, zero-padded; :func:`compile_model` fills them): integration points ``x (L, K)``
+#: [m] and mass weights ``w (L, K)`` [kg], shape functions ``Phi (L, K, nq)`` at the points,
+#: the shortening polynomials of :func:`_shortening_polynomials` (``slopes (L, E, 3, nq)``,
+#: ``t_powers (L, K, 5)``, ``h_powers (L, E, 5)``), ``Gamma = sum w Phi^T Phi (L, nq, nq)``,
+#: ``int_Phi = sum w Phi (L, nq)``, stiffness ``Omega`` and damping ``Lambda (L, nq, nq)``
+#: (eqs. 4.25, 4.30, 4.40, 4.41; zero damping without it), ``Upsilon = S(a_i) (L, nq, nq)``
+#: (``s(a_i) = q^T Upsilon q / 2``, eq. 3.9), ``tip (L, nq)`` (``u(a_i) = tip . q``, eq.
+#: 3.10), ``x_Phi = sum w x Phi (L, nq)``.
+(T_X, T_W, T_PHI, T_SLOPES, T_T_POWERS, T_H_POWERS, T_GAMMA, T_INT_PHI, T_OMEGA, T_LAMBDA,
+ T_UPSILON, T_TIP, T_X_PHI) = range(13)
+
+#: The views of the scratch, by their row of the layout (:func:`_scratch_shapes` sizes them):
 #: loop closure and NOC (eqs. 3.25-3.77) ...
 (W_THETA, W_ENDS, W_R, W_P3, W_N_DENSE, W_J_INV, W_ER_R, W_R_Q_TOP, W_Z_DOT, W_RR_DOT,
  W_RRQ_QDOT, W_NDOT_V,
@@ -160,7 +180,7 @@ LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = range(4)
  # ... the coupled equations (eq. 4.61) and their solves ...
  W_RHS, W_L_COLS, W_M_DD, W_EMPTY, W_MASS, W_V_DOT, W_PHI, W_V, W_M0E, W_M_EE, W_B_E, W_Q_DDOT,
  # ... and the shortening quadrature of a link (eq. 4.10).
- W_SLOPE_COEF, W_S_Q, W_S_FORMS, W_G_E, W_Z_E, W_U_E) = range(41)
+ W_SLOPE_COEF, W_S_Q, W_S_FORMS, W_G_E, W_Z_E, W_U_E) = range(13, 13 + 41)
 
 
 @dataclass(frozen=True)
@@ -225,14 +245,12 @@ class CompiledFourBar:
         return N
 
 
-def _workspace(L: int, r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.ndarray]:
-    """Scratch memory of the kernels, allocated once per compiled model (a kernel call then
-    allocates nothing): one flat array and the ``(offset, shape)`` of each view ``W_...`` into
-    it, for ``L`` links. One flat array instead of a tuple of arrays keeps the compiled
-    signatures small (compile time) and the reference counting per call low. One model's kernels must not run
+def _scratch_shapes(L: int, r: int, nq_max: int, E_max: int) -> dict[int, tuple[int, ...]]:
+    """The shape of each scratch view ``W_...`` of the kernels, for ``L`` links: allocated once
+    per compiled model (a kernel call then allocates nothing). One model's kernels must not run
     concurrently."""
     nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
-    shapes = {
+    return {
         W_THETA: (L,),                  # frame angles theta_i
         W_ENDS: (L, 2),                 # r_i(a_i, q_i)
         W_R: (L, 2, 2),                 # R(theta_i)
@@ -275,14 +293,28 @@ def _workspace(L: int, r: int, nq_max: int, E_max: int) -> tuple[np.ndarray, np.
         W_Z_E: (E_max, 3, 4),           # weighted sums of y
         W_U_E: (nq_max, 4),             # V_e G_e
     }
-    assert sorted(shapes) == list(range(len(shapes)))
-    layout = np.zeros((len(shapes), 4), dtype=np.int64)
+
+
+def _memory(tables: dict[int, np.ndarray], scratch: dict[int, tuple[int, ...]]
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """:attr:`MechanismData.memory` holding ``tables`` (row -> array) then zeros of the
+    ``scratch`` shapes (row -> shape), and its layout (a row each, every row named once)."""
+    shapes = {row: np.shape(table) for row, table in tables.items()} | scratch
+    if sorted(shapes) != list(range(len(shapes))) or len(shapes) != len(tables) + len(scratch):
+        raise AssertionError("the rows of the layout must be named once each, 0 to n - 1")
+    layout = np.zeros((len(shapes), 6), dtype=np.int64)
     offset = 0
-    for j, shape in shapes.items():
-        layout[j, 0] = offset
-        layout[j, 1:1 + len(shape)] = shape
+    for row in sorted(shapes):
+        shape = shapes[row]
+        layout[row, 0] = offset
+        layout[row, 1:1 + len(shape)] = shape
+        layout[row, 5] = len(shape)
         offset += int(np.prod(shape))
-    return np.zeros(offset), layout
+    memory = np.zeros(offset)
+    for row, table in tables.items():
+        start = layout[row, 0]
+        memory[start:start + np.size(table)] = np.ravel(table)
+    return memory, layout
 
 
 def _shortening_polynomials(beam, quad) -> tuple[np.ndarray, ...]:
@@ -331,8 +363,9 @@ def _shortening_polynomials(beam, quad) -> tuple[np.ndarray, ...]:
     return slopes, t_powers, np.array([powers(t) for t in h]), interval
 
 
-#: ``_wN(ws, meta, j)``: the ``N``-D workspace view of row ``j`` of :func:`_workspace`'s table.
-_w1, _w2, _w3 = (table_view(ndim) for ndim in (1, 2, 3))
+#: ``_wN(ws, meta, j)``: the ``N``-D view of row ``j`` (``T_...``, ``W_...``) of ``ws``, laid out
+#: by ``meta`` (:attr:`MechanismData.memory`, :attr:`MechanismData.layout`).
+_w1, _w2, _w3, _w4 = (table_view(ndim) for ndim in (1, 2, 3, 4))
 
 
 def _check(status: int, theta2: float) -> None:
@@ -431,7 +464,14 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     x_Phi = np.zeros((L, nq_max))
     for i, quad in enumerate(quads):
         x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    work, layout = _workspace(L, r, nq_max, E_max)
+    memory, layout = _memory(
+        {T_X: quad_x, T_W: quad_w, T_PHI: Phi,
+         # Always present (empty intervals when no link shortens): one type of data for every
+         # model, so a closed loop compiles its kernels once for the plant and the controller.
+         T_SLOPES: slopes, T_T_POWERS: t_powers, T_H_POWERS: h_powers,
+         T_GAMMA: Gamma, T_INT_PHI: int_Phi, T_OMEGA: Omega, T_LAMBDA: Lambda,
+         T_UPSILON: Ups, T_TIP: tip, T_X_PHI: x_Phi},
+        _scratch_shapes(L, r, nq_max, E_max))
     data = MechanismData(
         num_dof=r, branch=mechanism.branch,
         ground_length=float(np.linalg.norm(mechanism.ground_point("O4")
@@ -443,12 +483,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
                                float(q.w @ q.x ** 2)]
                               for member, q in zip(mechanism.links, quads, strict=True)]
                              ).reshape(L, 4),
-        x=quad_x, w=quad_w, Phi=Phi,
-        # Always present (empty intervals when no link shortens): one type of data for every
-        # model, so a closed loop compiles its kernels once for the plant and the controller.
-        shortening=(slopes, t_powers, h_powers, interval),
-        Gamma=Gamma, int_Phi=int_Phi, Omega=Omega, Lambda=Lambda, Upsilon=Ups, tip=tip,
-        G_inv=Ginv, work=work, layout=layout, x_Phi=x_Phi)
+        interval=interval, G_inv=Ginv, memory=memory, layout=layout)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -477,11 +512,12 @@ def _end_r(i, q, off, n, short, length, Ups, tip, out):
     out[1] = u
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _kinematics(phi, data, theta, rr, R, p3):
     """Loop closure (eqs. 3.13-3.34): frame angles ``theta (3,)``, link ends ``rr (3, 2)``,
     rotations ``R (3, 2, 2)`` and the coupler origin ``p3 (2,)``. Returns a status."""
-    Ups, tip = data.Upsilon, data.tip
+    ws, meta = data.memory, data.layout
+    Ups, tip = _w3(ws, meta, T_UPSILON), _w2(ws, meta, T_TIP)
     branch = data.branch
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(3):
@@ -513,12 +549,13 @@ def _kinematics(phi, data, theta, rr, R, p3):
 
 
 # ---- NOC, eqs. 3.74-3.77, and its rate ----------------------------------------------------------
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     """The dense rows of the NOC (eq. 3.75) per link: ``Dn (3, 3, r)`` = rows ``[p_x, p_y,
     theta]`` of ``N`` for crank, coupler, rocker. Also ``J^-1 (2, 2)``, ``E R_i r_i (3, 2)``
     and the top rows ``-(Upsilon q)`` of ``dr/dq`` (``rq_top (3, nq)``). Returns a status."""
-    Ups, tip = data.Upsilon, data.tip
+    ws, meta = data.memory, data.layout
+    Ups, tip = _w3(ws, meta, T_UPSILON), _w2(ws, meta, T_TIP)
     r = data.num_dof
     for i in range(3):
         # E R r = [-(R r)_y, (R r)_x]
@@ -580,7 +617,7 @@ def _configuration(phi, data):
     """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
     ``phi``, in the workspace: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``; the arrays are
     meaningful only when ``status`` is 0. The common start of every kernel that needs ``N``."""
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     theta = _w1(ws, meta, W_THETA)
     rr = _w2(ws, meta, W_ENDS)
     R = _w3(ws, meta, W_R)
@@ -598,6 +635,7 @@ def _configuration(phi, data):
 @kernel
 def noc_matrix(phi, data, N):
     """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
+    data = borrowed(data)
     r = data.num_dof
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
@@ -616,15 +654,15 @@ def noc_matrix(phi, data, N):
     return 0
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     """Dense-row velocities ``zd (3, 3)`` = ``[p_dot, theta_dot]`` of each link (``Z_dot = N v``)
     and ``bias (3, 3)`` = the dense rows of ``N_dot v`` (module notes), from the outputs of
     :func:`_kinematics` and :func:`_dense_rows` at the same ``phi``."""
-    Uq, tip = data.Upsilon, data.tip
+    ws, meta = data.memory, data.layout
+    Uq, tip = _w3(ws, meta, T_UPSILON), _w2(ws, meta, T_TIP)
     r = data.num_dof
     # Dense velocities [p_dot, theta_dot] of each link (Z_dot = N v).
-    ws, meta = data.work, data.layout
     Rr_dot, Rrq_qd = _w2(ws, meta, W_RR_DOT), _w2(ws, meta, W_RRQ_QDOT)
     for i in range(3):
         for a in range(3):
@@ -674,13 +712,15 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
 
 
 # ---- per-link inertia and elastic terms (eqs. 4.15-4.45) ----------------------------------------
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
     """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
     :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
     n = data.link_ints[i, NQ]
     mass = data.link_floats[i, MASS]
-    Gamma, int_Phi, Omega, Lambda = data.Gamma, data.int_Phi, data.Omega, data.Lambda
+    ws, meta = data.memory, data.layout
+    Gamma, int_Phi = _w3(ws, meta, T_GAMMA), _w2(ws, meta, T_INT_PHI)
+    Omega, Lambda = _w3(ws, meta, T_OMEGA), _w3(ws, meta, T_LAMBDA)
     c, s = math.cos(theta_i), math.sin(theta_i)
     nz = 3 + n
     for a in range(nz):
@@ -748,10 +788,11 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     ``S(x_k) q`` by the slope polynomials of the point's spline interval (module notes, from
     :func:`_shortening_polynomials`), which makes every sum over the points ``O(1)`` or ``O(nq)``
     a point; the ``(S_k q)(S_k q)^T`` of ``M_qq`` is summed as ``V_e G_e V_e^T`` an interval."""
-    X, W, Phi = data.x, data.w, data.Phi
-    slopes, t_powers, h_powers, interval = data.shortening
+    ws, meta = data.memory, data.layout
+    X, W, Phi = _w2(ws, meta, T_X), _w2(ws, meta, T_W), _w3(ws, meta, T_PHI)
+    slopes, t_powers = _w4(ws, meta, T_SLOPES), _w3(ws, meta, T_T_POWERS)
+    h_powers, interval = _w3(ws, meta, T_H_POWERS), data.interval
     Kp, E = data.link_ints[i, POINTS], data.link_ints[i, INTERVALS]
-    ws, meta = data.work, data.layout
     coef, Pq, Ps = _w2(ws, meta, W_SLOPE_COEF), _w2(ws, meta, W_S_Q), _w2(ws, meta, W_S_FORMS)
     G = _w3(ws, meta, W_G_E)
     Z = _w3(ws, meta, W_Z_E)
@@ -859,7 +900,9 @@ def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
     ``sum w g2 = -w^2 int_Phi q``, ``sum w (g2 x - g1 u) = 2 w q_dot^T Gamma q`` (the ``w^2``
     terms cancel), ``sum w g2 Phi = -w^2 Gamma q`` and ``sum w (x^2 + u^2) = m2 + q^T Gamma q``:
     ``O(nq^2)`` instead of ``O(K nq)`` (the same numbers to round-off)."""
-    Gamma, int_Phi, x_Phi = data.Gamma, data.int_Phi, data.x_Phi
+    ws, meta = data.memory, data.layout
+    Gamma, int_Phi = _w3(ws, meta, T_GAMMA), _w2(ws, meta, T_INT_PHI)
+    x_Phi = _w2(ws, meta, T_X_PHI)
     m1, m2 = data.link_floats[i, FIRST_MOMENT], data.link_floats[i, SECOND_MOMENT]
     om2 = omega * omega
     sum_wu = 0.0
@@ -896,7 +939,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     r = data.num_dof
     structured = Lcols.shape[1] > 0
     forces = w_dense.shape[0] > 0
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
@@ -987,7 +1030,8 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
 @kernel(inline="always")
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
-    empty = _w2(data.work, data.layout, W_EMPTY)
+    data = borrowed(data)
+    empty = _w2(data.memory, data.layout, W_EMPTY)
     return _assemble(phi, v, data, mass_out, rhs_out, empty, empty, 0.0, empty)
 
 
@@ -1083,7 +1127,7 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
     r = data.num_dof
     g0 = 1.0 / data.G_inv[0, 0]
     k = 11
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     L, GL = _w2(ws, meta, W_L), _w2(ws, meta, W_G_INV_L)
     col, res, Gb = _w1(ws, meta, W_COLUMN), _w1(ws, meta, W_G_INV_COLUMN), _w1(ws, meta, W_G_INV_B)
     cap, rhs = _w2(ws, meta, W_CAPACITANCE), _w2(ws, meta, W_CAPACITANCE_RHS)
@@ -1144,7 +1188,7 @@ def _solve_accelerations(Ginv, phi, v, torque, data, out):
 
 def _dense_accelerations(Ginv, phi, v, torque, data, out):
     r = data.num_dof
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     rhs, mass, empty = _w1(ws, meta, W_RHS), _w2(ws, meta, W_MASS), _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, mass, rhs, empty, empty, 0.0, empty)
     if status != 0:
@@ -1156,7 +1200,7 @@ def _dense_accelerations(Ginv, phi, v, torque, data, out):
 
 
 def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     rhs, Lcols, Mdd = _w1(ws, meta, W_RHS), _w2(ws, meta, W_L_COLS), _w2(ws, meta, W_M_DD)
     empty = _w2(ws, meta, W_EMPTY)
     status = _assemble(phi, v, data, empty, rhs, Lcols, Mdd, 0.0, empty)
@@ -1178,10 +1222,11 @@ def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
 @kernel(inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
+    data = borrowed(data)
     r = data.num_dof
     phi = x[:r]
     v = x[r:]
-    acc = _w1(data.work, data.layout, W_V_DOT)
+    acc = _w1(data.memory, data.layout, W_V_DOT)
     status = accelerations(phi, v, torque, data, acc)
     for a in range(r):
         out[a] = v[a]
@@ -1193,9 +1238,10 @@ def torque_rhs(x, torque, data, out):
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
+    data = borrowed(data)
     r = data.num_dof
     ne = r - 1
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     phi, v = _w1(ws, meta, W_PHI), _w1(ws, meta, W_V)
     phi[0] = theta2
     v[0] = rate
@@ -1232,6 +1278,7 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
+    data = borrowed(data)
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
@@ -1255,8 +1302,9 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense, mass_out, rhs_out):
     not enter ``N^T w`` through the crank column, whose curvature rows are zero; hence
     ``torque = (N^T w)_0 = M''_00 acc - rhs_0`` (row 0 of eq. 4.61 with ``v_dot = acc e0``).
     """
+    data = borrowed(data)
     r = data.num_dof
-    ws, meta = data.work, data.layout
+    ws, meta = data.memory, data.layout
     phi, v = _w1(ws, meta, W_PHI), _w1(ws, meta, W_V)
     for a in range(r):
         phi[a] = 0.0

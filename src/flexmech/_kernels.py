@@ -34,12 +34,13 @@ intrinsic, same numbers (one measurement each, machine under load).
 
 What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``, one
 run, interleaved processes; ``bench/last_compiled_bench.txt``): the cold NOC-LQG ``flexmech
-simulate`` 46 CPU-seconds against 20, the B1 closed loop 9-13 % longer, the right-hand side
-1.6x at 5 nodes and 0.9-1.1x at 17, a controller step called from Python 2.7x (linear
-predictor: 9.4 against 3.4 us). The patches skipped the optimization and machine code of
-every callee on its own (compiled.py's module notes, "Compile time"), dropped Numba's
-reference counting in the kernels (``_nrt=False`` is a private option) and memoized the typing
-of each call's arguments.
+simulate`` 46 CPU-seconds against 21, the B1 closed loop as fast (-4 to +2 %), the right-hand
+side 1.31x at 5 nodes, 1.14x at 9 and 0.90-0.94x at 17, a controller step called from Python
+1.5x (RK4 predictor) and 2.0x (linear predictor: 6.4 against 3.2 us). The patches skipped the
+optimization and machine code of every callee on its own (compiled.py's module notes,
+"Compile time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a
+private option; :func:`borrowed` and the one flat memory of a mechanism's data recover most of
+it) and memoized the typing of each call's arguments.
 """
 
 from __future__ import annotations

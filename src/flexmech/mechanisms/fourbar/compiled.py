@@ -115,8 +115,8 @@ class MechanismData(NamedTuple):
     flat array, ``memory`` (:func:`_memory`), rather than fields of their own: Numba passes a
     named tuple to a kernel as every member of every array in it and, in a kernel that calls
     another, takes and drops a reference to each array on entry and exit, so that thirteen
-    array fields more cost 40 % of the right-hand side at 5 nodes (3.4 against 2.4 us,
-    ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
+    array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9 against 2.9-3.1
+    us, ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
     ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
     the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61)
     and the solves take any number of links.

@@ -1,6 +1,6 @@
-"""The documentation: every example runs, every example is shown in the docs, and
-``mkdocs build --strict`` passes (no broken link, no missing snippet, no docstring the API
-reference cannot parse)."""
+"""The documentation: every example runs, every example is shown in the docs, the equation
+index is current, and ``mkdocs build --strict`` passes (no broken link, no missing snippet, no
+docstring the API reference cannot parse)."""
 
 from __future__ import annotations
 
@@ -50,3 +50,13 @@ def test_docs_build_strict(tmp_path):
     assert (tmp_path / "site" / "api" / "index.html").is_file()
     tutorial = (tmp_path / "site" / "tutorial" / "index.html").read_text()
     assert "loop_residual" in tutorial      # the example's code, included by the snippet
+
+
+def test_equation_index_is_current():
+    """``docs/equations.md`` is what ``docs/equation_index.py`` prints from the docstrings now
+    (regenerate it with the command in its first line when a docstring cites an equation)."""
+    result = subprocess.run([sys.executable, str(ROOT / "docs" / "equation_index.py")], cwd=ROOT,
+                            env=ENV, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == (ROOT / "docs" / "equations.md").read_text(), (
+        "docs/equations.md is stale: python docs/equation_index.py > docs/equations.md")

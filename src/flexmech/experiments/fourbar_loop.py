@@ -43,6 +43,7 @@ from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc
 from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
 from flexmech.experiments import CONTROLLERS
+from flexmech.experiments.design_cache import cached_design
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.simulation import BACKENDS
@@ -686,9 +687,15 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
             # The loop has just warned about slow sampling itself (check_loop_sampling); the
             # design's own SamplingWarning would say the same once more.
             warnings.simplefilter("ignore", SamplingWarning)
-            control = design_noc_lqg(model, reference, C, np.array(stds),
-                                     sample_time=sample_time, options=noc_options,
-                                     input_limit=torque_limit)
+            options = noc_options or NocLqgOptions()
+            control = cached_design(           # the design loaded when this one was run before
+                lambda: design_noc_lqg(model, reference, C, np.array(stds),
+                                       sample_time=sample_time, options=options,
+                                       input_limit=torque_limit),
+                NocLqgController, kept={"model": model, "reference": reference,
+                                        "options": options},
+                inputs={"C": C, "measurement_std": np.array(stds),
+                        "sample_time": float(sample_time), "input_limit": float(torque_limit)})
         details["schedule_points"] = control.angles.size
         details["estimator"] = control.options.estimator
         details["predictor"] = control.options.predictor

@@ -174,6 +174,6 @@ def test_memory_holds_each_link_table_once():
     spans = sorted((int(row[0]), int(row[0] + np.prod(row[1:1 + row[5]])))
                    for row in data.layout)
     assert spans[0][0] == 0 and spans[-1][1] == data.memory.size
-    assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:]))
+    assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:], strict=False))
     assert not data.view(compiled.W_MASS).any() and data.view(compiled.W_MASS).shape == (
         model.num_dof, model.num_dof)

@@ -116,3 +116,15 @@ def test_an_unreadable_file_is_designed_again_and_replaced(folder, problem):
     assert len(calls) == 2 and isinstance(again, NocLqgController)
     _cached(problem, calls)
     assert len(calls) == 2
+
+
+def test_the_key_tells_inputs_apart_by_type_and_value():
+    """Equal-looking inputs of different types or precision give different keys; the same
+    values built again give the same key."""
+    key = design_cache.design_key
+    assert key(x=np.float32(0.1)) != key(x=np.float64(0.1)) != key(x=0.1)
+    assert key(x=np.zeros(3)) != key(x=np.zeros((3, 1))) != key(x=np.zeros(3, dtype=np.float32))
+    assert key(x=1) != key(x=1.0) != key(x=True)
+    assert key(r=CrankSpeedReference(2.4166)) == key(r=CrankSpeedReference(2.4166))
+    assert key(r=CrankSpeedReference(2.4166)) != key(r=CrankSpeedReference(2.4166, "spin-up"))
+    assert key(o=OPTIONS) == key(o=dataclasses.replace(OPTIONS))

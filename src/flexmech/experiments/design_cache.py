@@ -53,7 +53,7 @@ def _canonical(value):
     if value is None or isinstance(value, (bool, int, float, complex, str, bytes)):
         return value
     if isinstance(value, np.generic):
-        return value.item()
+        return (value.dtype.str, value.item())
     if isinstance(value, np.ndarray):
         return ("ndarray", value.dtype.str, value.shape, np.ascontiguousarray(value).tobytes())
     if isinstance(value, (tuple, list)):

@@ -1030,7 +1030,6 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
 @kernel(inline="always")
 def coupled_terms(phi, v, data, mass_out, rhs_out):
     """``M''`` (r, r) and ``rhs`` (r,) of eq. (4.61) (dense assembly). Returns a status."""
-    data = borrowed(data)
     empty = _w2(data.memory, data.layout, W_EMPTY)
     return _assemble(phi, v, data, mass_out, rhs_out, empty, empty, 0.0, empty)
 
@@ -1222,7 +1221,6 @@ def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
 @kernel(inline="always")
 def torque_rhs(x, torque, data, out):
     """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
-    data = borrowed(data)
     r = data.num_dof
     phi = x[:r]
     v = x[r:]
@@ -1238,7 +1236,6 @@ def torque_rhs(x, torque, data, out):
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
-    data = borrowed(data)
     r = data.num_dof
     ne = r - 1
     ws, meta = data.memory, data.layout
@@ -1278,7 +1275,6 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
 def noc_crank_column(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
-    data = borrowed(data)
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
@@ -1302,7 +1298,6 @@ def rigid_motion_forces(theta2, rate, acc, data, w_dense, mass_out, rhs_out):
     not enter ``N^T w`` through the crank column, whose curvature rows are zero; hence
     ``torque = (N^T w)_0 = M''_00 acc - rhs_0`` (row 0 of eq. 4.61 with ``v_dot = acc e0``).
     """
-    data = borrowed(data)
     r = data.num_dof
     ws, meta = data.memory, data.layout
     phi, v = _w1(ws, meta, W_PHI), _w1(ws, meta, W_V)

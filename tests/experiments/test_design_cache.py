@@ -128,3 +128,23 @@ def test_the_key_tells_inputs_apart_by_type_and_value():
     assert key(r=CrankSpeedReference(2.4166)) == key(r=CrankSpeedReference(2.4166))
     assert key(r=CrankSpeedReference(2.4166)) != key(r=CrankSpeedReference(2.4166, "spin-up"))
     assert key(o=OPTIONS) == key(o=dataclasses.replace(OPTIONS))
+
+
+def test_a_truncated_or_foreign_file_is_designed_again(folder, problem):
+    """A file cut short (a zip without its directory) or holding arrays the controller refuses
+    is ignored like an unreadable one, never raised to the run."""
+    calls = []
+    _cached(problem, calls)
+    [stored] = (folder / "designs").glob("*.npz")
+    whole = stored.read_bytes()
+    stored.write_bytes(whole[:len(whole) // 2])
+    _cached(problem, calls)
+    assert len(calls) == 2
+    with np.load(stored) as good:
+        fields = {name: good[name] for name in good.files}
+    fields["predictor_operators"] = np.zeros((1, 2, 3))     # a shape __post_init__ refuses
+    fields["predictor_operators.none"] = np.array(False)
+    with open(stored, "wb") as out:
+        np.savez(out, **fields)
+    again = _cached(problem, calls)
+    assert len(calls) == 3 and again.predictor_operators is None

@@ -33,6 +33,7 @@ import hashlib
 import os
 import pickle
 import tempfile
+import zipfile
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -137,9 +138,12 @@ def _load(path: str, kind: type, kept: dict):
                     values[name] = None
                 else:
                     values[name] = value.item() if value.ndim == 0 else value
-    except (OSError, ValueError, KeyError, EOFError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
     expected = {f.name for f in dataclasses.fields(kind) if f.init} - set(kept)
     if set(values) != expected:
         return None
-    return kind(**values, **kept)
+    try:
+        return kind(**values, **kept)
+    except (TypeError, ValueError):    # fields the class refuses (ConfigError is a ValueError)
+        return None

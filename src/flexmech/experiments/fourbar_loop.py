@@ -688,14 +688,14 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
             # design's own SamplingWarning would say the same once more.
             warnings.simplefilter("ignore", SamplingWarning)
             options = noc_options or NocLqgOptions()
+            std = np.array(stds)
             control = cached_design(           # the design loaded when this one was run before
-                lambda: design_noc_lqg(model, reference, C, np.array(stds),
-                                       sample_time=sample_time, options=options,
-                                       input_limit=torque_limit),
+                lambda: design_noc_lqg(model, reference, C, std, sample_time=sample_time,
+                                       options=options, input_limit=torque_limit),
                 NocLqgController, kept={"model": model, "reference": reference,
                                         "options": options},
-                inputs={"C": C, "measurement_std": np.array(stds),
-                        "sample_time": float(sample_time), "input_limit": float(torque_limit)})
+                inputs={"C": C, "measurement_std": std, "sample_time": float(sample_time),
+                        "input_limit": float(torque_limit)})
         details["schedule_points"] = control.angles.size
         details["estimator"] = control.options.estimator
         details["predictor"] = control.options.predictor

@@ -29,19 +29,27 @@ def test_failure_leaves_nothing(tmp_path):
 
 
 def _h5_layout(path):
-    """Every HDF5 object's dtype, shape and attributes, object references and the library
-    versions left out."""
+    """Every HDF5 object in creation order: its dtype, shape, chunks, compression, fill value,
+    attributes and dimension scales (the objects its references point to, by name), the
+    library versions left out."""
     import h5py
 
     skip = {"DIMENSION_LIST", "REFERENCE_LIST", "_NCProperties"}
-    layout = {}
+    layout = []
     with h5py.File(path) as f:
         def visit(name, obj):
             attrs = {k: repr(np.asarray(v).tolist()) for k, v in obj.attrs.items()  # nan == nan
                      if k not in skip}
-            layout[name] = (str(obj.dtype), obj.shape, obj.chunks, obj.compression, attrs)
+            scales = [[f[ref].name for ref in axis] for axis in obj.attrs.get("DIMENSION_LIST", [])]
+            users = sorted((f[ref].name, int(axis)) for ref, axis
+                           in obj.attrs.get("REFERENCE_LIST", []))
+            layout.append((name, str(obj.dtype), obj.shape, obj.chunks, obj.compression,
+                           repr(obj.fillvalue), attrs, scales, users,
+                           obj.id.get_create_plist().get_attr_creation_order()))
         f.visititems(visit)
-        layout["/"] = {k: repr(v) for k, v in f.attrs.items() if k not in skip}
+        layout.append(("/", {k: repr(v) for k, v in f.attrs.items() if k not in skip},
+                       f.id.get_create_plist().get_link_creation_order(),
+                       h5py.check_string_dtype(f.attrs.get_id("_NCProperties").dtype)))
     return layout
 
 
@@ -56,10 +64,12 @@ def test_netcdf_is_what_xarray_writes(tmp_path):
     variables = {"theta2": ("time", rng.standard_normal(7), {"units": "rad"}),
                  "coupler_curvature": (("time", "coupler_node"), rng.standard_normal((7, 4)),
                                        {"units": "1/m", "long_name": "coupler nodal curvature"}),
-                 "count": ("time", np.arange(7))}
+                 "count": ("time", np.arange(7)),
+                 "mode_shape": (("mode", "time"), rng.standard_normal((2, 7)),
+                                {"mode_count": 2, "scale": 0.5})}
     coords = {"time": ("time", t, {"units": "s"}),
               "coupler_node": ("coupler_node", np.arange(4))}
-    attrs = {"title": "test", "preset": "cho1995-fourbar"}
+    attrs = {"title": "test", "preset": "cho1995-fourbar", "sample_time": 0.005, "seed": 3}
     ours = write_netcdf(tmp_path / "ours.nc", variables, coords, attrs)
     xr.Dataset(variables, coords=coords, attrs=attrs).to_netcdf(tmp_path / "xr.nc",
                                                                 engine="h5netcdf")

@@ -378,7 +378,7 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
                  coords: Mapping[str, tuple] | None = None,
                  attrs: Mapping[str, Any] | None = None) -> Path:
     """Variables and coordinates in xarray's tuple form, ``{name: (dims, values, attrs)}``, to
-    NetCDF4 through h5netcdf, atomically.
+    NetCDF4 (HDF5 with netCDF's conventions), atomically.
 
     The file is what ``xarray.Dataset(variables, coords=coords, attrs=attrs).to_netcdf(path,
     engine="h5netcdf")`` writes (``tests/io/test_results.py`` compares the two): the same
@@ -386,11 +386,16 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
     ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Values are
     integer or floating-point arrays and every coordinate is a dimension coordinate (its one
     dimension is its name), which is what flexmech writes; anything else is refused with a
-    ``ValueError`` before the file is opened. Written without importing xarray and pandas:
-    their import was 0.34 s of a 1.5 s warm ``flexmech simulate`` (issue 6, B6). Read it with
-    ``xarray.open_dataset(path, engine="h5netcdf")``.
+    ``ValueError`` before the file is opened. Read it with ``xarray.open_dataset(path,
+    engine="h5netcdf")``.
+
+    Written with h5py, the HDF5 library h5netcdf itself writes through, by netCDF4's rules as
+    h5netcdf applies them (:func:`_write_netcdf4`): h5netcdf looks every HDF5 object up by its
+    path each time it touches it, 4.5 ms a variable, so the 88 variables of a closed loop's
+    ``fourbar.nc`` took 0.44 s of a 1.9 s warm ``flexmech simulate`` (0.12 s this way). Nor are
+    xarray and pandas imported: 0.34 s more (issue 6, B6).
     """
-    import h5netcdf
+    import h5py
 
     entries = [(name, *_as_variable(name, spec)) for name, spec in variables.items()]
     for name, spec in (coords or {}).items():
@@ -405,21 +410,84 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
             if sizes.setdefault(dim, size) != size:
                 raise ValueError(f"NetCDF variable {name!r}: dimension {dim!r} has size {size}, "
                                  f"another variable gives it {sizes[dim]}")
+    for name, dims, _, _ in entries:
+        if name in sizes and dims != (name,):
+            raise ValueError(f"NetCDF variable {name!r}: named like a dimension but not its "
+                             f"coordinate (dimensions {dims}); rename the variable")
     # Built in memory, then written as plain bytes: HDF5 writing straight to a file that
     # runs out of room (ENOSPC, ``ulimit -f``) fails in its cleanup and crashes the process.
     image = io.BytesIO()
-    with h5netcdf.File(image, "w") as f:
-        f.dimensions = sizes
-        for key, value in (attrs or {}).items():
-            f.attrs[key] = value
-        for name, dims, values, var_attrs in entries:
-            floating = np.issubdtype(values.dtype, np.floating)
-            var = f.create_variable(name, dims, values.dtype, data=values,
-                                    fillvalue=values.dtype.type(np.nan) if floating else None)
-            for key, value in var_attrs.items():
-                var.attrs[key] = value
+    with h5py.File(image, "w", track_order=True) as f:
+        _write_netcdf4(f, sizes, entries, attrs or {})
     write_bytes(path, image.getbuffer())
     return Path(path)
+
+
+#: The ``NAME`` of a dimension scale that is not a variable (netCDF-C's ``DIM_WITHOUT_VARIABLE``
+#: followed by the size in ten characters).
+_NOT_A_VARIABLE = "This is a netCDF dimension but not a netCDF variable.{:10d}"
+
+
+def _write_netcdf4(f, sizes: Mapping[str, int], entries, attrs: Mapping[str, Any]) -> None:
+    """The objects of a netCDF4 file in the open ``h5py.File`` ``f``, as h5netcdf creates them.
+
+    * Each dimension is an HDF5 *dimension scale* numbered by ``_Netcdf4Dimid`` in the order of
+      ``sizes``: the dimension's coordinate variable, or else a ``>f4`` dataset of its size
+      named by :data:`_NOT_A_VARIABLE`. Those are created first, then the variables in order.
+    * Every variable's axes are attached to their scales (``DIMENSION_LIST``) and listed by
+      dimension number in ``_Netcdf4Coordinates``; a floating-point one gets the HDF5 fill
+      value and the ``_FillValue`` attribute NaN.
+    * Groups and datasets track the creation order of their links and attributes, which
+      netCDF-C needs to read them in order; the root's ``_NCProperties`` names the writer.
+    """
+    import h5py
+
+    dimid = {dim: np.int32(i) for i, dim in enumerate(sizes)}
+    for key, value in attrs.items():
+        f.attrs[key] = _attribute(value)
+    scales = {}
+    for dim, size in sizes.items():
+        if not any(name == dim for name, *_ in entries):
+            scale = f.create_dataset(dim, (size,), dtype=">f4", track_order=True)
+            scale.attrs["_Netcdf4Dimid"] = dimid[dim]
+            scale.make_scale(_NOT_A_VARIABLE.format(size))
+            scales[dim] = scale
+    datasets = []
+    for name, dims, values, var_attrs in entries:
+        floating = np.issubdtype(values.dtype, np.floating)
+        fill = values.dtype.type(np.nan) if floating else None
+        ds = f.create_dataset(name, data=values, fillvalue=fill, track_order=True)
+        if name in sizes:                           # a dimension coordinate: its own scale
+            ds.attrs["_Netcdf4Dimid"] = dimid[name]
+            ds.make_scale(name)
+            scales[name] = ds
+        datasets.append((ds, dims))
+        ds.attrs["_Netcdf4Coordinates"] = np.array([dimid[d] for d in dims], dtype=np.int32)
+        if floating:
+            ds.attrs["_FillValue"] = np.atleast_1d(fill)
+        for key, value in var_attrs.items():
+            ds.attrs[key] = _attribute(value)
+    for ds, dims in datasets:
+        if ds.name.lstrip("/") not in sizes:
+            for axis, dim in enumerate(dims):
+                ds.dims[axis].attach_scale(scales[dim])
+    properties = (f"version=2,flexmech={_version()},hdf5={h5py.version.hdf5_version},"
+                  f"h5py={h5py.__version__}")
+    f.attrs["_NCProperties"] = np.array(properties, dtype=h5py.string_dtype("ascii",
+                                                                             len(properties)))
+
+
+def _attribute(value):
+    """An attribute value as netCDF stores it: a number as a one-element array."""
+    if np.isscalar(value) and np.asarray(value).dtype.kind not in "SU":
+        return np.atleast_1d(value)
+    return value
+
+
+def _version() -> str:
+    from flexmech import __version__
+
+    return __version__
 
 
 def _as_variable(name: str, spec: tuple) -> tuple[tuple[str, ...], np.ndarray, Mapping]:

@@ -36,16 +36,19 @@ import time
 
 #: The commands timed: name -> arguments after ``flexmech``. ``--out`` and ``--json`` are added.
 CASES = {
+    # 0.2 s: on the 17-node truth plant the torque is still saturated for 0.05 s after the
+    # start (40 % of the samples in [0.025, 0.05] s), which the command refuses as lost
+    # tracking; after 0.1 s it is within the command's limits.
     "noc-lqg-compiled": ["simulate", "--preset", "cho1995-fourbar", "--controller", "noc-lqg",
-                         "--backend", "compiled", "--duration", "0.05",
-                         "--set", "simulation.settling_time=0.025"],
+                         "--backend", "compiled", "--duration", "0.2",
+                         "--set", "simulation.settling_time=0.1"],
     "open-loop-plain": ["simulate", "--preset", "cho1995-fourbar", "--duration", "0.05"],
     "open-loop-compiled": ["simulate", "--preset", "cho1995-fourbar", "--duration", "0.05",
                            "--backend", "compiled"],
 }
 
-#: Targets of issue 6 [s].
-COLD_TARGET, WARM_TARGET = 10.0, 2.0
+#: Targets [s]: the cold command's wall time (issue 6), the warm one's (issue 17; 2 s in issue 6).
+COLD_TARGET, WARM_TARGET = 10.0, 1.5
 
 _PROFILE_SCRIPT = """
 import json, sys, time

@@ -15,8 +15,9 @@ rank  layer           modules (a module belongs to the longest prefix listed)
                       (the progress line a command may listen to), ``limits`` (problem sizes),
                       ``_faults`` (test-only fault hooks)
 1     io              ``io``: TOML -> validated plain data (``io.config``), writers of result
-                      files (``io.results``), provenance. Knows no physics, so every layer
-                      may read a validated configuration
+                      files (``io.results``), provenance, results kept on disk by their
+                      inputs (``io.cache``). Knows no physics, so every layer may read a
+                      validated configuration
 2     linear          ``linear``: state-space models (the linearizations models hand out and
                       controllers design on)
 3     integrators     ``integrators``: DOPRI5, ETDRK4 (and its operators), RK4. Generic: a

@@ -43,7 +43,7 @@ from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc
 from flexmech.control.pid import RATE_SOURCES, PIDOptions, crank_pid, pid_details
 from flexmech.errors import ConfigError, ModelError, SimulationError, field_error
 from flexmech.experiments import CONTROLLERS
-from flexmech.experiments.design_cache import cached_design
+from flexmech.io.cache import cached_design
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import LINK_NAMES
 from flexmech.simulation import BACKENDS

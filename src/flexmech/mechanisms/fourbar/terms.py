@@ -29,6 +29,7 @@ from numba.extending import overload
 from flexmech._kernels import OVERLOAD_OPTIONS
 from flexmech.integrators.dopri5 import STATUS_MESSAGES, rhs_call
 from flexmech.integrators.etdrk4 import modal_etdrk4_operators
+from flexmech.io.cache import cached_array
 from flexmech.mechanisms.fourbar.compiled import CompiledFourBar, prescribed_rhs, torque_rhs
 from flexmech.mechanisms.spinning_beam import spin_up
 
@@ -91,17 +92,25 @@ def operator_table(plant: CompiledFourBar, h: float, points: int, *,
     0.55 ms an angle: the compiled ``coupled_terms`` would be an entry point of its own whose
     cold compile, the whole ``M''`` tree again, cost 3 CPU-s of the closed loop's, and the
     operators mode by mode (:func:`flexmech.integrators.etdrk4.modal_etdrk4_operators`; 72 angles:
-    35 ms on 5-node links, 0.12 s on 17-node ones, before the run). ``prescribed``: for the
+    35 ms on 5-node links, 0.12 s on 17-node ones, before the run), kept on disk by the
+    model, ``h``, ``points`` and ``prescribed`` (:func:`flexmech.io.cache.cached_array`: 0.19 s
+    of a warm closed-loop command on the 17-node truth plant). ``prescribed``: for the
     elastic state ``[q, q_dot]`` under a prescribed crank motion (``m = 2 (r - 1)``), else for
     ``[phi, v]`` under a crank torque (``m = 2 r``)."""
     r = plant.num_dof
     m = 2 * (r - 1) if prescribed else 2 * r
-    table = np.empty((points, 7, m, m))
-    for j in range(points):
-        phi, v = np.zeros(r), np.zeros(r)
-        phi[0] = 2 * math.pi * j / points
-        mass = plant.model.coupled(phi, v).mass
-        terms = plant.model.stiff_terms(phi, v, prescribed=prescribed, mass=mass)
-        table[j] = modal_etdrk4_operators(*terms, h)
-    return table
+
+    def compute() -> np.ndarray:
+        table = np.empty((points, 7, m, m))
+        for j in range(points):
+            phi, v = np.zeros(r), np.zeros(r)
+            phi[0] = 2 * math.pi * j / points
+            mass = plant.model.coupled(phi, v).mass
+            terms = plant.model.stiff_terms(phi, v, prescribed=prescribed, mass=mass)
+            table[j] = modal_etdrk4_operators(*terms, h)
+        return table
+
+    return cached_array(compute, folder="etdrk4-operators",
+                        inputs={"model": plant.model, "h": float(h), "points": int(points),
+                                "prescribed": bool(prescribed)})
 

@@ -1,4 +1,4 @@
-"""`flexmech.experiments.design_cache`: a stored NOC-LQG design is the computed one field by
+"""`flexmech.io.cache`: a stored NOC-LQG design is the computed one field by
 field and bit by bit (the reference: `design_noc_lqg` run again), a changed input misses the
 cache, and inputs or files the cache cannot trust fall back to designing."""
 
@@ -13,7 +13,7 @@ import pytest
 
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg
-from flexmech.experiments import design_cache
+from flexmech.io import cache
 from flexmech.experiments.fourbar_loop import curvature_row
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -25,7 +25,7 @@ OPTIONS = NocLqgOptions(schedule_points=4, reference_deflection="quasi-static")
 
 @pytest.fixture
 def folder(tmp_path, monkeypatch):
-    monkeypatch.setattr(design_cache, "kernel_cache_dir", lambda: str(tmp_path))
+    monkeypatch.setattr(cache, "kernel_cache_dir", lambda: str(tmp_path))
     return tmp_path
 
 
@@ -49,7 +49,7 @@ def _cached(problem, counter, sample_time=0.005, options=OPTIONS, reference=None
             return design_noc_lqg(model, ref, C, std, sample_time=sample_time, options=options,
                                   input_limit=5.0)
 
-    return design_cache.cached_design(
+    return cache.cached_design(
         design, NocLqgController, kept={"model": model, "reference": ref, "options": options},
         inputs={"C": C, "measurement_std": std, "sample_time": sample_time, "input_limit": 5.0})
 
@@ -101,7 +101,7 @@ def test_an_input_the_key_cannot_describe_is_not_cached(folder, problem):
         def __call__(self, t):
             return 2.4166 * t, 2.4166, 0.0
 
-    assert design_cache.design_key(reference=Reference()) is None
+    assert cache.cache_key(reference=Reference()) is None
     for _ in range(2):
         _cached(problem, calls, reference=Reference())
     assert len(calls) == 2 and not (folder / "designs").exists()
@@ -121,7 +121,7 @@ def test_an_unreadable_file_is_designed_again_and_replaced(folder, problem):
 def test_the_key_tells_inputs_apart_by_type_and_value():
     """Equal-looking inputs of different types or precision give different keys; the same
     values built again give the same key."""
-    key = design_cache.design_key
+    key = cache.cache_key
     assert key(x=np.float32(0.1)) != key(x=np.float64(0.1)) != key(x=0.1)
     assert key(x=np.zeros(3)) != key(x=np.zeros((3, 1))) != key(x=np.zeros(3, dtype=np.float32))
     assert key(x=1) != key(x=1.0) != key(x=True)
@@ -148,3 +148,25 @@ def test_a_truncated_or_foreign_file_is_designed_again(folder, problem):
         np.savez(out, **fields)
     again = _cached(problem, calls)
     assert len(calls) == 3 and again.predictor_operators is None
+
+
+def test_a_stored_operator_table_is_the_computed_one(folder, problem):
+    """The ETDRK4 operator table kept on disk is the one computed (bit for bit), per step."""
+    from flexmech.mechanisms.fourbar.compiled import compile_model
+    from flexmech.mechanisms.fourbar.terms import operator_table
+
+    plant = compile_model(problem[0])
+    first = operator_table(plant, 0.00125, 8)
+    assert len(list((folder / "etdrk4-operators").glob("*.npz"))) == 1
+    again = operator_table(plant, 0.00125, 8)
+    assert again.dtype == first.dtype and np.array_equal(again, first)
+    operator_table(plant, 0.0025, 8)
+    operator_table(plant, 0.00125, 8, prescribed=True)
+    assert len(list((folder / "etdrk4-operators").glob("*.npz"))) == 3
+    # the reference: computed with no cache folder at all
+    cache_dir = cache.kernel_cache_dir
+    try:
+        cache.kernel_cache_dir = lambda: None
+        assert np.array_equal(operator_table(plant, 0.00125, 8), first)
+    finally:
+        cache.kernel_cache_dir = cache_dir

@@ -13,8 +13,8 @@ import pytest
 
 from flexmech.control.digital import SamplingWarning
 from flexmech.control.noc_lqg import NocLqgController, NocLqgOptions, design_noc_lqg
-from flexmech.io import cache
 from flexmech.experiments.fourbar_loop import curvature_row
+from flexmech.io import cache
 from flexmech.io.config import load_config
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.geometry import from_config

@@ -125,7 +125,7 @@ def test_shortening_polynomials_reproduce_the_plain_matrices(profile):
     Upsilon`` in both)."""
     import dataclasses
 
-    from flexmech.mechanisms.fourbar.compiled import _shortening_polynomials
+    from flexmech.mechanisms.links import _shortening_polynomials
 
     fourbar = table_7_1(chord_shortening=True, nodes=(4, 6, 3))      # unequal intervals
     link = dataclasses.replace(FourBarModel(fourbar).links[1], shortening_profile=profile)
@@ -158,6 +158,7 @@ def test_memory_holds_each_link_table_once():
     """`MechanismData.memory`: each named table view holds the link model's own arrays (the
     reference) zero-padded to the largest link, the views tile the memory without overlap, and
     the scratch starts zeroed."""
+    from flexmech.mechanisms import links
     from flexmech.mechanisms.fourbar import compiled
 
     model = FourBarModel(table_7_1(nodes=(5, 9, 7)))
@@ -165,12 +166,12 @@ def test_memory_holds_each_link_table_once():
     for i, member in enumerate(model.mechanism.links):
         link, quad = member.model, member.model._quad
         n, k = link.num_elastic, quad.x.size
-        np.testing.assert_array_equal(data.view(compiled.T_X)[i, :k], quad.x)
-        np.testing.assert_array_equal(data.view(compiled.T_PHI)[i, :k, :n], quad.Phi)
-        np.testing.assert_array_equal(data.view(compiled.T_GAMMA)[i, :n, :n], quad.Gamma)
-        np.testing.assert_array_equal(data.view(compiled.T_OMEGA)[i, :n, :n], link.stiffness)
-        assert not data.view(compiled.T_PHI)[i, k:].any()
-        assert not data.view(compiled.T_PHI)[i, :, n:].any()
+        np.testing.assert_array_equal(data.view(links.T_X)[i, :k], quad.x)
+        np.testing.assert_array_equal(data.view(links.T_PHI)[i, :k, :n], quad.Phi)
+        np.testing.assert_array_equal(data.view(links.T_GAMMA)[i, :n, :n], quad.Gamma)
+        np.testing.assert_array_equal(data.view(links.T_OMEGA)[i, :n, :n], link.stiffness)
+        assert not data.view(links.T_PHI)[i, k:].any()
+        assert not data.view(links.T_PHI)[i, :, n:].any()
     spans = sorted((int(row[0]), int(row[0] + np.prod(row[1:1 + row[5]])))
                    for row in data.layout)
     assert spans[0][0] == 0 and spans[-1][1] == data.memory.size

@@ -19,17 +19,11 @@ What the kernels exploit, so that a right-hand side costs ``O(nodes^2)`` (issue 
   ``(N, N)`` block-diagonal ``M`` or the ``(N, r)`` ``N``.
 * **``N_dot v`` without ``N_dot``.** The right-hand side needs only ``N_dot v``; with
   ``J N_theta + G = 0`` it is ``-J^-1 (J_dot [theta3_dot, theta4_dot] + G_dot v)`` in ``O(r)``.
-* **Shortening in ``O(K nq)`` a link, plus one rank-4 update a spline interval**
-  (:func:`_link_quadrature`). On interval ``e`` the slope is ``Phi'(x_e + t) = alpha_e +
-  beta_e t + gamma_e t^2`` (the spline's own coefficients), so with ``g = Phi' q = a + b t +
-  c t^2`` the shortening matrix of eq. (4.10) at a point of the interval applies as
-  ``S(x) q = S(x_e) q + alpha_e F0(t) + beta_e F1(t) + gamma_e F2(t)``, ``F_j(t) = int_0^t s^j
-  g ds``, and ``q^T S(x) q = q^T S(x_e) q + int_0^t g^2 ds``: polynomials in ``t`` whose
-  coefficients are computed once an interval. Every ``S(x_k) q`` of the interval lies in the
-  span of ``V_e = [S(x_e) q, alpha_e, beta_e, gamma_e]``, so the quadrature's
-  ``sum_k w_k (S_k q)(S_k q)^T`` is ``V_e G_e V_e^T`` with ``G_e (4, 4)``. This replaces the
-  ``3 K nq^2`` of applying each ``(nq, nq)`` matrix ``S(x_k)`` (17 nodes: ``K = 97``), and
-  ``compile_model`` checks the polynomials against the plain path's ``S(x_k)``.
+* **Link terms from the link's own tables.** ``M_i`` and ``h_i + f_i`` of each link are
+  :func:`flexmech.mechanisms.links._link_terms` on the tables of
+  :func:`flexmech.mechanisms.links.link_tables` (the shortening by polynomials of each spline
+  interval, in ``O(K nq)`` a link); this module lays them out with the loop closure's own and
+  assembles them.
 * **A rank-11 mass matrix update** (:func:`_structured_solve`). Without shortening of a
   flexible link its ``M_qq = Gamma`` is constant (Table 4.2), so
   ``M'' = G + L C L^T`` with ``G = diag(g0, Gamma_2, Gamma_3, Gamma_4)`` constant and inverted
@@ -86,10 +80,23 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel, table_view
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
+from flexmech.mechanisms.links import (
+    LENGTH,
+    LINK_ROWS,
+    NQ,
+    SHORTENS,
+    W_H_LINK,
+    W_M_LINK,
+    _link_terms,
+    _w1,
+    _w2,
+    _w3,
+    link_tables,
+)
 
 #: Status codes of the kernels (SINGULAR also when a Cholesky finds a mass matrix not positive
 #: definite).
@@ -126,16 +133,12 @@ class MechanismData(NamedTuple):
     branch: int                  #: ``K`` of eqs. (3.30)-(3.31), the assembly branch
     ground_length: float         #: ``a1`` [m], between the ground pivots
     num_links: int               #: ``L``
-    #: (L, 4) int64, a row a link: columns ``NQ`` (its curvatures), ``POINTS`` (``K_i``, its
-    #: integration points), ``SHORTENS`` (1 if ``s(x, q)`` of eq. 4.10 enters), ``INTERVALS``
-    #: (``E_i``, intervals of its shortening polynomials; 0: none)
+    #: (L, 4) int64 and float, a row a link: the columns ``NQ ...`` and ``LENGTH ...`` of
+    #: :mod:`flexmech.mechanisms.links` (:class:`~flexmech.mechanisms.links.LinkTables`)
     link_ints: np.ndarray
-    #: (L, 4) float, a row a link: columns ``LENGTH`` (``a_i`` [m]), ``MASS`` (``sum w`` [kg]),
-    #: ``FIRST_MOMENT`` (``m1 = sum w x`` [kg m]), ``SECOND_MOMENT`` (``m2 = sum w x^2``
-    #: [kg m^2])
     link_floats: np.ndarray
-    #: (L, K) int64: the spline interval of each integration point (the shortening
-    #: polynomials of :func:`_shortening_polynomials`)
+    #: (L, K) int64: the spline interval of each integration point (its shortening
+    #: polynomials, :func:`flexmech.mechanisms.links.link_tables`)
     interval: np.ndarray
     #: (r, r) inverse of the constant ``G`` of the Woodbury solve; None in a dense model,
     #: whose kernels are then compiled without the Woodbury solve
@@ -152,35 +155,24 @@ class MechanismData(NamedTuple):
         return self.memory[offset:offset + int(np.prod(shape))].reshape(shape)
 
 
-#: Columns of :attr:`MechanismData.link_ints` and :attr:`MechanismData.link_floats`.
-NQ, POINTS, SHORTENS, INTERVALS = range(4)
-LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = range(4)
+#: The loop closure's tables in :attr:`MechanismData.memory`, after the links' own
+#: (:data:`flexmech.mechanisms.links.LINK_ROWS`; stacked over the links, zero-padded):
+#: ``Upsilon = S(a_i) (L, nq, nq)`` (``s(a_i) = q^T Upsilon q / 2``, eq. 3.9), ``tip (L, nq)``
+#: (``u(a_i) = tip . q``, eq. 3.10).
+T_UPSILON, T_TIP = range(LINK_ROWS, LINK_ROWS + 2)
 
-
-#: The link tables in :attr:`MechanismData.memory`, by their row of its layout (stacked over
-#: the links, zero-padded; :func:`compile_model` fills them): integration points ``x (L, K)``
-#: [m] and mass weights ``w (L, K)`` [kg], shape functions ``Phi (L, K, nq)`` at the points,
-#: the shortening polynomials of :func:`_shortening_polynomials` (``slopes (L, E, 3, nq)``,
-#: ``t_powers (L, K, 5)``, ``h_powers (L, E, 5)``), ``Gamma = sum w Phi^T Phi (L, nq, nq)``,
-#: ``int_Phi = sum w Phi (L, nq)``, stiffness ``Omega`` and damping ``Lambda (L, nq, nq)``
-#: (eqs. 4.25, 4.30, 4.40, 4.41; zero damping without it), ``Upsilon = S(a_i) (L, nq, nq)``
-#: (``s(a_i) = q^T Upsilon q / 2``, eq. 3.9), ``tip (L, nq)`` (``u(a_i) = tip . q``, eq.
-#: 3.10), ``x_Phi = sum w x Phi (L, nq)``.
-(T_X, T_W, T_PHI, T_SLOPES, T_T_POWERS, T_H_POWERS, T_GAMMA, T_INT_PHI, T_OMEGA, T_LAMBDA,
- T_UPSILON, T_TIP, T_X_PHI) = range(13)
-
-#: The views of the scratch, by their row of the layout (:func:`_scratch_shapes` sizes them):
+#: The views of the scratch, by their row of the layout (:func:`_scratch_shapes` sizes them;
+#: the per-link terms' own are :data:`flexmech.mechanisms.links.LINK_ROWS` before them):
 #: loop closure and NOC (eqs. 3.25-3.77) ...
 (W_THETA, W_ENDS, W_R, W_P3, W_N_DENSE, W_J_INV, W_ER_R, W_R_Q_TOP, W_Z_DOT, W_RR_DOT,
  W_RRQ_QDOT, W_NDOT_V,
- # ... the per-link inertia terms (eqs. 4.15-4.45) ...
- W_M_LINK, W_H_LINK, W_MN_LINK, W_PRIMITIVES,
+ # ... one link's terms in the assembly of eq. (4.61) ...
+ W_MN_LINK,
  # ... the Woodbury solve ...
  W_L, W_G_INV_L, W_COLUMN, W_G_INV_COLUMN, W_G_INV_B, W_CAPACITANCE, W_CAPACITANCE_RHS,
- # ... the coupled equations (eq. 4.61) and their solves ...
- W_RHS, W_L_COLS, W_M_DD, W_EMPTY, W_MASS, W_V_DOT, W_PHI, W_V, W_M0E, W_M_EE, W_B_E, W_Q_DDOT,
- # ... and the shortening quadrature of a link (eq. 4.10).
- W_SLOPE_COEF, W_S_Q, W_S_FORMS, W_G_E, W_Z_E, W_U_E) = range(13, 13 + 41)
+ # ... and the coupled equations (eq. 4.61) and their solves.
+ W_RHS, W_L_COLS, W_M_DD, W_EMPTY, W_MASS, W_V_DOT, W_PHI, W_V, W_M0E, W_M_EE, W_B_E,
+ W_Q_DDOT) = range(LINK_ROWS + 2, LINK_ROWS + 2 + 32)
 
 
 @dataclass(frozen=True)
@@ -245,11 +237,12 @@ class CompiledFourBar:
         return N
 
 
-def _scratch_shapes(L: int, r: int, nq_max: int, E_max: int) -> dict[int, tuple[int, ...]]:
-    """The shape of each scratch view ``W_...`` of the kernels, for ``L`` links: allocated once
-    per compiled model (a kernel call then allocates nothing). One model's kernels must not run
-    concurrently."""
-    nz, ne, k = 3 + nq_max, max(r - 1, 1), 11
+def _scratch_shapes(L: int, r: int, nq_max: int) -> dict[int, tuple[int, ...]]:
+    """The shape of each scratch view ``W_...`` of the mechanism's kernels, for ``L`` links
+    (the link terms' own: :attr:`~flexmech.mechanisms.links.LinkTables.scratch`): allocated
+    once per compiled model (a kernel call then allocates nothing). One model's kernels must
+    not run concurrently."""
+    ne, k = max(r - 1, 1), 11
     return {
         W_THETA: (L,),                  # frame angles theta_i
         W_ENDS: (L, 2),                 # r_i(a_i, q_i)
@@ -263,10 +256,7 @@ def _scratch_shapes(L: int, r: int, nq_max: int, E_max: int) -> dict[int, tuple[
         W_RR_DOT: (L, 2),               # d/dt (R r)
         W_RRQ_QDOT: (L, 2),             # (d/dt (R r_q)) q_dot
         W_NDOT_V: (L, 3),               # dense rows of N_dot v
-        W_M_LINK: (nz, nz),             # M_i
-        W_H_LINK: (nz,),                # h_i + f_i
         W_MN_LINK: (3, r),              # M_dd D + M_dq P of one link
-        W_PRIMITIVES: (4,),             # [1, F0, F1, F2]
         W_L: (r, k),                    # low-rank factor of the Woodbury solve
         W_G_INV_L: (r, k),
         W_COLUMN: (r,),
@@ -286,12 +276,6 @@ def _scratch_shapes(L: int, r: int, nq_max: int, E_max: int) -> dict[int, tuple[
         W_M_EE: (ne, ne),               # elastic block of M''
         W_B_E: (ne,),
         W_Q_DDOT: (ne,),
-        W_SLOPE_COEF: (E_max, 6),       # Phi' q, Phi' q_dot coefficients an interval
-        W_S_Q: (E_max, nq_max),         # S(x_e) q
-        W_S_FORMS: (E_max, 3),          # q^T S q, q_dot^T S q, q_dot^T S q_dot at x_e
-        W_G_E: (E_max, 4, 4),           # Gram matrices sum w y y^T
-        W_Z_E: (E_max, 3, 4),           # weighted sums of y
-        W_U_E: (nq_max, 4),             # V_e G_e
     }
 
 
@@ -315,57 +299,6 @@ def _memory(tables: dict[int, np.ndarray], scratch: dict[int, tuple[int, ...]]
         start = layout[row, 0]
         memory[start:start + np.size(table)] = np.ravel(table)
     return memory, layout
-
-
-def _shortening_polynomials(beam, quad) -> tuple[np.ndarray, ...]:
-    """The shortening matrices ``S(x_k)`` of a link's integration points as polynomials of the
-    spline's slope (module notes): ``slopes (E, 3, nq)`` = ``alpha, beta, gamma`` of ``Phi'`` on
-    each of the ``E`` intervals, and for each point its interval ``e_k`` and the powers
-    ``t^1..t^5`` of its offset ``t_k`` into it (``t_powers (K, 5)``; ``h_powers (E, 5)`` for whole
-    intervals), such that ``S(x_k) = S(x_e) + int_0^t Phi'^T Phi' ds``.
-
-    Each point's ``(e_k, t_k)`` is the interval holding ``x_k`` and the offset into it (the exact
-    profile of eq. 4.10, and the distal joint mass at ``x = L``), or that interval's left node
-    (the thesis' nodal profile, eq. 4.11); the one whose matrix equals the plain path's
-    ``quad.S[k]`` to round-off is kept, and a point that matches neither is an error.
-    """
-    D = beam.Delta                       # Phi on interval e: (xi^3, xi^2, xi, 1) @ D[e]
-    slopes = np.stack([D[:, 2], 2.0 * D[:, 1], 3.0 * D[:, 0]], axis=1)
-    h = np.diff(beam.x)
-
-    def powers(t: float) -> np.ndarray:
-        return t ** np.arange(1, 6)
-
-    def partial(e: int, t: float) -> np.ndarray:
-        """int_0^t Phi'^T Phi' ds on interval e: sum over (j, l) of the t^(j+l+1) moments."""
-        p = powers(t)
-        out = np.zeros((slopes.shape[2],) * 2)
-        for j in range(3):
-            for m in range(3):
-                out += np.outer(slopes[e, j], slopes[e, m]) * p[j + m] / (j + m + 1)
-        return out
-
-    prefix = [np.zeros((slopes.shape[2],) * 2)]
-    for e in range(h.size - 1):
-        prefix.append(prefix[-1] + partial(e, h[e]))
-    scale = max(float(np.max(np.abs(quad.S))), 1e-300)
-    K = quad.x.size
-    t_powers, interval = np.zeros((K, 5)), np.zeros(K, dtype=np.int64)
-    for k, x in enumerate(quad.x):
-        e = int(beam.interval_of(float(x)))
-        for t in (float(x) - beam.x[e], 0.0):
-            if np.max(np.abs(prefix[e] + partial(e, t) - quad.S[k])) <= 1e-10 * scale:
-                t_powers[k], interval[k] = powers(t), e
-                break
-        else:
-            raise ModelError(f"the shortening matrix at x = {x:.6g} m is not the spline's "
-                             "integral of Phi'^T Phi' (eq. 4.10); this is a bug, please report it")
-    return slopes, t_powers, np.array([powers(t) for t in h]), interval
-
-
-#: ``_wN(ws, meta, j)``: the ``N``-D view of row ``j`` (``T_...``, ``W_...``) of ``ws``, laid out
-#: by ``meta`` (:attr:`MechanismData.memory`, :attr:`MechanismData.layout`).
-_w1, _w2, _w3, _w4 = (table_view(ndim) for ndim in (1, 2, 3, 4))
 
 
 def _check(status: int, theta2: float) -> None:
@@ -401,41 +334,13 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
     links = tuple(member.model for member in mechanism.links)
     L = len(links)
     ends = link_ends(fourbar)
-    nq = [link.num_elastic for link in links]
-    quads = [link._quad for link in links]
-    K = [q.x.size for q in quads]
-    nq_max, K_max = max(max(nq), 1), max(K)
-    quad_x = np.zeros((L, K_max))
-    quad_w = np.zeros((L, K_max))
-    Phi = np.zeros((L, K_max, nq_max))
-    Gamma = np.zeros((L, nq_max, nq_max))
-    int_Phi = np.zeros((L, nq_max))
-    Omega = np.zeros((L, nq_max, nq_max))
-    Lambda = np.zeros((L, nq_max, nq_max))
+    own = link_tables(links, damping=model.include_damping)
+    nq, short = own.ints[:, NQ], own.ints[:, SHORTENS] == 1
+    nq_max = own.nq_max
     Ups = np.zeros((L, nq_max, nq_max))
     tip = np.zeros((L, nq_max))
-    short = [bool(link.axial_shortening) for link in links]
-    polynomials = [_shortening_polynomials(link.beam, quad) if short[i] and nq[i] else None
-                   for i, (link, quad) in enumerate(zip(links, quads, strict=True))]
-    E = [0 if poly is None else poly[0].shape[0] for poly in polynomials]
-    E_max = max(max(E), 1)
-    slopes = np.zeros((L, E_max, 3, nq_max))
-    t_powers = np.zeros((L, K_max, 5))
-    h_powers = np.zeros((L, E_max, 5))
-    interval = np.zeros((L, K_max), dtype=np.int64)
-    for i, (link, quad, end) in enumerate(zip(links, quads, ends, strict=True)):
-        n, k = nq[i], K[i]
-        quad_x[i, :k] = quad.x
-        quad_w[i, :k] = quad.w
-        Phi[i, :k, :n] = quad.Phi
-        if polynomials[i] is not None:
-            slopes[i, :E[i], :, :n], t_powers[i, :k], h_powers[i, :E[i]], interval[i, :k] = \
-                polynomials[i]
-        Gamma[i, :n, :n] = quad.Gamma
-        int_Phi[i, :n] = quad.int_Phi
-        Omega[i, :n, :n] = link.stiffness
-        if model.include_damping:
-            Lambda[i, :n, :n] = link.damping
+    for i, end in enumerate(ends):
+        n = nq[i]
         if end.shortening != short[i]:
             raise ModelError("link model and loop closure disagree on the shortening of link "
                              f"{i}; rebuild the FourBarModel")
@@ -459,31 +364,16 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
         for i in range(L):
             n = nq[i]
             if n:
-                Ginv[start:start + n, start:start + n] = np.linalg.inv(quads[i].Gamma)
+                Ginv[start:start + n, start:start + n] = np.linalg.inv(links[i]._quad.Gamma)
             start += n
-    x_Phi = np.zeros((L, nq_max))
-    for i, quad in enumerate(quads):
-        x_Phi[i, :nq[i]] = (quad.w * quad.x) @ quad.Phi
-    memory, layout = _memory(
-        {T_X: quad_x, T_W: quad_w, T_PHI: Phi,
-         # Always present (empty intervals when no link shortens): one type of data for every
-         # model, so a closed loop compiles its kernels once for the plant and the controller.
-         T_SLOPES: slopes, T_T_POWERS: t_powers, T_H_POWERS: h_powers,
-         T_GAMMA: Gamma, T_INT_PHI: int_Phi, T_OMEGA: Omega, T_LAMBDA: Lambda,
-         T_UPSILON: Ups, T_TIP: tip, T_X_PHI: x_Phi},
-        _scratch_shapes(L, r, nq_max, E_max))
+    memory, layout = _memory(own.tables | {T_UPSILON: Ups, T_TIP: tip},
+                             own.scratch | _scratch_shapes(L, r, nq_max))
     data = MechanismData(
         num_dof=r, branch=mechanism.branch,
         ground_length=float(np.linalg.norm(mechanism.ground_point("O4")
                                            - mechanism.ground_point("O2"))),
-        num_links=L,
-        link_ints=np.array([[nq[i], K[i], int(short[i]), E[i]] for i in range(L)],
-                           dtype=np.int64).reshape(L, 4),
-        link_floats=np.array([[float(member.length), float(q.mass), float(q.w @ q.x),
-                               float(q.w @ q.x ** 2)]
-                              for member, q in zip(mechanism.links, quads, strict=True)]
-                             ).reshape(L, 4),
-        interval=interval, G_inv=Ginv, memory=memory, layout=layout)
+        num_links=L, link_ints=own.ints, link_floats=own.floats, interval=own.interval,
+        G_inv=Ginv, memory=memory, layout=layout)
     return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
 
 
@@ -711,218 +601,6 @@ def _velocity_terms(v, data, R, Dn, Jinv, ERr, rq_top, zd, bias):
     bias[2, 2] = -(Jinv[1, 0] * gx + Jinv[1, 1] * gy)
 
 
-# ---- per-link inertia and elastic terms (eqs. 4.15-4.45) ----------------------------------------
-@kernel(no_cpython_wrapper=True, inline="always")
-def _link_terms(i, theta_i, omega, q, qd, off, data, Mi, hi):
-    """Per-link ``M_i (3+nq, 3+nq)`` and ``h_i + f_i`` (eqs. 4.15-4.45), as
-    :meth:`LinkModel.inertia_terms` plus :meth:`LinkModel.elastic_forces`."""
-    n = data.link_ints[i, NQ]
-    mass = data.link_floats[i, MASS]
-    ws, meta = data.memory, data.layout
-    Gamma, int_Phi = _w3(ws, meta, T_GAMMA), _w2(ws, meta, T_INT_PHI)
-    Omega, Lambda = _w3(ws, meta, T_OMEGA), _w3(ws, meta, T_LAMBDA)
-    c, s = math.cos(theta_i), math.sin(theta_i)
-    nz = 3 + n
-    for a in range(nz):
-        hi[a] = 0.0
-        for b in range(nz):
-            Mi[a, b] = 0.0
-    if data.link_ints[i, SHORTENS] == 1 and data.link_ints[i, INTERVALS] > 0:  # its quadrature
-        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_quadrature(i, n, omega, q, qd, off, data,
-                                                              Mi, hi)
-    else:
-        sum_wu, sum_wxs, m22, sg1, sg2, h2 = _link_moments(i, n, omega, q, qd, off, data,
-                                                           Mi, hi)
-    Mi[0, 0] = mass
-    Mi[1, 1] = mass
-    Mi[0, 2] = c * (-sum_wu) - s * sum_wxs
-    Mi[1, 2] = s * (-sum_wu) + c * sum_wxs
-    Mi[2, 2] = m22
-    for a in range(n):
-        top = Mi[0, 3 + a]                     # -(w @ Sq)_a, zero without shortening
-        Mi[0, 3 + a] = c * top - s * int_Phi[i, a]
-        Mi[1, 3 + a] = s * top + c * int_Phi[i, a]
-        for b in range(n):
-            Mi[3 + a, 3 + b] += Gamma[i, a, b]
-    for a in range(3):
-        for b in range(a + 1, nz):
-            Mi[b, a] = Mi[a, b]
-    for a in range(n):
-        for b in range(a + 1, n):
-            avg = 0.5 * (Mi[3 + a, 3 + b] + Mi[3 + b, 3 + a])
-            Mi[3 + a, 3 + b] = avg
-            Mi[3 + b, 3 + a] = avg
-    hi[0] = c * sg1 - s * sg2
-    hi[1] = s * sg1 + c * sg2
-    hi[2] = h2
-    for a in range(n):
-        acc = 0.0
-        for b in range(n):
-            acc += Omega[i, a, b] * q[off + b] + Lambda[i, a, b] * qd[off + b]
-        hi[3 + a] += acc
-
-
-@kernel(no_cpython_wrapper=True)
-def _product_integral(a, b, c, d, e, f, p):
-    """``int_0^t (a + b s + c s^2)(d + e s + f s^2) ds`` from ``p = [t, t^2, .., t^5]``."""
-    return (a * d * p[0] + (a * e + b * d) * p[1] / 2.0 + (a * f + b * e + c * d) * p[2] / 3.0
-            + (b * f + c * e) * p[3] / 4.0 + c * f * p[4] / 5.0)
-
-
-@kernel(no_cpython_wrapper=True)
-def _primitives(a, b, c, p, y):
-    """``y = [1, F0, F1, F2]`` with ``F_j = int_0^t s^j (a + b s + c s^2) ds``."""
-    y[0] = 1.0
-    y[1] = a * p[0] + b * p[1] / 2.0 + c * p[2] / 3.0
-    y[2] = a * p[1] / 2.0 + b * p[2] / 3.0 + c * p[3] / 4.0
-    y[3] = a * p[2] / 3.0 + b * p[3] / 4.0 + c * p[4] / 5.0
-
-
-@kernel(no_cpython_wrapper=True)
-def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
-    """The state-dependent sums of :func:`_link_terms` for a link that shortens (``s = q^T S(x)
-    q / 2``, which needs the link's quadrature): fills ``Mi[2, 3:]``, ``hi[3:]``, ``Mi[0, 3:]``
-    (unrotated) and the ``S q`` part of ``Mi[3:, 3:]``; returns ``(sum w u, sum w x_s,
-    sum w (x_s^2 + u^2), sum w g1, sum w g2, sum w (g2 x_s - g1 u))``.
-
-    ``S(x_k) q`` by the slope polynomials of the point's spline interval (module notes, from
-    :func:`_shortening_polynomials`), which makes every sum over the points ``O(1)`` or ``O(nq)``
-    a point; the ``(S_k q)(S_k q)^T`` of ``M_qq`` is summed as ``V_e G_e V_e^T`` an interval."""
-    ws, meta = data.memory, data.layout
-    X, W, Phi = _w2(ws, meta, T_X), _w2(ws, meta, T_W), _w3(ws, meta, T_PHI)
-    slopes, t_powers = _w4(ws, meta, T_SLOPES), _w3(ws, meta, T_T_POWERS)
-    h_powers, interval = _w3(ws, meta, T_H_POWERS), data.interval
-    Kp, E = data.link_ints[i, POINTS], data.link_ints[i, INTERVALS]
-    coef, Pq, Ps = _w2(ws, meta, W_SLOPE_COEF), _w2(ws, meta, W_S_Q), _w2(ws, meta, W_S_FORMS)
-    G = _w3(ws, meta, W_G_E)
-    Z = _w3(ws, meta, W_Z_E)
-    U = _w2(ws, meta, W_U_E)
-    y = _w1(ws, meta, W_PRIMITIVES)
-    # Each interval: g = Phi' q = a + b t + c t^2 and gd = Phi' q_dot (coef), the prefixes
-    # S(x_e) q (Pq) and q^T S(x_e) q, q_dot^T S(x_e) q, q_dot^T S(x_e) q_dot (Ps).
-    for a in range(n):
-        Pq[0, a] = 0.0
-    Ps[0, 0] = 0.0
-    Ps[0, 1] = 0.0
-    Ps[0, 2] = 0.0
-    for e in range(E):
-        for j in range(6):
-            coef[e, j] = 0.0
-        for a in range(n):
-            qa, qda = q[off + a], qd[off + a]
-            for j in range(3):
-                coef[e, j] += slopes[i, e, j, a] * qa
-                coef[e, 3 + j] += slopes[i, e, j, a] * qda
-        for j in range(4):
-            for m in range(4):
-                G[e, j, m] = 0.0
-            for m in range(3):
-                Z[e, m, j] = 0.0
-        if e + 1 < E:
-            ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3],
-                                      coef[e, 4], coef[e, 5])
-            p = h_powers[i, e]
-            _primitives(ga, gb, gc, p, y)
-            for a in range(n):
-                Pq[e + 1, a] = (Pq[e, a] + slopes[i, e, 0, a] * y[1] + slopes[i, e, 1, a] * y[2]
-                                + slopes[i, e, 2, a] * y[3])
-            Ps[e + 1, 0] = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)
-            Ps[e + 1, 1] = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)
-            Ps[e + 1, 2] = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)
-    sum_wu = 0.0
-    sum_wxs = 0.0
-    m22 = 0.0
-    sg1 = 0.0
-    sg2 = 0.0
-    h2 = 0.0
-    om2 = omega * omega
-    for k in range(Kp):
-        w = W[i, k]
-        e = interval[i, k]
-        p = t_powers[i, k]
-        ga, gb, gc, da, db, dc = (coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3], coef[e, 4],
-                                  coef[e, 5])
-        _primitives(ga, gb, gc, p, y)                          # S_k q = V_e y
-        sq = Ps[e, 0] + _product_integral(ga, gb, gc, ga, gb, gc, p)      # q^T S_k q
-        sdot = Ps[e, 1] + _product_integral(ga, gb, gc, da, db, dc, p)    # q_dot^T S_k q
-        sqd = Ps[e, 2] + _product_integral(da, db, dc, da, db, dc, p)     # q_dot^T S_k q_dot
-        u = 0.0
-        ud = 0.0
-        for a in range(n):
-            u += Phi[i, k, a] * q[off + a]
-            ud += Phi[i, k, a] * qd[off + a]
-        xs = X[i, k] - 0.5 * sq
-        g1 = -om2 * xs - 2.0 * omega * ud - sqd
-        g2 = -om2 * u - 2.0 * omega * sdot
-        wxs, wu = w * xs, w * u
-        sum_wu += wu
-        sum_wxs += wxs
-        m22 += wxs * xs + wu * u
-        wg1, wg2 = w * g1, w * g2
-        sg1 += wg1
-        sg2 += wg2
-        h2 += wg2 * xs - wg1 * u
-        for a in range(n):
-            Mi[2, 3 + a] += wxs * Phi[i, k, a]
-            hi[3 + a] += wg2 * Phi[i, k, a]
-        # The S_k q parts: Mi[2, 3:] += wu S_k q, hi[3:] -= wg1 S_k q, Mi[0, 3:] -= w S_k q
-        # (first row of int m B, rotated by the caller), M_qq += w (S_k q)(S_k q)^T.
-        for j in range(4):
-            Z[e, 0, j] += wu * y[j]
-            Z[e, 1, j] -= wg1 * y[j]
-            Z[e, 2, j] -= w * y[j]
-            for m in range(4):
-                G[e, j, m] += w * y[j] * y[m]
-    for e in range(E):                         # V_e = [S(x_e) q, alpha_e, beta_e, gamma_e]
-        for a in range(n):
-            v0, v1, v2, v3 = Pq[e, a], slopes[i, e, 0, a], slopes[i, e, 1, a], slopes[i, e, 2, a]
-            Mi[2, 3 + a] += Z[e, 0, 0] * v0 + Z[e, 0, 1] * v1 + Z[e, 0, 2] * v2 + Z[e, 0, 3] * v3
-            hi[3 + a] += Z[e, 1, 0] * v0 + Z[e, 1, 1] * v1 + Z[e, 1, 2] * v2 + Z[e, 1, 3] * v3
-            Mi[0, 3 + a] += Z[e, 2, 0] * v0 + Z[e, 2, 1] * v1 + Z[e, 2, 2] * v2 + Z[e, 2, 3] * v3
-            for m in range(4):
-                U[a, m] = v0 * G[e, 0, m] + v1 * G[e, 1, m] + v2 * G[e, 2, m] + v3 * G[e, 3, m]
-        for a in range(n):
-            for b in range(a, n):
-                acc = (U[a, 0] * Pq[e, b] + U[a, 1] * slopes[i, e, 0, b]
-                       + U[a, 2] * slopes[i, e, 1, b] + U[a, 3] * slopes[i, e, 2, b])
-                Mi[3 + a, 3 + b] += acc
-                if b != a:
-                    Mi[3 + b, 3 + a] += acc
-    return sum_wu, sum_wxs, m22, sg1, sg2, h2
-
-
-@kernel(no_cpython_wrapper=True)
-def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
-    """:func:`_link_quadrature` for a link that does not shorten, from its constant moments
-    ``m1 = sum w x``, ``m2 = sum w x^2``, ``x_Phi = sum w x Phi``, ``int_Phi = sum w Phi`` and
-    ``Gamma = sum w Phi^T Phi``: with ``u = Phi q`` the sums of ``g1 = -w^2 x - 2 w u_dot`` and
-    ``g2 = -w^2 u`` are ``sum w g1 = -w^2 m1 - 2 w int_Phi q_dot``,
-    ``sum w g2 = -w^2 int_Phi q``, ``sum w (g2 x - g1 u) = 2 w q_dot^T Gamma q`` (the ``w^2``
-    terms cancel), ``sum w g2 Phi = -w^2 Gamma q`` and ``sum w (x^2 + u^2) = m2 + q^T Gamma q``:
-    ``O(nq^2)`` instead of ``O(K nq)`` (the same numbers to round-off)."""
-    ws, meta = data.memory, data.layout
-    Gamma, int_Phi = _w3(ws, meta, T_GAMMA), _w2(ws, meta, T_INT_PHI)
-    x_Phi = _w2(ws, meta, T_X_PHI)
-    m1, m2 = data.link_floats[i, FIRST_MOMENT], data.link_floats[i, SECOND_MOMENT]
-    om2 = omega * omega
-    sum_wu = 0.0
-    sum_wud = 0.0
-    qGq = 0.0
-    qdGq = 0.0
-    for a in range(n):
-        Gq = 0.0
-        for b in range(n):
-            Gq += Gamma[i, a, b] * q[off + b]
-        sum_wu += int_Phi[i, a] * q[off + a]
-        sum_wud += int_Phi[i, a] * qd[off + a]
-        qGq += q[off + a] * Gq
-        qdGq += qd[off + a] * Gq
-        Mi[2, 3 + a] = x_Phi[i, a]
-        hi[3 + a] = -om2 * Gq
-    return (sum_wu, m1, m2 + qGq, -om2 * m1 - 2.0 * omega * sum_wud, -om2 * sum_wu,
-            2.0 * omega * qdGq)
-
-
 # ---- coupled equations (eqs. 4.61-4.65) ---------------------------------------------------------
 @kernel(no_cpython_wrapper=True)
 def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
@@ -954,7 +632,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(data.num_links):
         n = data.link_ints[i, NQ]
-        _link_terms(i, theta[i], zd[i, 2], phi, v, off, data, Mi, hi)
+        _link_terms(i, R[i, 0, 0], R[i, 1, 0], zd[i, 2], phi, v, off, data, Mi, hi)
         if forces:
             for a in range(3):
                 force = hi[a]

@@ -352,6 +352,9 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory() as root:
         old_src = _archive(args.old_rev, root)
+        for src in (old_src, new_src):    # the bytecode a pip install writes, in both trees
+            subprocess.run([sys.executable, "-m", "compileall", "-q", src], check=True,
+                           stdout=subprocess.DEVNULL)
         result = compare(old_src, new_src, repeats=args.repeats, duration=args.duration,
                          cold_runs=args.cold_runs, progress=report)
     print(report(result))

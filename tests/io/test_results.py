@@ -95,6 +95,13 @@ def test_netcdf_bad_variables_write_nothing(tmp_path):
     with pytest.raises(ValueError, match="'label': must be a dimension coordinate"):
         write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2))},
                      {"label": ("time", np.arange(2))})
+    with pytest.raises(ValueError, match="'time': named like a dimension but not its coordinate"):
+        write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2)),
+                                         "time": (("time", "mode"), np.zeros((2, 2)))})
+    with pytest.raises(ValueError, match="attribute 'closed' of the file: must be a string"):
+        write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2))}, attrs={"closed": True})
+    with pytest.raises(ValueError, match="attribute 'rows' of variable 'a'"):
+        write_netcdf(tmp_path / "a.nc", {"a": ("time", np.zeros(2), {"rows": np.eye(2)})})
     assert list(tmp_path.iterdir()) == []
 
 

@@ -384,10 +384,11 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
     engine="h5netcdf")`` writes (``tests/io/test_results.py`` compares the two): the same
     dimensions in the same order, the variables in xarray's order (data, then coordinates),
     ``_FillValue = NaN`` on floating-point variables, no chunking or compression. Values are
-    integer or floating-point arrays and every coordinate is a dimension coordinate (its one
-    dimension is its name), which is what flexmech writes; anything else is refused with a
-    ``ValueError`` before the file is opened. Read it with ``xarray.open_dataset(path,
-    engine="h5netcdf")``.
+    integer or floating-point arrays, every coordinate is a dimension coordinate (its one
+    dimension is its name) and every attribute a string, a number or a 1-d array of numbers,
+    which is what flexmech writes; anything else (a boolean, which netCDF has no type for) is
+    refused with a ``ValueError`` before the file is opened. Read it with
+    ``xarray.open_dataset(path, engine="h5netcdf")``.
 
     Written with h5py, the HDF5 library h5netcdf itself writes through, by netCDF4's rules as
     h5netcdf applies them (:func:`_write_netcdf4`): h5netcdf looks every HDF5 object up by its
@@ -410,6 +411,14 @@ def write_netcdf(path: str | Path, variables: Mapping[str, tuple],
             if sizes.setdefault(dim, size) != size:
                 raise ValueError(f"NetCDF variable {name!r}: dimension {dim!r} has size {size}, "
                                  f"another variable gives it {sizes[dim]}")
+    for owner, owned in [("the file", attrs or {})] + [(f"variable {name!r}", var_attrs)
+                                                       for name, _, _, var_attrs in entries]:
+        for key, value in owned.items():
+            kind = np.asarray(value).dtype.kind
+            if kind not in "iufSU" or (np.ndim(value) > 1):
+                raise ValueError(f"NetCDF attribute {key!r} of {owner}: must be a string, a "
+                                 f"number or a 1-d array of numbers, got {value!r}; convert it "
+                                 "(e.g. bool to int)")
     for name, dims, _, _ in entries:
         if name in sizes and dims != (name,):
             raise ValueError(f"NetCDF variable {name!r}: named like a dimension but not its "

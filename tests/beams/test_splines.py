@@ -62,6 +62,15 @@ def test_matrices_are_energy_integrals(boundary):
     for matrix in (beam.Gamma, beam.Omega):
         np.testing.assert_allclose(matrix, matrix.T)
         assert np.linalg.eigvalsh(matrix).min() > 0
+    # S(x) at many points at once (nodes, the ends, interior points): the same integral
+    xs = np.concatenate([[0.0, props.length], beam.x, np.linspace(0.0, props.length, 23)])
+    for x, S in zip(xs, beam.shortening_matrices(xs), strict=True):
+        exact = quad(lambda s: spline(s, 1) ** 2, 0, x, points=pts[pts < x], epsabs=1e-300,
+                     epsrel=1e-12, limit=200)[0] if x > 0 else 0.0
+        assert q @ S @ q == pytest.approx(exact, rel=1e-10, abs=1e-15)
+        np.testing.assert_array_equal(S, S.T)
+    np.testing.assert_allclose(beam.shortening_matrices([props.length])[0], beam.Upsilon,
+                               rtol=1e-13, atol=1e-15 * np.abs(beam.Upsilon).max())
 
 
 def test_T_has_thesis_shape():

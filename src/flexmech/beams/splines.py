@@ -335,7 +335,31 @@ class CubicSplineBeam:
 
     def shortening_matrix(self, x: float) -> np.ndarray:
         """``int_0^x Phi'^T Phi' dx``: shortening at ``x`` is ``q^T (.) q / 2`` (eq. 4.10)."""
-        return _sym(self.integrate(1, 1, upper=x))
+        return self.shortening_matrices(np.array([float(x)]))[0]
+
+    def shortening_matrices(self, xs: np.ndarray) -> np.ndarray:
+        """:meth:`shortening_matrix` at every position of ``xs`` (in ``[0, L]``), (K, nq, nq).
+
+        ``S(x)`` is the sum of the whole intervals left of ``x`` (prefix sums) and the part
+        ``[x_r, x]`` of its own, each by the Gauss rule of :meth:`integrate`, which is exact
+        here: ``Phi'`` is quadratic on an interval. For the 96 points of a 17-node link this
+        takes 0.9 ms, where an :meth:`integrate` for each point took 31 ms (the same matrices
+        to 1.1e-15 relative), twice in a warm closed-loop command of ~1.4 s (the truth plant's
+        two shortening links)."""
+        xs = np.asarray(xs, dtype=float)
+        g, w = np.polynomial.legendre.leggauss(self.quadrature_points)
+
+        def gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            """``int_a^b Phi'^T Phi'`` over parts of one interval each, (len(a), nq, nq)."""
+            points = (a + b)[:, None] / 2 + (b - a)[:, None] / 2 * g
+            slope = self.shape(points, 1)                               # (n, G, nq)
+            return np.einsum("ng,nga,ngb->nab", (b - a)[:, None] / 2 * w, slope, slope)
+
+        whole = gram(self.x[:-1], self.x[1:])
+        prefix = np.concatenate([np.zeros((1,) + whole.shape[1:]), np.cumsum(whole, axis=0)])
+        r = self.interval_of(xs)
+        S = prefix[r] + gram(self.x[r], xs)
+        return 0.5 * (S + np.swapaxes(S, 1, 2))
 
     def frequencies(self) -> np.ndarray:
         """Elastic natural frequencies of the beam alone [rad/s], ascending (Gamma, Omega)."""

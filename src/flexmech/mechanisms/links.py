@@ -526,11 +526,11 @@ class LinkModel:
 def _cumulative_shortening(beam: CubicSplineBeam, xs: np.ndarray,
                            nodal: bool = False) -> np.ndarray:
     """``S(x_k) = int_0^{x_k} Phi'^T Phi' dx`` at every point, (K, nq, nq)
-    (:meth:`CubicSplineBeam.shortening_matrix`). ``nodal``: the thesis' eq. (4.11),
+    (:meth:`CubicSplineBeam.shortening_matrices`). ``nodal``: the thesis' eq. (4.11),
     ``S(x_k) = S(x_r)`` at the node ``x_r`` on the left of ``x_k``."""
     if nodal:
-        xs = beam.x[np.array([int(beam.interval_of(float(x))) for x in xs])]
-    return np.stack([beam.shortening_matrix(float(x)) for x in xs])
+        xs = beam.x[beam.interval_of(np.asarray(xs, dtype=float))]
+    return beam.shortening_matrices(xs)
 
 
 def _sym(matrix: np.ndarray) -> np.ndarray:

@@ -23,8 +23,11 @@ the machine's load hits both. Measured, for each version:
   held torque sequence of ``bench/run.py`` divided by its RHS evaluations, at 5, 9 and 17 nodes
   per flexible link (17 nodes: the dense Cholesky and the Woodbury solve).
 
-Timings are the best of ``--repeats`` runs (the minimum is the least disturbed by other load on
-a shared machine); the CPU seconds of a cold compile are the median.
+Timings are the best of ``--repeats`` runs in a worker, and of ``--rounds`` workers a version,
+alternated (the minimum is the least disturbed by other load on a shared machine, whose speed
+drifts by up to 2x within minutes); the CPU seconds of a cold compile are the median. The new
+side is this working tree: do not edit its ``src`` during a run (the kernel cache folder is
+one per version of the sources, so a later worker would compile again).
 """
 
 from __future__ import annotations
@@ -235,8 +238,18 @@ def _run_worker(src: str, cache: str, task: str, repeats: int, duration: float) 
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _best(runs: list[dict]) -> dict:
+    """One worker result from several: each time (a key ending in ``_s`` or ``_us``) the
+    smallest of the runs, every other entry the first run's."""
+    first = runs[0]
+    if not isinstance(first, dict):
+        return first
+    return {key: (min(run[key] for run in runs) if key.endswith(("_s", "_us"))
+                  else _best([run[key] for run in runs])) for key in first}
+
+
 def compare(old_src: str, new_src: str, *, repeats: int, duration: float, cold_runs: int,
-            progress=None) -> dict:
+            rounds: int = 1, progress=None) -> dict:
     sides = {"old": old_src, "new": new_src}
     result = {side: {"src": src} for side, src in sides.items()}
     progress = progress or (lambda result: None)
@@ -267,8 +280,12 @@ def compare(old_src: str, new_src: str, *, repeats: int, duration: float, cold_r
                                     "runs": warm[side]}
         progress(result)
         for task in ("b1", "b4", "b5"):
-            for side, src in sides.items():
-                result[side][task] = _run_worker(src, caches[side], task, repeats, duration)
+            runs = {side: [] for side in sides}
+            for _ in range(rounds):          # alternated, so that a slow spell hits both
+                for side, src in sides.items():
+                    runs[side].append(_run_worker(src, caches[side], task, repeats, duration))
+            for side in sides:
+                result[side][task] = _best(runs[side])
             progress(result)
         for side, src in sides.items():
             result[side]["warm"]["profile"] = _warm_profile(src, caches[side], out)
@@ -333,6 +350,8 @@ def main(argv=None) -> int:
     parser.add_argument("--old-rev", default=OLD_REV)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cold-runs", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="B1, B4, B5: workers per version, alternated; the best of them")
     parser.add_argument("--duration", type=float, default=10.0, help="B1 simulated time [s]")
     parser.add_argument("--out", help="also write the table and the JSON to this file")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
@@ -356,7 +375,7 @@ def main(argv=None) -> int:
             subprocess.run([sys.executable, "-m", "compileall", "-q", src], check=True,
                            stdout=subprocess.DEVNULL)
         result = compare(old_src, new_src, repeats=args.repeats, duration=args.duration,
-                         cold_runs=args.cold_runs, progress=report)
+                         cold_runs=args.cold_runs, rounds=args.rounds, progress=report)
     print(report(result))
     return 0
 

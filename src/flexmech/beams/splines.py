@@ -358,8 +358,7 @@ class CubicSplineBeam:
         whole = gram(self.x[:-1], self.x[1:])
         prefix = np.concatenate([np.zeros((1,) + whole.shape[1:]), np.cumsum(whole, axis=0)])
         r = self.interval_of(xs)
-        S = prefix[r] + gram(self.x[r], xs)
-        return 0.5 * (S + np.swapaxes(S, 1, 2))
+        return _sym(prefix[r] + gram(self.x[r], xs))
 
     def frequencies(self) -> np.ndarray:
         """Elastic natural frequencies of the beam alone [rad/s], ascending (Gamma, Omega)."""
@@ -367,7 +366,8 @@ class CubicSplineBeam:
 
 
 def _sym(matrix: np.ndarray) -> np.ndarray:
-    return 0.5 * (matrix + matrix.T)
+    """The symmetric part of a matrix, or of each of a stack of them."""
+    return 0.5 * (matrix + np.swapaxes(matrix, -1, -2))
 
 
 def natural_frequencies(mass: np.ndarray, stiffness: np.ndarray) -> np.ndarray:

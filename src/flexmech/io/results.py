@@ -470,16 +470,16 @@ def _write_netcdf4(f, sizes: Mapping[str, int], entries, attrs: Mapping[str, Any
             ds.attrs["_Netcdf4Dimid"] = dimid[name]
             ds.make_scale(name)
             scales[name] = ds
-        datasets.append((ds, dims))
+        else:
+            datasets.append((ds, dims))
         ds.attrs["_Netcdf4Coordinates"] = np.array([dimid[d] for d in dims], dtype=np.int32)
         if floating:
             ds.attrs["_FillValue"] = np.atleast_1d(fill)
         for key, value in var_attrs.items():
             ds.attrs[key] = _attribute(value)
-    for ds, dims in datasets:
-        if ds.name.lstrip("/") not in sizes:
-            for axis, dim in enumerate(dims):
-                ds.dims[axis].attach_scale(scales[dim])
+    for ds, dims in datasets:                       # once every scale exists
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(scales[dim])
     properties = (f"version=2,flexmech={_version()},hdf5={h5py.version.hdf5_version},"
                   f"h5py={h5py.__version__}")
     f.attrs["_NCProperties"] = np.array(properties, dtype=h5py.string_dtype("ascii",

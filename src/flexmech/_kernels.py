@@ -32,11 +32,12 @@ examples): ``base[a:b].reshape(shape)`` calls Numba's C reshape helper for every
 closed loop of B1 (10 s, linear predictor, ETDRK4) took 219 ms that way against 110 ms with the
 intrinsic, same numbers (one measurement each, machine under load).
 
-What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``, one
-run, interleaved processes; ``bench/last_compiled_bench.txt``): the cold NOC-LQG ``flexmech
-simulate`` 46 CPU-seconds against 21, the B1 closed loop as fast (-4 to +2 %), the right-hand
-side 1.31x at 5 nodes, 1.14x at 9 and 0.90-0.94x at 17, a controller step called from Python
-1.5x (RK4 predictor) and 2.0x (linear predictor: 6.4 against 3.2 us). The patches skipped the
+What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``,
+the best of three alternated processes a version; ``bench/last_compiled_bench.txt``): the cold
+NOC-LQG ``flexmech simulate`` 2.5x the CPU seconds (42 against 17), the B1 closed loop 5-13 %
+longer, the right-hand side 1.26x at 5 nodes, 1.20x at 9 and 0.99-1.03x at 17, a controller
+step called from Python 1.3x (RK4 predictor) and 2.0x (linear predictor: 6.3 against 3.2
+us). The patches skipped the
 optimization and machine code of every callee on its own (compiled.py's module notes,
 "Compile time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a
 private option; :func:`borrowed` and the one flat memory of a mechanism's data recover most of

@@ -150,7 +150,7 @@ def test_a_truncated_or_foreign_file_is_designed_again(folder, problem):
     assert len(calls) == 3 and again.predictor_operators is None
 
 
-def test_a_stored_operator_table_is_the_computed_one(folder, problem):
+def test_a_stored_operator_table_is_the_computed_one(folder, problem, monkeypatch):
     """The ETDRK4 operator table kept on disk is the one computed (bit for bit), per step."""
     from flexmech.mechanisms.fourbar.compiled import compile_model
     from flexmech.mechanisms.fourbar.terms import operator_table
@@ -164,9 +164,5 @@ def test_a_stored_operator_table_is_the_computed_one(folder, problem):
     operator_table(plant, 0.00125, 8, prescribed=True)
     assert len(list((folder / "etdrk4-operators").glob("*.npz"))) == 3
     # the reference: computed with no cache folder at all
-    cache_dir = cache.kernel_cache_dir
-    try:
-        cache.kernel_cache_dir = lambda: None
-        assert np.array_equal(operator_table(plant, 0.00125, 8), first)
-    finally:
-        cache.kernel_cache_dir = cache_dir
+    monkeypatch.setattr(cache, "kernel_cache_dir", lambda: None)
+    assert np.array_equal(operator_table(plant, 0.00125, 8), first)

@@ -561,7 +561,7 @@ LENGTH, MASS, FIRST_MOMENT, SECOND_MOMENT = range(4)
  W_U_E) = range(11, 20)
 
 #: Rows of a layout that the link terms name (a mechanism's own rows follow).
-LINK_ROWS = 20
+LINK_ROWS = W_U_E + 1
 
 #: ``_wN(ws, meta, j)``: the ``N``-D view of row ``j`` of ``ws`` laid out by ``meta`` (a compiled
 #: mechanism's ``memory`` and ``layout``).
@@ -574,7 +574,7 @@ class LinkTables:
 
     ``tables``: layout row (``T_...``) -> array stacked over the links; ``scratch``: layout row
     (``W_...``) -> shape; ``ints``, ``floats`` (L, 4): the columns ``NQ ...`` and ``LENGTH
-    ...``; ``interval`` (L, K): the spline interval of each integration point;  ``nq_max``:
+    ...``; ``interval`` (L, K): the spline interval of each integration point; ``nq_max``:
     the padded number of curvatures.
     """
 

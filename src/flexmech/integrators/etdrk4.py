@@ -183,7 +183,7 @@ def table_index(angle, points):
     return j % points
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def _remainder(rhs, t, x, u, plant, A, out, fx):
     """``g(t, x) = f(t, x) - A x`` into ``out`` (``fx`` scratch). Returns the RHS status."""
     status = rhs_call(rhs, t, x, u, plant, fx)
@@ -214,7 +214,7 @@ def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     return etdrk4_kernel(rhs, x, t, steps, h, u, borrowed(plant), ops, scratch, stats)
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     """``steps`` ETDRK4 steps of size ``h`` (the step ``ops`` was made for,
     :func:`etdrk4_operators`) from time ``t``, in place on ``x``. ``rhs`` as for
@@ -222,35 +222,38 @@ def etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     :mod:`flexmech.mechanisms.fourbar.terms`); the stages are taken at ``t``, ``t + h/2``,
     ``t + h``.
     ``stats[0]`` counts RHS evaluations and ``stats[1]`` steps. Returns a status: 0, the RHS'
-    own, or ``NOT_FINITE``."""
+    own, or ``NOT_FINITE``.
+
+    Inlined into its callers at Numba IR level, with :func:`_remainder`: as kernels of their own
+    each was one more library holding the whole right-hand side (Numba emits a callee's code
+    again in every library above it; 1.5-2 CPU-s each of the four-bar's cold closed loop)."""
     A, E2, P1h, E, F1, F2, F3 = ops[0], ops[1], ops[2], ops[3], ops[4], ops[5], ops[6]
     Nu, Na, Nb, Nc = scratch[0], scratch[1], scratch[2], scratch[3]
     a, b, c, tmp, fx = scratch[4], scratch[5], scratch[6], scratch[7], scratch[8]
     n = x.size
     for k in range(steps):
         t0 = t + k * h
-        status = _remainder(rhs, t0, x, u, plant, A, Nu, fx)
-        if status != 0:
-            return status
-        _matvec_add(E2, x, tmp, 1.0, False)            # e^{hA/2} x, used twice
-        for i in range(n):
-            a[i] = tmp[i]
-            b[i] = tmp[i]
-        _matvec_add(P1h, Nu, a, 1.0, True)
-        status = _remainder(rhs, t0 + 0.5 * h, a, u, plant, A, Na, fx)
-        if status != 0:
-            return status
-        _matvec_add(P1h, Na, b, 1.0, True)
-        status = _remainder(rhs, t0 + 0.5 * h, b, u, plant, A, Nb, fx)
-        if status != 0:
-            return status
-        _matvec_add(E2, a, c, 1.0, False)
-        for i in range(n):
-            tmp[i] = 2.0 * Nb[i] - Nu[i]
-        _matvec_add(P1h, tmp, c, 1.0, True)
-        status = _remainder(rhs, t0 + h, c, u, plant, A, Nc, fx)
-        if status != 0:
-            return status
+        # The four stages share one call of the right-hand side (as _rk4 in the NOC-LQG
+        # step does): inlined, each call site is copied and typed again. Stage s evaluates
+        # g at (x, a, b, c)[s], into (Nu, Na, Nb, Nc)[s].
+        for s in range(4):
+            if s == 1:
+                _matvec_add(E2, x, a, 1.0, False)      # e^{hA/2} x, used twice
+                for i in range(n):
+                    b[i] = a[i]
+                _matvec_add(P1h, Nu, a, 1.0, True)
+            elif s == 2:
+                _matvec_add(P1h, Na, b, 1.0, True)
+            elif s == 3:
+                _matvec_add(E2, a, c, 1.0, False)
+                for i in range(n):
+                    tmp[i] = 2.0 * Nb[i] - Nu[i]
+                _matvec_add(P1h, tmp, c, 1.0, True)
+            ts = t0 if s == 0 else (t0 + h if s == 3 else t0 + 0.5 * h)
+            z = x if s == 0 else scratch[3 + s]
+            status = _remainder(rhs, ts, z, u, plant, A, scratch[s], fx)
+            if status != 0:
+                return status
         for i in range(n):
             tmp[i] = Na[i] + Nb[i]
         _matvec_add(E, x, a, 1.0, False)

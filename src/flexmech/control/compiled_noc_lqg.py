@@ -54,17 +54,17 @@ from numba.extending import overload
 from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, c_view, kernel
 from flexmech.control.noc_lqg import NocLqgController
 from flexmech.errors import ConfigError, field_error
+from flexmech.integrators.dopri5 import rhs_call
 from flexmech.integrators.etdrk4 import etdrk4_kernel
 from flexmech.integrators.etdrk4 import scratch as exponential_scratch
-from flexmech.mechanisms.fourbar import terms as _terms  # noqa: F401 (teaches the integrators rhs=None)
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
     cholesky_solve,
     compile_model,
-    noc_crank_column,
+    noc_crank_column_kernel,
     rigid_motion_forces,
-    torque_rhs,
 )
+from flexmech.mechanisms.fourbar.terms import fourbar_torque_rhs
 
 #: Status of a step: 0 ok; 1 the reference motion itself cannot close (the controller cannot
 #: be evaluated, the plain step raises there too).
@@ -252,7 +252,7 @@ def reference_rows_kernel(rows, ctrl, plant):
             for a in range(ne):
                 state[1 + a] = row[elastic + a]
                 state[r + 1 + a] = row[elastic + ne + a]
-            status = torque_rhs(state, torque_ref, plant, rate_of)
+            status = rhs_call(fourbar_torque_rhs, 0.0, state, torque_ref, plant, rate_of)
             for a in range(r):
                 row[ROW_ACCEL + a] = rate_of[r + a]
         elif status == 0:
@@ -273,16 +273,15 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     return noc_lqg_step_kernel(ref, y, xhat, borrowed(ctrl), borrowed(plant), xhat_next)
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     """One sample of Fig. 6.1 (module notes). Returns ``(status, u)``; ``xhat_next`` (n,)
     receives the predicted estimate.
 
-    A kernel of its own, not inlined into the compiled loop at Numba IR level: inlined, its
-    IR was copied and typed again in the loop, and the cold NOC-LQG ``flexmech simulate``
-    executed 7 % more instructions (cachegrind, 43.70 against 40.81 G). Called, the B1 loop
-    over 10 s is 1-3 % slower (19.2-19.6 against 18.9-19.2 ms with the linear predictor);
-    the step in B4's compiled loop 0.57-0.68 against 0.81-0.83 us.
+    Inlined at Numba IR level into its two callers, the compiled loop and :func:`noc_lqg_step`:
+    as a kernel of its own it was one more library holding the whole right-hand side (2.2-2.7
+    CPU-s of the cold NOC-LQG command, :mod:`flexmech.mechanisms.fourbar.compiled`, "Compile
+    time").
 
     Parameters
     ----------
@@ -333,7 +332,7 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
         wj = position - base
         wi = 1.0 - wj
     # NOC filter at the estimate (eq. 6.3), N_r if the estimate cannot close.
-    if noc_crank_column(xhat[:r], plant, col) == 0:
+    if noc_crank_column_kernel(xhat[:r], plant, col) == 0:
         feedforward = 0.0
         for a in range(3):
             for b in range(3):
@@ -441,7 +440,7 @@ def _rk4(x0, torque, T, steps, plant, work, out):
                 k_prev = work[4 + s, :n]
                 for a in range(n):
                     xs[a] = out[a] + c * h * k_prev[a]
-            status |= torque_rhs(xs, torque, plant, work[5 + s, :n])
+            status |= rhs_call(fourbar_torque_rhs, 0.0, xs, torque, plant, work[5 + s, :n])
         if status != 0:
             return status
         k1, k2, k3, k4 = work[5, :n], work[6, :n], work[7, :n], work[8, :n]

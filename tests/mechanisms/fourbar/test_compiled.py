@@ -17,7 +17,7 @@ import pytest
 from fourbar_cases import VARIANTS, random_phi, table_7_1
 
 from flexmech.errors import ModelError
-from flexmech.mechanisms.fourbar.compiled import accelerations, compile_model
+from flexmech.mechanisms.fourbar.compiled import compile_model
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import configuration
 from flexmech.mechanisms.fourbar.noc import noc
@@ -61,6 +61,10 @@ def test_compiled_matches_plain(name, damping):
 def test_structured_solve_matches_dense(nodes):
     """The Woodbury solve (constant ``Gamma`` plus a rank-11 update) equals the dense Cholesky.
 
+    Each model's kernels hold only their own solve (``torque_rhs``'s constant ``structured``):
+    the dense model compiles at all only because its Woodbury code is dropped before typing,
+    which would fail on its ``G_inv = None``.
+
     Tolerance: both are backward stable solves of the same ``M''``; their difference is bounded
     by ``cond(M'') eps`` (cond ~ 1e3-1e5 here), far below 1e-9 relative.
     """
@@ -75,23 +79,6 @@ def test_structured_solve_matches_dense(nodes):
         a = dense.torque_dynamics(0.0, x, -0.2)
         b = woodbury.torque_dynamics(0.0, x, -0.2)
         assert _close(a, b, 1e-9)
-
-
-def test_a_dense_model_compiles_no_woodbury_solve():
-    """The solve is chosen by the type of the model data (module notes, "Compile time"):
-    reference, the LLVM IR that Numba keeps for ``accelerations`` of each kind."""
-    fourbar = table_7_1(nodes=(5, 9, 9))
-    model = FourBarModel(fourbar)
-    dense, woodbury = (compile_model(model, structured=kind) for kind in (False, True))
-    assert dense.data.G_inv is None and woodbury.data.G_inv.shape == (model.num_dof,) * 2
-    vector = np.zeros(model.num_dof)
-    calls = {}
-    for kind, fast in (("dense", dense), ("woodbury", woodbury)):
-        signature = tuple(numba.typeof(a) for a in (vector, vector, 0.1, fast.data, vector))
-        accelerations.compile(signature)
-        ir = accelerations.overloads[signature].library.get_llvm_str()
-        calls[kind] = "_structured_solve" in ir
-    assert calls == {"dense": False, "woodbury": True}
 
 
 def test_structured_refused_with_shortening_links():

@@ -38,17 +38,39 @@ kernel's ``get_metadata``). Numba compiles each kernel into a library of its own
 library, when it is finished, optimizes and emits as machine code its own code and that of every
 callee linked into it: the cold compile of a kernel costs about (levels above the big code) x
 (size of the tree), and every entry point called from Python pays for its whole tree again.
-Hence: ``torque_rhs`` and ``prescribed_rhs`` (thin wrappers) are inlined at Numba IR level
-(``inline="always"``: no level of their own); the workspace views ``_w1/_w2/_w3`` are
-intrinsics (``flexmech._kernels.table_view``), built where they are called, with no function
-for Numba to inline at each of their ~45 call sites (as inlined functions they cost 1.2-2.8 s
-of a 15 s cold ``flexmech simulate --controller noc-lqg --backend compiled``; a specialization
-per literal workspace index, before that, made 30 kernels); kernels only other kernels call
-have no CPython wrapper (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so
-that type inference does not first compile a callee for ``Literal[int](1)`` and then again for
-``int64``. Inlining the larger kernels (``accelerations``, ``_assemble``) was measured slower,
-and so was inlining every small kernel of the link terms and of ETDRK4 (cold NOC-LQG command
-59 + 8 CPU-s against 44 + 3): their code is then copied and typed again at every call site.
+The right-hand side's code (``_assemble`` and its inlined kernels, 9.4k LLVM instructions)
+is therefore in as few libraries as the closed loop allows: ``_assemble`` itself, the
+four-bar's implementation of ``rhs_call`` (:mod:`flexmech.mechanisms.fourbar.terms`, with
+:func:`torque_rhs` and the solve inlined), and above it the ETDRK4 ``advance``, the RK4
+predictor, ``reference_rows_kernel`` and the loop: six libraries, against eleven before
+(cold NOC-LQG command 39.7 -> 32.1 CPU-s, one run each; ``bench/README.md``). What that
+takes:
+
+* thin kernels with one call site are inlined at Numba IR level (``inline="always"``: no
+  library of their own): :func:`torque_rhs`, :func:`prescribed_rhs`, the ETDRK4 step and its
+  remainder, the NOC-LQG step in the loop;
+* large kernels are not: Numba's inliner copies the callee block by block, each block with the
+  whole variable scope, so a kernel that itself inlines others costs seconds to inline (the
+  NOC-LQG step with :func:`noc_crank_column_kernel` inlined in it cost the loop 8.5 CPU-s of
+  inlining; with that kernel a library of its own, 0.3 s for the step and 2.1 s for the
+  kernel). Inlining ``_assemble`` was measured slower, and so was inlining every small kernel
+  of the link terms and of ETDRK4 (cold NOC-LQG command 59 + 8 CPU-s against 44 + 3);
+* an ``@overload`` implementation is a library of its own even with ``inline="always"``
+  (Numba compiles it to type it), and is compiled again for every kind of caller (Numba keys
+  it by the caller's flags, which differ in ``no_cpython_wrapper`` between an entry point
+  and a callee): the NOC-LQG reference rows and predictor reach the right-hand side through
+  ``rhs_call`` from kernels, never from the loop itself;
+* a choice by type that needs no library of its own is a constant argument of an inlined
+  kernel (:func:`torque_rhs`'s ``structured``, the model's kind): Numba drops the branch not
+  taken before typing it.
+
+The workspace views ``_w1/_w2/_w3`` are intrinsics (``flexmech._kernels.table_view``), built
+where they are called, with no function for Numba to inline at each of their ~45 call sites
+(as inlined functions they cost 1.2-2.8 s of a 15 s cold ``flexmech simulate --controller
+noc-lqg --backend compiled``; a specialization per literal workspace index, before that, made
+30 kernels); kernels only other kernels call have no CPython wrapper
+(``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so that type inference
+does not first compile a callee for ``Literal[int](1)`` and then again for ``int64``.
 The four kernels of one right-hand side that its assembly calls once each (``_kinematics``,
 ``_dense_rows``, ``_velocity_terms``, ``_link_terms``) are inlined: a call of a kernel that
 calls another costs a reference-count call per array argument on entry and exit
@@ -60,9 +82,9 @@ skipped by a test on the link), so that the plant and the controller of a closed
 with chord shortening and one without, share one compiled set of kernels: the cold NOC-LQG
 command 44.4 + 2.8 -> 35.8 + 1.8 CPU-s, when the quadrature chosen by type (None without
 shortening) compiled everything twice. The dense Cholesky or the Woodbury solve is chosen by
-type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no Woodbury
-code (the cold NOC-LQG command executed 9.8 % fewer instructions, cachegrind 62.82 -> 56.65
-G); a process that simulates both kinds compiles the kernels twice.
+the model's type (``G^-1`` is None in a dense model's data): a dense model's kernels carry no
+Woodbury code (the cold NOC-LQG command executed 9.8 % fewer instructions, cachegrind 62.82 ->
+56.65 G); a process that simulates both kinds compiles the kernels twice.
 
 Kernels return a status code instead of raising inside compiled code: 0 ok, 1 the loop cannot
 close (``B^2 - AC < 0``, eqs. 3.25-3.31), 2 a singular configuration (``det J = 0``, eq. 7.2).
@@ -77,10 +99,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import types
-from numba.extending import overload
-
-from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel
+from flexmech._kernels import borrowed, kernel
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -195,7 +214,8 @@ class CompiledFourBar:
         Same contract as :meth:`FourBarModel.torque_dynamics`.
         """
         out = np.empty(2 * self.num_dof)
-        status = torque_rhs(np.asarray(x, dtype=float), float(u), self.data, out)
+        rhs = _structured_torque_rhs if self.structured else _dense_torque_rhs
+        status = rhs(np.asarray(x, dtype=float), float(u), self.data, out)
         _check(status, x[0])
         return out
 
@@ -847,23 +867,10 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
         out[e] = acc
 
 
-@kernel(no_cpython_wrapper=True)
-def accelerations(phi, v, torque, data, out):
-    """``v_dot`` under crank torque [N m] (eq. 4.61 solved) into ``out`` (r,). Status.
-
-    The Woodbury solve or the dense Cholesky, chosen when the kernel is typed: ``data.G_inv``
-    (``G^-1``) is None in a dense model (:func:`compile_model`), so a dense model's code has
-    no Woodbury solve in it (B6, ``bench/README.md``)."""
-    return _solve_accelerations(data.G_inv, phi, v, torque, data, out)
-
-
-def _solve_accelerations(Ginv, phi, v, torque, data, out):
-    """:func:`accelerations` by the dense Cholesky if ``Ginv`` is None, else by the Woodbury
-    solve (typed at compile time by the overload below)."""
-    raise NotImplementedError("only callable from compiled code")
-
-
-def _dense_accelerations(Ginv, phi, v, torque, data, out):
+@kernel(no_cpython_wrapper=True, inline="always")
+def _dense_accelerations(phi, v, torque, data, out):
+    """``v_dot`` under crank torque [N m] (eq. 4.61 solved by a dense Cholesky) into ``out``
+    (r,). Status."""
     r = data.num_dof
     ws, meta = data.memory, data.layout
     rhs, mass, empty = _w1(ws, meta, W_RHS), _w2(ws, meta, W_MASS), _w2(ws, meta, W_EMPTY)
@@ -876,7 +883,9 @@ def _dense_accelerations(Ginv, phi, v, torque, data, out):
     return 0
 
 
-def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
+@kernel(no_cpython_wrapper=True, inline="always")
+def _structured_accelerations(phi, v, torque, data, out):
+    """:func:`_dense_accelerations` by the Woodbury solve (:func:`_structured_solve`)."""
     ws, meta = data.memory, data.layout
     rhs, Lcols, Mdd = _w1(ws, meta, W_RHS), _w2(ws, meta, W_L_COLS), _w2(ws, meta, W_M_DD)
     empty = _w2(ws, meta, W_EMPTY)
@@ -888,26 +897,39 @@ def _woodbury_accelerations(Ginv, phi, v, torque, data, out):
     return 0
 
 
-@overload(_solve_accelerations, inline="always", jit_options=OVERLOAD_OPTIONS)
-def _solve_accelerations_overload(Ginv, phi, v, torque, data, out):
-    if isinstance(Ginv, types.NoneType):
-        return _dense_accelerations
-    return _woodbury_accelerations
-
-
 # ---- right-hand sides of the integrators (eq. 4.67) ---------------------------------------------
-@kernel(inline="always")
-def torque_rhs(x, torque, data, out):
-    """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status."""
+@kernel(no_cpython_wrapper=True, inline="always")
+def torque_rhs(x, torque, data, out, structured):
+    """``x_dot = [v, v_dot]`` for ``x = [phi, v]`` (eq. 4.67) into ``out`` (2 r,). Status.
+
+    ``structured``: the Woodbury solve (True, the model's ``G_inv`` is an array) or the dense
+    Cholesky (False). It must be a constant where this is called, so that Numba drops the
+    other solve before typing it: a dense model's code has no Woodbury solve in it (B6,
+    ``bench/README.md``). Compiled code calls the four-bar's right-hand side through
+    :func:`flexmech.integrators.dopri5.rhs_call` (``rhs=None``,
+    :mod:`flexmech.mechanisms.fourbar.terms`), which passes the constant of the model's type."""
     r = data.num_dof
     phi = x[:r]
     v = x[r:]
     acc = _w1(data.memory, data.layout, W_V_DOT)
-    status = accelerations(phi, v, torque, data, acc)
+    if structured:
+        status = _structured_accelerations(phi, v, torque, data, acc)
+    else:
+        status = _dense_accelerations(phi, v, torque, data, acc)
     for a in range(r):
         out[a] = v[a]
         out[r + a] = acc[a]
     return status
+
+
+@kernel
+def _dense_torque_rhs(x, torque, data, out):
+    return torque_rhs(x, torque, data, out, False)
+
+
+@kernel
+def _structured_torque_rhs(x, torque, data, out):
+    return torque_rhs(x, torque, data, out, True)
 
 
 @kernel(inline="always")
@@ -949,10 +971,14 @@ def prescribed_rhs(x, theta2, rate, acc, data, out):
 
 
 # ---- terms of the NOC-LQG controller (eqs. 4.46, 6.3) -------------------------------------------
-@kernel(inline="always")
-def noc_crank_column(phi, data, col):
+@kernel(no_cpython_wrapper=True)
+def noc_crank_column_kernel(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
-    ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status."""
+    ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status.
+
+    A library of its own, not inlined into the NOC-LQG step: it inlines the loop closure and
+    the NOC, and inlining that again in the step, and the step in the loop, cost 8.5 CPU-s
+    of the cold closed loop (module notes, "Compile time")."""
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
@@ -960,6 +986,12 @@ def noc_crank_column(phi, data, col):
         for a in range(3):
             col[i, a] = Dn[i, a, 0]
     return 0
+
+
+@kernel
+def noc_crank_column(phi, data, col):
+    """:func:`noc_crank_column_kernel` from Python (compiled code calls that one)."""
+    return noc_crank_column_kernel(phi, borrowed(data), col)
 
 
 @kernel(inline="always")

@@ -77,7 +77,10 @@ def _spin_up_rhs(rhs, t, x, u, data, out):
 @overload(rhs_call, jit_options=OVERLOAD_OPTIONS)
 def _rhs_call_fourbar(rhs, t, x, u, data, out):
     if isinstance(rhs, types.NoneType):
-        return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out)
+        # The solve by the model's type (torque_rhs: a constant ``structured``).
+        if isinstance(data[data.fields.index("G_inv")], types.NoneType):
+            return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out, False)
+        return lambda rhs, t, x, u, data, out: torque_rhs(x, u, data, out, True)
     if isinstance(rhs, types.BaseNamedTuple) and rhs.instance_class is SpinUpDrive:
         return _spin_up_rhs
     return None

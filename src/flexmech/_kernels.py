@@ -168,7 +168,7 @@ def borrowed(typingctx, value):
     memory alive for the whole call, and a reference count of no array is then touched
     (Numba skips an array whose reference is null). A borrowed array must not outlive the
     call: never return it or store it where Python can see it. Kernels also inlined into
-    compiled code (``torque_rhs``) do not borrow: their compiled callers already have. Measured
+    compiled code (``prescribed_rhs``) do not borrow: their compiled callers already have. Measured
     on the compiled right-hand side at 5 nodes: 3.7-4.0 -> 3.5-3.6 us (``bench/README.md``,
     B5)."""
     def codegen(context, builder, signature, args):

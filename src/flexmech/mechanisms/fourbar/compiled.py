@@ -99,6 +99,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
 from flexmech._kernels import borrowed, kernel
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
@@ -924,12 +925,14 @@ def torque_rhs(x, torque, data, out, structured):
 
 @kernel
 def _dense_torque_rhs(x, torque, data, out):
-    return torque_rhs(x, torque, data, out, False)
+    """:func:`torque_rhs` of a dense model from Python (:meth:`CompiledFourBar.torque_dynamics`)."""
+    return torque_rhs(x, torque, borrowed(data), out, False)
 
 
 @kernel
 def _structured_torque_rhs(x, torque, data, out):
-    return torque_rhs(x, torque, data, out, True)
+    """:func:`torque_rhs` of a model with the Woodbury solve from Python."""
+    return torque_rhs(x, torque, borrowed(data), out, True)
 
 
 @kernel(inline="always")

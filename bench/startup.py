@@ -14,8 +14,10 @@ command needs is compiled (the first run after a fresh install). *Warm*: the sam
 with the cache that the cold run left. Python's own bytecode cache is warm in both (``pip install``
 writes it). Also reported: ``python -X importtime`` top offenders of the warm command (what
 the import of the command costs before any work) and, with ``--compile-profile``, which kernels
-Numba compiles for one command and how long each takes (``numba.core.event`` ``numba:compile``
-events, inclusive and self time); with ``--instructions``, the instructions one cold command
+Numba compiles for one command and how long each takes (Numba's public events,
+``numba.core.event``: ``numba:compile`` for each kernel's time with and without the kernels it
+compiles on the way, ``numba:llvm_lock`` for the part spent in LLVM, ``numba:run_pass`` for each
+compiler pass's own part); with ``--instructions``, the instructions one cold command
 executes under valgrind's cachegrind, a count that does not drift with the machine's speed.
 
 ``b6()`` returns the same dictionary for ``bench/run.py``.
@@ -55,30 +57,48 @@ import json, sys, time
 from numba.core import event
 
 records = []
+frames = []      # open events, innermost last: [kind, label, start, time of nested events, record]
+
 
 class _Listener(event.Listener):
-    def __init__(self):
-        self.stack = []
-
     def on_start(self, ev):
-        self.stack.append((time.perf_counter(), ev.data["dispatcher"], ev.data["args"], []))
+        if ev.kind == "numba:compile":
+            disp = ev.data["dispatcher"]
+            record = {"function": getattr(disp, "__qualname__", str(disp)),
+                      "module": getattr(getattr(disp, "py_func", None), "__module__", "?"),
+                      "signature": str(ev.data["args"]), "nested": bool(frames),
+                      "llvm_s": 0.0, "passes_s": {}}
+            frames.append([ev.kind, None, time.perf_counter(), 0.0, record])
+        else:
+            label = ev.data["name"].split(" [")[0] if ev.kind == "numba:run_pass" else None
+            owner = next((f[4] for f in reversed(frames) if f[0] == "numba:compile"), None)
+            frames.append([ev.kind, label, time.perf_counter(), 0.0, owner])
 
     def on_end(self, ev):
-        start, disp, args, children = self.stack.pop()
+        kind, label, start, nested, record = frames.pop()
         total = time.perf_counter() - start
-        self_time = total - sum(children)
-        if self.stack:
-            self.stack[-1][3].append(total)
-        records.append({"function": getattr(disp, "__qualname__", str(disp)),
-                        "module": getattr(getattr(disp, "py_func", None), "__module__", "?"),
-                        "signature": str(args), "total_s": total, "self_s": self_time,
-                        "nested": bool(self.stack)})
+        if frames:
+            frames[-1][3] += total
+        if record is None:
+            return
+        if kind == "numba:compile":
+            record["total_s"] = total
+            records.append(record)
+        elif kind == "numba:llvm_lock":
+            if not any(f[0] == kind for f in frames):      # LLVM's lock is re-entrant
+                record["llvm_s"] += total
+        else:       # a compiler pass, without its nested passes, compiles and LLVM work
+            record["passes_s"][label] = record["passes_s"].get(label, 0.0) + total - nested
 
-event.register("numba:compile", _Listener())
+
+for kind in ("numba:compile", "numba:run_pass", "numba:llvm_lock"):
+    event.register(kind, _Listener())
 from flexmech.cli import main
 code = main(sys.argv[2:])
+for record in records:
+    record["self_s"] = record["llvm_s"] + sum(record["passes_s"].values())
 with open(sys.argv[1], "w") as f:
-    json.dump(records, f)
+    json.dump({"records": records, "cpu_s": time.process_time()}, f)
 sys.exit(code)
 """
 
@@ -155,9 +175,12 @@ def compile_profile(name: str) -> dict:
         if proc.returncode != 0:
             raise RuntimeError(f"compile profile of {name} failed: {proc.stderr[-2000:]}")
         with open(records_file) as f:
-            records = json.load(f)
+            profile = json.load(f)
+    records = profile["records"]
     top = [r for r in records if not r["nested"]]
-    return {"wall_s": elapsed, "compiled_total_s": sum(r["total_s"] for r in top),
+    return {"wall_s": elapsed, "cpu_s": profile["cpu_s"],
+            "compiled_total_s": sum(r["total_s"] for r in top),
+            "llvm_total_s": sum(r["llvm_s"] for r in records),
             "kernels": sorted(records, key=lambda r: -r["self_s"])}
 
 
@@ -237,11 +260,15 @@ def main(argv=None) -> int:
     if args.compile_profile:
         profile = compile_profile(args.compile_profile)
         if not args.json_only:
-            print(f"{args.compile_profile}: wall {profile['wall_s']:.1f} s, Numba compile "
-                  f"{profile['compiled_total_s']:.1f} s")
+            print(f"{args.compile_profile}: wall {profile['wall_s']:.1f} s, CPU "
+                  f"{profile['cpu_s']:.1f} s, Numba compile {profile['compiled_total_s']:.1f} s "
+                  f"(LLVM {profile['llvm_total_s']:.1f} s)")
+            print("     self     LLVM    total  kernel: its largest passes")
             for k in profile["kernels"][:25]:
-                print(f"  {k['self_s']:7.2f} s self {k['total_s']:7.2f} s total  "
-                      f"{k['module']}.{k['function']}")
+                passes = sorted(k["passes_s"].items(), key=lambda p: -p[1])[:3]
+                print(f"  {k['self_s']:7.2f} {k['llvm_s']:7.2f} {k['total_s']:8.2f}  "
+                      f"{k['module']}.{k['function']}: "
+                      + ", ".join(f"{name} {t:.2f}" for name, t in passes))
         print(json.dumps(profile, indent=1))
         return 0
     result = b6(args.repeats, tuple(args.cases) if args.cases else None)

@@ -43,8 +43,8 @@ is therefore in as few libraries as the closed loop allows: ``_assemble`` itself
 four-bar's implementation of ``rhs_call`` (:mod:`flexmech.mechanisms.fourbar.terms`, with
 :func:`torque_rhs` and the solve inlined), and above it the ETDRK4 ``advance``, the RK4
 predictor, ``reference_rows_kernel`` and the loop: six libraries, against eleven before
-(cold NOC-LQG command 39.7 -> 32.1 CPU-s, one run each; ``bench/README.md``). What that
-takes:
+(cold NOC-LQG command 46.7 -> 33.1-34.4 CPU-s, ``bench/startup.py --compile-profile
+noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What that takes:
 
 * thin kernels with one call site are inlined at Numba IR level (``inline="always"``: no
   library of their own): :func:`torque_rhs`, :func:`prescribed_rhs`, the ETDRK4 step and its
@@ -52,8 +52,8 @@ takes:
 * large kernels are not: Numba's inliner copies the callee block by block, each block with the
   whole variable scope, so a kernel that itself inlines others costs seconds to inline (the
   NOC-LQG step with :func:`noc_crank_column_kernel` inlined in it cost the loop 8.5 CPU-s of
-  inlining; with that kernel a library of its own, 0.3 s for the step and 2.1 s for the
-  kernel). Inlining ``_assemble`` was measured slower, and so was inlining every small kernel
+  inlining; with that kernel a library of its own, 0.3-0.4 s for the step and 2.1-3.3 s
+  for the kernel). Inlining ``_assemble`` was measured slower, and so was inlining every small kernel
   of the link terms and of ETDRK4 (cold NOC-LQG command 59 + 8 CPU-s against 44 + 3);
 * an ``@overload`` implementation is a library of its own even with ``inline="always"``
   (Numba compiles it to type it), and is compiled again for every kind of caller (Numba keys

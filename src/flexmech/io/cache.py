@@ -50,6 +50,7 @@ from flexmech._environment import kernel_cache_dir
 
 T = TypeVar("T")
 
+
 class _Unkeyable(TypeError):
     """An input the key cannot describe exactly."""
 

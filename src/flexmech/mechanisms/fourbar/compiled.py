@@ -62,7 +62,16 @@ noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What 
   ``rhs_call`` from kernels, never from the loop itself;
 * a choice by type that needs no library of its own is a constant argument of an inlined
   kernel (:func:`torque_rhs`'s ``structured``, the model's kind): Numba drops the branch not
-  taken before typing it.
+  taken before typing it;
+* code that two kernels need is a library of its own, called by both, not inlined into each:
+  the loop closure and the NOC's dense rows (:func:`_configure`), which ``_assemble`` and the
+  NOC-LQG step's :func:`noc_crank_column_kernel` both need. Inlined into both, Numba typed and
+  lowered them twice, and inlining them (with the two kernels they inline) into ``_assemble``
+  cost more than the code itself: the cold NOC-LQG command 28.0 -> 23.6 CPU-s (``_assemble``
+  7.0 -> 4.5 s, the crank column 2.9 -> 0.2 s, ``_configure`` 1.3 s; ``--compile-profile``,
+  one run each, back to back). The call costs the right-hand side at 5 nodes no measurable
+  instruction: 168.7 and 170.8 M instructions a B5 repeat with it, 169.9 and 167.9 M
+  without (cachegrind, two runs each; the spread between runs of the same code is ~2 %).
 
 The workspace views ``_w1/_w2/_w3`` are intrinsics (``flexmech._kernels.table_view``), built
 where they are called, with no function for Numba to inline at each of their ~45 call sites
@@ -71,12 +80,12 @@ noc-lqg --backend compiled``; a specialization per literal workspace index, befo
 30 kernels); kernels only other kernels call have no CPython wrapper
 (``no_cpython_wrapper=True``); loop offsets start as ``np.int64(1)`` so that type inference
 does not first compile a callee for ``Literal[int](1)`` and then again for ``int64``.
-The four kernels of one right-hand side that its assembly calls once each (``_kinematics``,
-``_dense_rows``, ``_velocity_terms``, ``_link_terms``) are inlined: a call of a kernel that
-calls another costs a reference-count call per array argument on entry and exit
-(:func:`~flexmech._kernels.borrowed`), and inlined they made the right-hand side at 5 nodes
-2.9-3.1 -> 2.3-2.5 us (B5, interleaved runs) with the cold command unchanged (49.1 against
-48.8 CPU-s, one run each).
+The kernels of one right-hand side that are called once each (``_kinematics`` and
+``_dense_rows`` in :func:`_configure`, ``_velocity_terms`` and ``_link_terms`` in ``_assemble``)
+are inlined: a call of a kernel that calls another costs a reference-count call per array
+argument on entry and exit (:func:`~flexmech._kernels.borrowed`), and inlined they made the
+right-hand side at 5 nodes 2.9-3.1 -> 2.3-2.5 us (B5, interleaved runs, before the arrays were
+borrowed) with the cold command unchanged (49.1 against 48.8 CPU-s, one run each).
 The shortening quadrature is in every model's data (empty for links that do not shorten,
 skipped by a test on the link), so that the plant and the controller of a closed loop, one
 with chord shortening and one without, share one compiled set of kernels: the cold NOC-LQG
@@ -523,24 +532,31 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     return 0
 
 
-@kernel(no_cpython_wrapper=True, inline="always")
-def _configuration(phi, data):
+@kernel(no_cpython_wrapper=True)
+def _configure(phi, data):
     """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
-    ``phi``, in the workspace: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``; the arrays are
-    meaningful only when ``status`` is 0. The common start of every kernel that needs ``N``."""
+    ``phi``, into the workspace. Returns a status."""
     ws, meta = data.memory, data.layout
     theta = _w1(ws, meta, W_THETA)
     rr = _w2(ws, meta, W_ENDS)
     R = _w3(ws, meta, W_R)
-    p3 = _w1(ws, meta, W_P3)
-    Dn = _w3(ws, meta, W_N_DENSE)
-    Jinv = _w2(ws, meta, W_J_INV)
-    ERr = _w2(ws, meta, W_ER_R)
-    rq_top = _w2(ws, meta, W_R_Q_TOP)
-    status = _kinematics(phi, data, theta, rr, R, p3)
+    status = _kinematics(phi, data, theta, rr, R, _w1(ws, meta, W_P3))
     if status == 0:
-        status = _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top)
-    return status, theta, R, Dn, Jinv, ERr, rq_top
+        status = _dense_rows(phi, data, theta, rr, R, _w3(ws, meta, W_N_DENSE),
+                             _w2(ws, meta, W_J_INV), _w2(ws, meta, W_ER_R),
+                             _w2(ws, meta, W_R_Q_TOP))
+    return status
+
+
+@kernel(no_cpython_wrapper=True, inline="always")
+def _configuration(phi, data):
+    """:func:`_configure` at ``phi``: ``(status, theta, R, Dn, Jinv, ERr, rq_top)``, the arrays
+    its views of the workspace, meaningful only when ``status`` is 0. The common start of
+    every kernel that needs ``N``."""
+    ws, meta = data.memory, data.layout
+    return (_configure(phi, data), _w1(ws, meta, W_THETA), _w3(ws, meta, W_R),
+            _w3(ws, meta, W_N_DENSE), _w2(ws, meta, W_J_INV), _w2(ws, meta, W_ER_R),
+            _w2(ws, meta, W_R_Q_TOP))
 
 
 @kernel
@@ -979,9 +995,10 @@ def noc_crank_column_kernel(phi, data, col):
     """The crank column of ``N(phi)`` (eq. 3.75) on the dense rows: ``col (3, 3)`` = rows
     ``[p_x, p_y, theta]`` of crank, coupler, rocker (its curvature rows are zero). Status.
 
-    A library of its own, not inlined into the NOC-LQG step: it inlines the loop closure and
-    the NOC, and inlining that again in the step, and the step in the loop, cost 8.5 CPU-s
-    of the cold closed loop (module notes, "Compile time")."""
+    A library of its own, not inlined into the NOC-LQG step. When it inlined the loop closure
+    and the NOC, inlining it again in the step, and the step in the loop, cost 8.5 CPU-s of the
+    cold closed loop; now that it calls :func:`_configure` it is small, and inlined it cost the
+    loop as much as it saves (24.8 against 23.6 CPU-s, within the spread of one run each)."""
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status

@@ -59,6 +59,7 @@ from flexmech.integrators.etdrk4 import etdrk4_kernel
 from flexmech.integrators.etdrk4 import scratch as exponential_scratch
 from flexmech.mechanisms.fourbar.compiled import (
     CompiledFourBar,
+    MechanismData,
     cholesky_solve,
     compile_model,
     noc_crank_column_kernel,
@@ -261,16 +262,27 @@ def reference_rows_kernel(rows, ctrl, plant):
         row[ROW_STATUS] = REFERENCE_CANNOT_CLOSE if status != 0 else 0
 
 
-@kernel
 def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
-    """:func:`noc_lqg_step_kernel` from Python; refuses a reference row too short for the terms
-    (the kernel checks no bounds; a check in the kernel itself cost 0.14 us a step in the
-    compiled loop)."""
+    """:func:`noc_lqg_step_kernel` from Python: ``(status, u)``; refuses a reference row too
+    short for the terms (the kernel checks no bounds; a check in the kernel itself cost 0.14 us
+    a step in the compiled loop).
+
+    ``ctrl`` and ``plant`` cross into compiled code as plain tuples and are named again there
+    (:func:`_noc_lqg_step`): Numba 0.68 writes a named tuple's field names into the type
+    fingerprint of every call, 1.7-1.8 us for each of the two against 0.4 us as a plain tuple
+    (a kernel that does nothing, called with the step's arguments: 4.5 against 2.0 us;
+    :attr:`~flexmech.mechanisms.fourbar.compiled.CompiledFourBar.fields`)."""
+    return _noc_lqg_step(ref, y, xhat, tuple(ctrl), tuple(plant), xhat_next)
+
+
+@kernel
+def _noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     r = xhat.size // 2
     if ref.size < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r + 4 (r - 1) "
                          "entries)")
-    return noc_lqg_step_kernel(ref, y, xhat, borrowed(ctrl), borrowed(plant), xhat_next)
+    return noc_lqg_step_kernel(ref, y, xhat, borrowed(ControllerData(*ctrl)),
+                               borrowed(MechanismData(*plant)), xhat_next)
 
 
 @kernel(no_cpython_wrapper=True, inline="always")

@@ -105,6 +105,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -217,6 +218,14 @@ class CompiledFourBar:
     num_dof: int
     structured: bool
 
+    @cached_property
+    def fields(self) -> tuple:
+        """``data`` as a plain tuple, for entry points called often from Python: Numba (0.68)
+        writes a named tuple's field names into the type fingerprint of every call, 1.8 us
+        for ``MechanismData`` against 0.4 us for the same values as a plain tuple. The entry
+        names them again in compiled code (``MechanismData(*fields)``)."""
+        return tuple(self.data)
+
     def torque_dynamics(self, t: float, x: np.ndarray, u: float, params: object = None
                         ) -> np.ndarray:
         """``x_dot`` for ``x = [phi, v]`` under crank torque ``u`` [N m] (eq. 4.67), (2 r,).
@@ -225,7 +234,7 @@ class CompiledFourBar:
         """
         out = np.empty(2 * self.num_dof)
         rhs = _structured_torque_rhs if self.structured else _dense_torque_rhs
-        status = rhs(np.asarray(x, dtype=float), float(u), self.data, out)
+        status = rhs(np.asarray(x, dtype=float), float(u), self.fields, out)
         _check(status, x[0])
         return out
 
@@ -940,15 +949,16 @@ def torque_rhs(x, torque, data, out, structured):
 
 
 @kernel
-def _dense_torque_rhs(x, torque, data, out):
-    """:func:`torque_rhs` of a dense model from Python (:meth:`CompiledFourBar.torque_dynamics`)."""
-    return torque_rhs(x, torque, borrowed(data), out, False)
+def _dense_torque_rhs(x, torque, fields, out):
+    """:func:`torque_rhs` of a dense model from Python (:meth:`CompiledFourBar.torque_dynamics`;
+    ``fields``: :attr:`CompiledFourBar.fields`)."""
+    return torque_rhs(x, torque, borrowed(MechanismData(*fields)), out, False)
 
 
 @kernel
-def _structured_torque_rhs(x, torque, data, out):
+def _structured_torque_rhs(x, torque, fields, out):
     """:func:`torque_rhs` of a model with the Woodbury solve from Python."""
-    return torque_rhs(x, torque, borrowed(data), out, True)
+    return torque_rhs(x, torque, borrowed(MechanismData(*fields)), out, True)
 
 
 @kernel(inline="always")

@@ -50,6 +50,7 @@ import sys
 import threading
 
 import numba
+import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic, register_jitable
 
@@ -195,6 +196,33 @@ def _view3(base, table, j):
 @register_jitable
 def _view4(base, table, j):
     return c_view(base, table[j, 0], (table[j, 1], table[j, 2], table[j, 3], table[j, 4]))
+
+
+def packed(tables: dict[int, np.ndarray], scratch: dict[int, tuple[int, ...]]
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """One flat float array holding ``tables`` (row -> array) then zeros of the ``scratch``
+    shapes (row -> shape), and its layout ``(rows, 6)``: offset, shape (up to 4 axes, zero
+    padded), number of axes, a row each, every row named once; :func:`table_view` cuts the
+    views. A kernel's data are one such array rather than an array each: Numba passes every
+    member of every array of a named tuple to a kernel, and types each array of it at every call
+    from Python (:class:`flexmech.mechanisms.fourbar.compiled.MechanismData`,
+    :class:`flexmech.control.compiled_noc_lqg.ControllerData`)."""
+    shapes = {row: np.shape(table) for row, table in tables.items()} | scratch
+    if sorted(shapes) != list(range(len(shapes))) or len(shapes) != len(tables) + len(scratch):
+        raise AssertionError("the rows of the layout must be named once each, 0 to n - 1")
+    layout = np.zeros((len(shapes), 6), dtype=np.int64)
+    offset = 0
+    for row in sorted(shapes):
+        shape = shapes[row]
+        layout[row, 0] = offset
+        layout[row, 1:1 + len(shape)] = shape
+        layout[row, 5] = len(shape)
+        offset += int(np.prod(shape))
+    memory = np.zeros(offset)
+    for row, table in tables.items():
+        start = layout[row, 0]
+        memory[start:start + np.size(table)] = np.ravel(table)
+    return memory, layout
 
 
 def table_view(ndim: int):

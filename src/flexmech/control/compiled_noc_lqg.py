@@ -51,7 +51,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, c_view, kernel
+from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, c_view, kernel, packed, table_view
 from flexmech.control.noc_lqg import NocLqgController
 from flexmech.errors import ConfigError, field_error
 from flexmech.integrators.dopri5 import rhs_call
@@ -83,10 +83,22 @@ def row_width(r: int) -> int:
     return ROW_ACCEL + r + 4 * (r - 1)
 
 
+#: The views of :attr:`ControllerData.memory`, by their row of its layout (``S`` scheduling
+#: angles, ``n`` states, ``p`` measurements, ``r = n / 2``): the error dynamics ``A_e (S, n,
+#: n)`` at each angle and the drift's input to them ``E_e (S, n, n)``, the torque input ``B (S,
+#: n)``, the LQ gains ``K (S, n)`` (eq. 6.22), the Kalman predictor gains ``H (S, n, p)``, the
+#: measurement matrix ``C (p, n)``; scratch ``WORK (10, max(n, p, 9))`` (rows: 0 e,
+#: 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column, 4 the drift, 5-8
+#: the RK4 stages k1..k4, 9 the RK4 stage state) and ``MASS (r, r)``, ``M''`` at the reference.
+C_A_E, C_E_E, C_B, C_K, C_H, C_C, C_WORK, C_MASS = range(8)
+_v1, _v2, _v3 = (table_view(ndim) for ndim in (1, 2, 3))
+
+
 class ControllerData(NamedTuple):
     """What the compiled step reads of a :class:`NocLqgController`, by name
-    (:func:`compile_controller` builds it). ``S`` scheduling angles, ``n`` states, ``p``
-    measurements."""
+    (:func:`compile_controller` builds it); its matrices and scratch are the named views
+    ``C_...`` of one array (:func:`~flexmech._kernels.packed`: 0.4 us less a step called from
+    Python than an array each)."""
 
     schedule_points: int         #: ``S``, the angles of the gain schedule
     substeps: int                #: RK4 steps of the nonlinear predictor a sample
@@ -94,16 +106,8 @@ class ControllerData(NamedTuple):
     deformed_reference: bool     #: the reference carries the quasi-static deflection
     sample_time: float           #: ``T`` [s]
     input_limit: float           #: the torque limit [N m]
-    A_e: np.ndarray              #: (S, n, n) the error dynamics, an angle
-    E_e: np.ndarray              #: (S, n, n) the drift's input to them
-    B: np.ndarray                #: (S, n) the torque input
-    K: np.ndarray                #: (S, n) LQ gains (eq. 6.22)
-    H: np.ndarray                #: (S, n, p) Kalman predictor gains
-    C: np.ndarray                #: (p, n) the measurement matrix
-    #: (10, max(n, p, 9)) scratch rows: 0 e, 1 innovation, 2 w_r and 4 the rhs of the reference
-    #: rows, 3 the NOC column, 4 the drift, 5-8 the RK4 stages k1..k4, 9 the RK4 stage state
-    work: np.ndarray
-    mass: np.ndarray             #: (r, r) ``M''`` at the reference
+    memory: np.ndarray           #: the matrices and scratch, views ``C_...``
+    layout: np.ndarray           #: their offsets and shapes (:func:`~flexmech._kernels.packed`)
     #: (S, 7, n, n) the ETDRK4 predictor's operators, or None for RK4 (typed: an RK4
     #: controller never compiles ETDRK4)
     operators: np.ndarray | None
@@ -187,16 +191,17 @@ def compile_controller(controller: NocLqgController,
     n = controller.num_states
     p = controller.C.shape[0]
     operators = controller.predictor_operators
+    memory, layout = packed(
+        {C_A_E: controller.A_e, C_E_E: controller.E_e, C_B: controller.B, C_K: controller.K,
+         C_H: controller.H, C_C: controller.C},
+        {C_WORK: (10, max(n, p, 9)), C_MASS: (n // 2, n // 2)})
     data = ControllerData(
         schedule_points=int(controller.angles.size),
         substeps=int(controller.predictor_substeps),
         linear=controller.options.estimator == "linear",
         deformed_reference=controller.deflection_coefficients is not None,
         sample_time=float(controller.sample_time), input_limit=float(controller.input_limit),
-        A_e=np.ascontiguousarray(controller.A_e), E_e=np.ascontiguousarray(controller.E_e),
-        B=np.ascontiguousarray(controller.B), K=np.ascontiguousarray(controller.K),
-        H=np.ascontiguousarray(controller.H), C=np.ascontiguousarray(controller.C),
-        work=np.zeros((10, max(n, p, 9))), mass=np.zeros((n // 2, n // 2)),
+        memory=memory, layout=layout,
         operators=None if operators is None else np.ascontiguousarray(operators),
         etd_scratch=exponential_scratch(n), etd_stats=np.zeros(2, dtype=np.int64))
     return CompiledNocLqg(controller=controller, plant=plant, data=data)
@@ -218,7 +223,7 @@ def reference_rows(rows, ctrl, plant):
     """:func:`reference_rows_kernel` from Python (compiled code calls that one, as
     :func:`~flexmech.integrators.dopri5.dopri5` says); refuses rows too short for the
     terms (the kernel checks no bounds)."""
-    r = ctrl.mass.shape[0]
+    r = ctrl.layout[C_MASS, 1]
     if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("rows must be (K, 17 + r + 4 (r - 1)), as CompiledNocLqg.references "
                          "makes them")
@@ -234,7 +239,7 @@ def reference_rows_kernel(rows, ctrl, plant):
     quasi-static reference (the row's elastic columns, ``ctrl.deformed_reference``) those of the
     coupled equations at the deformed reference state under ``tau_r`` (``torque_rhs``, the
     plain ``reference_terms``)."""
-    work, mass = ctrl.work, ctrl.mass
+    work, mass = _v2(ctrl.memory, ctrl.layout, C_WORK), _v2(ctrl.memory, ctrl.layout, C_MASS)
     r = mass.shape[0]
     ne = r - 1
     deformed = ctrl.deformed_reference
@@ -310,7 +315,9 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     plant : MechanismData
         :attr:`CompiledFourBar.data` of the design model.
     """
-    A_e, E_e, B, K, H, C, work = ctrl.A_e, ctrl.E_e, ctrl.B, ctrl.K, ctrl.H, ctrl.C, ctrl.work
+    mem, lay = ctrl.memory, ctrl.layout
+    A_e, E_e, B, K = _v3(mem, lay, C_A_E), _v3(mem, lay, C_E_E), _v2(mem, lay, C_B), _v2(mem, lay, C_K)
+    H, C, work = _v3(mem, lay, C_H), _v2(mem, lay, C_C), _v2(mem, lay, C_WORK)
     S, substeps, linear = ctrl.schedule_points, ctrl.substeps, ctrl.linear
     T, limit = ctrl.sample_time, ctrl.input_limit
     n = xhat.size
@@ -422,7 +429,7 @@ def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
 def _nonlinear_predictor_overload(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     if isinstance(table, types.NoneType):
         return lambda table, x0, torque, T, steps, plant, ctrl, nearest, out: \
-            _rk4(x0, torque, T, steps, plant, ctrl.work, out)
+            _rk4(x0, torque, T, steps, plant, _v2(ctrl.memory, ctrl.layout, C_WORK), out)
     return _etdrk4_predictor
 
 

@@ -110,7 +110,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from flexmech._kernels import borrowed, kernel
+from flexmech._kernels import borrowed, kernel, packed
 from flexmech.errors import ModelError
 from flexmech.mechanisms.fourbar.dynamics import FourBarModel
 from flexmech.mechanisms.fourbar.kinematics import erls_joint_angles, link_ends
@@ -149,7 +149,7 @@ class MechanismData(NamedTuple):
     the named columns of two small arrays rather than tuples (a tuple indexed by a run-time
     link index made the compiled right-hand side 2x slower, 7.9 against 3.6 us at 5 nodes).
     The link tables and the kernels' scratch are named views ``T_...`` and ``W_...`` of one
-    flat array, ``memory`` (:func:`_memory`), rather than fields of their own: Numba passes a
+    flat array, ``memory`` (:func:`~flexmech._kernels.packed`), rather than fields of their own: Numba passes a
     named tuple to a kernel as every member of every array in it and, in a kernel that calls
     another, takes and drops a reference to each array on entry and exit, so that thirteen
     array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9 against 2.9-3.1
@@ -318,28 +318,6 @@ def _scratch_shapes(L: int, r: int, nq_max: int) -> dict[int, tuple[int, ...]]:
     }
 
 
-def _memory(tables: dict[int, np.ndarray], scratch: dict[int, tuple[int, ...]]
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """:attr:`MechanismData.memory` holding ``tables`` (row -> array) then zeros of the
-    ``scratch`` shapes (row -> shape), and its layout (a row each, every row named once)."""
-    shapes = {row: np.shape(table) for row, table in tables.items()} | scratch
-    if sorted(shapes) != list(range(len(shapes))) or len(shapes) != len(tables) + len(scratch):
-        raise AssertionError("the rows of the layout must be named once each, 0 to n - 1")
-    layout = np.zeros((len(shapes), 6), dtype=np.int64)
-    offset = 0
-    for row in sorted(shapes):
-        shape = shapes[row]
-        layout[row, 0] = offset
-        layout[row, 1:1 + len(shape)] = shape
-        layout[row, 5] = len(shape)
-        offset += int(np.prod(shape))
-    memory = np.zeros(offset)
-    for row, table in tables.items():
-        start = layout[row, 0]
-        memory[start:start + np.size(table)] = np.ravel(table)
-    return memory, layout
-
-
 def _check(status: int, theta2: float) -> None:
     if status == CANNOT_CLOSE:
         raise ModelError(f"the loop cannot close at crank angle theta2 = {float(theta2):.6g} "
@@ -405,7 +383,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
             if n:
                 Ginv[start:start + n, start:start + n] = np.linalg.inv(links[i]._quad.Gamma)
             start += n
-    memory, layout = _memory(own.tables | {T_UPSILON: Ups, T_TIP: tip},
+    memory, layout = packed(own.tables | {T_UPSILON: Ups, T_TIP: tip},
                              own.scratch | _scratch_shapes(L, r, nq_max))
     data = MechanismData(
         num_dof=r, branch=mechanism.branch,

@@ -913,6 +913,10 @@ def torque_rhs(x, torque, data, out, structured):
     :func:`flexmech.integrators.dopri5.rhs_call` (``rhs=None``,
     :mod:`flexmech.mechanisms.fourbar.terms`), which passes the constant of the model's type."""
     r = data.num_dof
+    # The state and the output are held by the caller for the call; borrowed, the kernels
+    # called below take no reference to them (perf, B5 at 5 nodes: Numba's NRT_incref and
+    # NRT_decref 6 % -> 2 % of the right-hand side's samples).
+    x, out = borrowed(x), borrowed(out)
     phi = x[:r]
     v = x[r:]
     acc = _w1(data.memory, data.layout, W_V_DOT)

@@ -870,7 +870,7 @@ def _link_quadrature(i, n, omega, q, qd, off, data, Mi, hi):
     return sum_wu, sum_wxs, m22, sg1, sg2, h2
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, forceinline=True)
 def _link_moments(i, n, omega, q, qd, off, data, Mi, hi):
     """:func:`_link_quadrature` for a link that does not shorten, from its constant moments
     ``m1 = sum w x``, ``m2 = sum w x^2``, ``x_Phi = sum w x Phi``, ``int_Phi = sum w Phi`` and

@@ -86,6 +86,14 @@ are inlined: a call of a kernel that calls another costs a reference-count call 
 argument on entry and exit (:func:`~flexmech._kernels.borrowed`), and inlined they made the
 right-hand side at 5 nodes 2.9-3.1 -> 2.3-2.5 us (B5, interleaved runs, before the arrays were
 borrowed) with the cold command unchanged (49.1 against 48.8 CPU-s, one run each).
+The kernels the right-hand side calls and that are libraries of their own (:func:`_configure`,
+:func:`_end_r`, :func:`cholesky_solve`, the links' ``_link_moments``) carry Numba's
+``forceinline=True``: LLVM inlines them where they are called (the ``alwaysinline``
+attribute), which IR-level inlining could not do without typing them again at each site. B5 at
+5 nodes: 172.2 -> 160.2 M instructions a repeat (cachegrind), medians of five interleaved runs
+2.33 -> 2.20 us (9 nodes 4.36 -> 4.26 us); the cold NOC-LQG command 26.6 against 26.8 CPU-s,
+back to back. Numba passes the option on to the callees it compiles for such a kernel
+(``erls_joint_angles`` from :func:`_configure`), which LLVM then inlines too.
 The shortening quadrature is in every model's data (empty for links that do not shorten,
 skipped by a test on the link), so that the plant and the controller of a closed loop, one
 with chord shortening and one without, share one compiled set of kernels: the cold NOC-LQG
@@ -401,7 +409,7 @@ _PAIR_LINK = np.array([0, 1, 1, 1, 2])
 _PAIR_ROW = np.array([2, 0, 1, 2, 2])
 
 # ---- loop closure (eqs. 3.9-3.10, 3.17-3.34) ----------------------------------------------------
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, forceinline=True)
 def _end_r(i, q, off, n, short, length, Ups, tip, out):
     """``r_i(a_i, q) = [a - s, tip . q]`` (eqs. 3.9-3.10) into ``out`` (2,)."""
     s = 0.0
@@ -519,7 +527,7 @@ def _dense_rows(phi, data, theta, rr, R, Dn, Jinv, ERr, rq_top):
     return 0
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, forceinline=True)
 def _configure(phi, data):
     """Loop closure (:func:`_kinematics`) and the dense rows of the NOC (:func:`_dense_rows`) at
     ``phi``, into the workspace. Returns a status."""
@@ -737,7 +745,7 @@ def coupled_terms(phi, v, data, mass_out, rhs_out):
 
 
 # ---- solves of M'' v_dot = b --------------------------------------------------------------------
-@kernel
+@kernel(forceinline=True)
 def cholesky_solve(A, b, n, out):
     """Solve ``A out = b`` for SPD ``A`` (leading ``n x n``) by Cholesky; ``A`` is overwritten
     by its factor. Returns False if ``A`` is not positive definite."""

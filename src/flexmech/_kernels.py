@@ -34,10 +34,10 @@ intrinsic, same numbers (one measurement each, machine under load).
 
 What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``,
 the best of three alternated processes a version; ``bench/last_compiled_bench.txt``): the cold
-NOC-LQG ``flexmech simulate`` 1.9x the CPU seconds (35 against 18), the B1 closed loop 5-8 %
-longer, the right-hand side 1.16x at 5 nodes, 1.07x at 9 and 0.88-1.03x at 17, a controller
-step called from Python 1.3x (RK4 predictor) and 1.9x (linear predictor: 6.2 against 3.3
-us). The patches skipped the
+NOC-LQG ``flexmech simulate`` 1.56x the CPU seconds (30.3 against 19.4), the B1 closed loop
+6-9 % longer, the right-hand side 1.10x at 5 nodes, 1.05x at 9 and 0.89-1.01x at 17, a
+controller step called from Python 1.22x (RK4 predictor: 40 right-hand sides) and 1.09x
+(linear predictor: 3.3 against 3.0 us). The patches skipped the
 optimization and machine code of every callee on its own (compiled.py's module notes,
 "Compile time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a
 private option; :func:`borrowed` and the one flat memory of a mechanism's data recover most of
@@ -63,7 +63,7 @@ OVERLOAD_OPTIONS = {"error_model": "numpy", "boundscheck": False}
 
 #: Shown once, on a terminal only, when the kernels are about to be compiled into an empty
 #: cache (the first run of a version of flexmech).
-COMPILING_NOTICE = ("flexmech: compiling its kernels (first run of this version: 30-40 CPU-seconds "
+COMPILING_NOTICE = ("flexmech: compiling its kernels (first run of this version: 25-35 CPU-seconds "
                     "for the compiled closed loop; cached afterwards)...")
 
 #: Held while ``numba.config.CACHE_DIR`` points at flexmech's folder (:func:`kernel`).

@@ -91,7 +91,7 @@ def row_width(r: int) -> int:
 #: 1 innovation, 2 w_r and 4 the rhs of the reference rows, 3 the NOC column, 4 the drift, 5-8
 #: the RK4 stages k1..k4, 9 the RK4 stage state) and ``MASS (r, r)``, ``M''`` at the reference.
 C_A_E, C_E_E, C_B, C_K, C_H, C_C, C_WORK, C_MASS = range(8)
-_v1, _v2, _v3 = (table_view(ndim) for ndim in (1, 2, 3))
+_v2, _v3 = table_view(2), table_view(3)
 
 
 class ControllerData(NamedTuple):
@@ -273,10 +273,9 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     a step in the compiled loop).
 
     ``ctrl`` and ``plant`` cross into compiled code as plain tuples and are named again there
-    (:func:`_noc_lqg_step`): Numba 0.68 writes a named tuple's field names into the type
-    fingerprint of every call, 1.7-1.8 us for each of the two against 0.4 us as a plain tuple
-    (a kernel that does nothing, called with the step's arguments: 4.5 against 2.0 us;
-    :attr:`~flexmech.mechanisms.fourbar.compiled.CompiledFourBar.fields`)."""
+    (:func:`_noc_lqg_step`), as :attr:`~flexmech.mechanisms.fourbar.compiled.CompiledFourBar.fields`
+    explains: a kernel that does nothing, called with the step's arguments, took 4.5 us with
+    the named tuples and 2.0 us with plain ones."""
     return _noc_lqg_step(ref, y, xhat, tuple(ctrl), tuple(plant), xhat_next)
 
 

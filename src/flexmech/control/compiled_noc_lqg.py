@@ -273,9 +273,10 @@ def noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     a step in the compiled loop).
 
     ``ctrl`` and ``plant`` cross into compiled code as plain tuples and are named again there
-    (:func:`_noc_lqg_step`), as :attr:`~flexmech.mechanisms.fourbar.compiled.CompiledFourBar.fields`
-    explains: a kernel that does nothing, called with the step's arguments, took 4.5 us with
-    the named tuples and 2.0 us with plain ones."""
+    (:func:`_noc_lqg_step`), as
+    :attr:`~flexmech.mechanisms.fourbar.compiled.CompiledFourBar.fields` explains: a kernel that
+    does nothing, called with the step's arguments, took 4.5 us with the named tuples and
+    2.0 us with plain ones."""
     return _noc_lqg_step(ref, y, xhat, tuple(ctrl), tuple(plant), xhat_next)
 
 
@@ -315,8 +316,8 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
         :attr:`CompiledFourBar.data` of the design model.
     """
     mem, lay = ctrl.memory, ctrl.layout
-    A_e, E_e, B, K = _v3(mem, lay, C_A_E), _v3(mem, lay, C_E_E), _v2(mem, lay, C_B), _v2(mem, lay, C_K)
-    H, C, work = _v3(mem, lay, C_H), _v2(mem, lay, C_C), _v2(mem, lay, C_WORK)
+    A_e, E_e, H = _v3(mem, lay, C_A_E), _v3(mem, lay, C_E_E), _v3(mem, lay, C_H)
+    B, K, C, work = _v2(mem, lay, C_B), _v2(mem, lay, C_K), _v2(mem, lay, C_C), _v2(mem, lay, C_WORK)
     S, substeps, linear = ctrl.schedule_points, ctrl.substeps, ctrl.linear
     T, limit = ctrl.sample_time, ctrl.input_limit
     n = xhat.size

@@ -69,9 +69,10 @@ noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What 
   lowered them twice, and inlining them (with the two kernels they inline) into ``_assemble``
   cost more than the code itself: the cold NOC-LQG command 28.0 -> 23.6 CPU-s (``_assemble``
   7.0 -> 4.5 s, the crank column 2.9 -> 0.2 s, ``_configure`` 1.3 s; ``--compile-profile``,
-  one run each, back to back). The call costs the right-hand side at 5 nodes no measurable
+  one run each, back to back). The call cost the right-hand side at 5 nodes no measurable
   instruction: 168.7 and 170.8 M instructions a B5 repeat with it, 169.9 and 167.9 M
-  without (cachegrind, two runs each; the spread between runs of the same code is ~2 %).
+  without (cachegrind, two runs each; the spread between runs of the same code is ~2 %), and
+  LLVM now inlines it (``forceinline``, below).
 
 The workspace views ``_w1/_w2/_w3`` are intrinsics (``flexmech._kernels.table_view``), built
 where they are called, with no function for Numba to inline at each of their ~45 call sites
@@ -157,11 +158,11 @@ class MechanismData(NamedTuple):
     the named columns of two small arrays rather than tuples (a tuple indexed by a run-time
     link index made the compiled right-hand side 2x slower, 7.9 against 3.6 us at 5 nodes).
     The link tables and the kernels' scratch are named views ``T_...`` and ``W_...`` of one
-    flat array, ``memory`` (:func:`~flexmech._kernels.packed`), rather than fields of their own: Numba passes a
-    named tuple to a kernel as every member of every array in it and, in a kernel that calls
-    another, takes and drops a reference to each array on entry and exit, so that thirteen
-    array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9 against 2.9-3.1
-    us, ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
+    flat array, ``memory`` (:func:`~flexmech._kernels.packed`), rather than fields of their
+    own: Numba passes a named tuple to a kernel as every member of every array in it and, in a
+    kernel that calls another, takes and drops a reference to each array on entry and exit, so
+    that thirteen array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9
+    against 2.9-3.1 us, ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
     ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
     the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61)
     and the solves take any number of links.

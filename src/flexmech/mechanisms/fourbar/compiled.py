@@ -52,7 +52,7 @@ noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What 
 * large kernels are not: Numba's inliner copies the callee block by block, each block with the
   whole variable scope, so a kernel that itself inlines others costs seconds to inline (the
   NOC-LQG step with :func:`noc_crank_column_kernel` inlined in it cost the loop 8.5 CPU-s of
-  inlining; with that kernel a library of its own, 0.3-0.4 s for the step and 2.1-3.3 s
+  inlining; with that kernel a library of its own, 0.3-0.4 s for the step and, then, 2.1-3.3 s
   for the kernel). Inlining ``_assemble`` was measured slower, and so was inlining every small kernel
   of the link terms and of ETDRK4 (cold NOC-LQG command 59 + 8 CPU-s against 44 + 3);
 * an ``@overload`` implementation is a library of its own even with ``inline="always"``
@@ -162,8 +162,8 @@ class MechanismData(NamedTuple):
     own: Numba passes a named tuple to a kernel as every member of every array in it and, in a
     kernel that calls another, takes and drops a reference to each array on entry and exit, so
     that thirteen array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9
-    against 2.9-3.1 us, ``bench/README.md``). The loop closure and the NOC's dense rows (``branch``,
-    ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
+    against 2.9-3.1 us, ``bench/README.md``). The loop closure and the NOC's dense rows
+    (``branch``, ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
     the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61)
     and the solves take any number of links.
     """
@@ -225,7 +225,12 @@ class CompiledFourBar:
     model: FourBarModel
     data: MechanismData
     num_dof: int
-    structured: bool
+
+    @property
+    def structured(self) -> bool:
+        """The Woodbury solve (``data.G_inv`` an array) rather than the dense Cholesky: the
+        model's type, which also chooses the solve in compiled code (``rhs_call``)."""
+        return self.data.G_inv is not None
 
     @cached_property
     def fields(self) -> tuple:
@@ -400,7 +405,7 @@ def compile_model(model: FourBarModel, *, structured: bool | None = None) -> Com
                                            - mechanism.ground_point("O2"))),
         num_links=L, link_ints=own.ints, link_floats=own.floats, interval=own.interval,
         G_inv=Ginv, memory=memory, layout=layout)
-    return CompiledFourBar(model=model, data=data, num_dof=r, structured=bool(structured))
+    return CompiledFourBar(model=model, data=data, num_dof=r)
 
 
 # ============================================================================ kernels

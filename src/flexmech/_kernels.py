@@ -107,8 +107,9 @@ def _contiguous_1d(base) -> bool:
 def c_view(typingctx, base, offset, shape):
     """``base[offset:offset + prod(shape)].reshape(shape)`` for a contiguous 1-D ``base``: the
     C-contiguous view of shape ``shape`` (a tuple of integers) starting at element ``offset``,
-    sharing ``base``'s memory and holding a reference to it like any view (compiled code
-    only). A range beyond ``base`` is not checked: the caller's layout guarantees it
+    sharing ``base``'s memory, :func:`borrowed` (compiled code only): it holds no reference, so
+    it must not outlive the caller's hold on ``base`` (never return it to Python or store it).
+    A range beyond ``base`` is not checked: the caller's layout guarantees it
     (``compile_model``'s workspace table). Built in place, as ``reshape`` builds its result
     but without the call to Numba's C helper that checks whether a copy is needed (module
     notes)."""
@@ -131,15 +132,11 @@ def c_view(typingctx, base, offset, shape):
         for dim in dims[1:]:
             nitems = builder.mul(nitems, dim)
         out = context.make_array(view)(context, builder)
-        out.meminfo, out.parent = ary.meminfo, ary.parent
         out.nitems, out.itemsize = nitems, ary.itemsize
         out.data = builder.gep(ary.data, [context.cast(builder, args[1], offset, types.intp)])
         out.shape = context.make_tuple(builder, extents, dims)
         out.strides = context.make_tuple(builder, extents, strides)
-        value = out._getvalue()
-        if context.enable_nrt:
-            context.nrt.incref(builder, view, value)
-        return value
+        return _borrowed_value(context, builder, view, out._getvalue())
 
     return view(base, offset, shape), codegen
 
@@ -162,16 +159,18 @@ def borrowed(typingctx, value):
     """``value`` with each array in it (itself, or the members of a tuple or named tuple, nested)
     replaced by the same view holding no reference to its memory (compiled code only).
 
-    Numba counts references to arrays: a kernel that calls another takes and drops a
-    reference to every array of its arguments on entry and exit, an atomic add each (its
-    pruning pass removes them only in kernels without calls). An entry point called from
-    Python therefore hands its kernels ``borrowed(data)``: the caller's ``data`` keeps the
-    memory alive for the whole call, and a reference count of no array is then touched
-    (Numba skips an array whose reference is null). A borrowed array must not outlive the
-    call: never return it or store it where Python can see it. Kernels also inlined into
-    compiled code (``prescribed_rhs``) do not borrow: their compiled callers already have. Measured
-    on the compiled right-hand side at 5 nodes: 3.7-4.0 -> 3.5-3.6 us (``bench/README.md``,
-    B5)."""
+    Numba counts references to arrays: every view or slice of an array, and every array a
+    kernel passes to another, takes a reference and drops it again, each a call into Numba's
+    runtime (around which LLVM must also save the registers it holds). Numba's own LLVM pass
+    (``refprune``, on by default) erases the count operations on a reference it can see to be
+    null. Kernels therefore borrow the arrays they are given, on entry (``x, data, out =
+    borrowed((x, data, out))``): every view and slice cut from them then counts nothing, and
+    the calls leave the machine code (the right-hand side's ``_assemble`` had 179 of them
+    among its 233 calls; none now). That is safe because the caller holds the arrays for the
+    whole call; a borrowed array must not outlive the call: never return it, or store it where
+    Python can see it. Measured, interleaved runs (``bench/README.md``): the controller step
+    with the RK4 predictor 87-96 -> 70-73 us, the right-hand side at 5 nodes 2.05-2.41 ->
+    1.75-1.93 us."""
     def codegen(context, builder, signature, args):
         return _borrowed_value(context, builder, value, args[0])
 

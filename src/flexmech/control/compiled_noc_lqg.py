@@ -227,7 +227,7 @@ def reference_rows(rows, ctrl, plant):
     if rows.ndim != 2 or rows.shape[1] < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("rows must be (K, 17 + r + 4 (r - 1)), as CompiledNocLqg.references "
                          "makes them")
-    reference_rows_kernel(rows, borrowed(ctrl), borrowed(plant))
+    reference_rows_kernel(rows, ctrl, plant)
 
 
 @kernel(no_cpython_wrapper=True)
@@ -239,6 +239,7 @@ def reference_rows_kernel(rows, ctrl, plant):
     quasi-static reference (the row's elastic columns, ``ctrl.deformed_reference``) those of the
     coupled equations at the deformed reference state under ``tau_r`` (``torque_rhs``, the
     plain ``reference_terms``)."""
+    rows, ctrl, plant = borrowed((rows, ctrl, plant))
     work, mass = _v2(ctrl.memory, ctrl.layout, C_WORK), _v2(ctrl.memory, ctrl.layout, C_MASS)
     r = mass.shape[0]
     ne = r - 1
@@ -286,8 +287,8 @@ def _noc_lqg_step(ref, y, xhat, ctrl, plant, xhat_next):
     if ref.size < ROW_ACCEL + r + 4 * (r - 1):
         raise ValueError("ref must be a row of CompiledNocLqg.references (17 + r + 4 (r - 1) "
                          "entries)")
-    return noc_lqg_step_kernel(ref, y, xhat, borrowed(ControllerData(*ctrl)),
-                               borrowed(MechanismData(*plant)), xhat_next)
+    return noc_lqg_step_kernel(ref, y, xhat, ControllerData(*ctrl), MechanismData(*plant),
+                               xhat_next)
 
 
 @kernel(no_cpython_wrapper=True, inline="always")
@@ -315,6 +316,7 @@ def noc_lqg_step_kernel(ref, y, xhat, ctrl, plant, xhat_next):
     plant : MechanismData
         :attr:`CompiledFourBar.data` of the design model.
     """
+    ref, y, xhat, ctrl, plant, xhat_next = borrowed((ref, y, xhat, ctrl, plant, xhat_next))
     mem, lay = ctrl.memory, ctrl.layout
     A_e, E_e, H = _v3(mem, lay, C_A_E), _v3(mem, lay, C_E_E), _v3(mem, lay, C_H)
     B, K, C, work = _v2(mem, lay, C_B), _v2(mem, lay, C_K), _v2(mem, lay, C_C), _v2(mem, lay, C_WORK)
@@ -443,6 +445,7 @@ def _rk4(x0, torque, T, steps, plant, work, out):
     instead of four made the cold NOC-LQG command execute 2.4 % fewer instructions (B6,
     cachegrind: 66.41 -> 64.83 G). The stage states and the update are the textbook
     expressions, evaluated in the same order, so the result is unchanged to the last bit."""
+    x0, plant, work, out = borrowed((x0, plant, work, out))
     n = x0.size
     xs = work[9, :n]
     h = T / steps

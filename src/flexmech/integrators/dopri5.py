@@ -94,8 +94,7 @@ def dopri5(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps=100000
     """:func:`dopri5_kernel` from Python: the same arguments and result. Compiled code calls
     ``dopri5_kernel`` itself, which has no CPython wrapper and so no machine code of its own
     (:mod:`flexmech._kernels`, "Machine code on demand")."""
-    return dopri5_kernel(rhs, x, t0, t1, u, borrowed(data), rtol, atol, h, work, stats,
-                         max_steps)
+    return dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps)
 
 
 @kernel(no_cpython_wrapper=True)
@@ -128,6 +127,7 @@ def dopri5_kernel(rhs, x, t0, t1, u, data, rtol, atol, h, work, stats, max_steps
     h : float
         The step size proposed for the next interval.
     """
+    x, data, work, stats = borrowed((x, data, work, stats))
     n = x.size
     K = work[:7]
     y = work[7]

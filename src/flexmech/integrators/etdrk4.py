@@ -211,7 +211,7 @@ def _matvec_add(M, v, out, scale, accumulate):
 def etdrk4(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     """:func:`etdrk4_kernel` from Python: the same arguments and result (compiled code calls
     ``etdrk4_kernel``, as :func:`~flexmech.integrators.dopri5.dopri5` says)."""
-    return etdrk4_kernel(rhs, x, t, steps, h, u, borrowed(plant), ops, scratch, stats)
+    return etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats)
 
 
 @kernel(no_cpython_wrapper=True, inline="always")
@@ -227,6 +227,7 @@ def etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     Inlined into its callers at Numba IR level, with :func:`_remainder`: as kernels of their own
     each was one more library holding the whole right-hand side (Numba emits a callee's code
     again in every library above it; 1.5-2 CPU-s each of the four-bar's cold closed loop)."""
+    x, plant, ops, scratch, stats = borrowed((x, plant, ops, scratch, stats))
     A, E2, P1h, E, F1, F2, F3 = ops[0], ops[1], ops[2], ops[3], ops[4], ops[5], ops[6]
     Nu, Na, Nb, Nc = scratch[0], scratch[1], scratch[2], scratch[3]
     a, b, c, tmp, fx = scratch[4], scratch[5], scratch[6], scratch[7], scratch[8]

@@ -280,7 +280,11 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     ``design``, ``plant``: the controller's model's data and the simulated one's. ``stats``:
     ``[rhs evaluations, accepted, rejected steps, saturated samples]``. ``table``: the ETDRK4 operators
     (:func:`~flexmech.mechanisms.fourbar.terms.operator_table`), or None for DOPRI5."""
-    ctrl, design, plant = borrowed(ctrl), borrowed(design), borrowed(plant)
+    ctrl, design, plant = borrowed((ctrl, design, plant))
+    x, xhat, refs, noise, rows, offset, gain, resolution = borrowed(
+        (x, xhat, refs, noise, rows, offset, gain, resolution))
+    states, measurements, inputs, estimates, work, scratch, stats, table, etd_scratch = borrowed(
+        (states, measurements, inputs, estimates, work, scratch, stats, table, etd_scratch))
     n = x.size
     r = n // 2
     p = rows.shape[0]

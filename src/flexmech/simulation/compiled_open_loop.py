@@ -46,7 +46,8 @@ def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, 
     output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
     steps of ``h_etd`` with those operators (every output time a multiple of it) in the
     scratch ``etd_work`` (:func:`~flexmech.integrators.etdrk4.scratch`)."""
-    data = borrowed(data)
+    x, times, data, states, torques, angles, residuals, stats, table, etd_work = borrowed(
+        (x, times, data, states, torques, angles, residuals, stats, table, etd_work))
     n = x.size
     r = data.num_dof
     work = np.zeros((8, n))

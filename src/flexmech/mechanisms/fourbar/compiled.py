@@ -86,7 +86,12 @@ The kernels of one right-hand side that are called once each (``_kinematics`` an
 are inlined: a call of a kernel that calls another costs a reference-count call per array
 argument on entry and exit (:func:`~flexmech._kernels.borrowed`), and inlined they made the
 right-hand side at 5 nodes 2.9-3.1 -> 2.3-2.5 us (B5, interleaved runs, before the arrays were
-borrowed) with the cold command unchanged (49.1 against 48.8 CPU-s, one run each).
+borrowed) with the cold command unchanged (49.1 against 48.8 CPU-s, one run each). Every
+kernel that cuts views of its arrays or passes them on now borrows them on entry, and the
+views ``table_view`` cuts are borrowed: no reference-count call is left in the right-hand
+side's machine code (``_assemble`` had 179), the right-hand side at 5 nodes 2.05-2.41 ->
+1.75-1.93 us and the NOC-LQG step with the RK4 predictor 87-96 -> 70-73 us (interleaved runs
+in a slow spell of the machine; ``bench/README.md``).
 The kernels the right-hand side calls and that are libraries of their own (:func:`_configure`,
 :func:`_end_r`, :func:`cholesky_solve`, the links' ``_link_moments``) carry Numba's
 ``forceinline=True``: LLVM inlines them where they are called (the ``alwaysinline``
@@ -160,12 +165,13 @@ class MechanismData(NamedTuple):
     The link tables and the kernels' scratch are named views ``T_...`` and ``W_...`` of one
     flat array, ``memory`` (:func:`~flexmech._kernels.packed`), rather than fields of their
     own: Numba passes a named tuple to a kernel as every member of every array in it and, in a
-    kernel that calls another, takes and drops a reference to each array on entry and exit, so
-    that thirteen array fields more cost ~25 % of the right-hand side at 5 nodes (3.7-3.9
-    against 2.9-3.1 us, ``bench/README.md``). The loop closure and the NOC's dense rows
-    (``branch``, ``ground_length``; :func:`_kinematics`, :func:`_dense_rows`, :func:`_velocity_terms`) are
-    the four-bar's (the description's ``loop``); the link terms, the assembly of eq. (4.61)
-    and the solves take any number of links.
+    kernel that calls another, took and dropped a reference to each array on entry and exit
+    before the kernels borrowed their arrays, so that thirteen array fields more cost ~25 % of
+    the right-hand side at 5 nodes (3.7-3.9 against 2.9-3.1 us, ``bench/README.md``). The loop
+    closure and the NOC's dense rows (``branch``, ``ground_length``; :func:`_kinematics`,
+    :func:`_dense_rows`, :func:`_velocity_terms`) are the four-bar's (the description's
+    ``loop``); the link terms, the assembly of eq. (4.61) and the solves take any number of
+    links.
     """
 
     num_dof: int                 #: ``r`` (eq. 3.78)
@@ -563,7 +569,7 @@ def _configuration(phi, data):
 @kernel
 def noc_matrix(phi, data, N):
     """``N(phi)`` (N, r) of eq. (3.75) into ``N`` (zeroed by the caller). Returns a status."""
-    data = borrowed(data)
+    phi, data, N = borrowed((phi, data, N))
     r = data.num_dof
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
@@ -652,6 +658,8 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
     acceleration ``acc0`` and no elastic acceleration (:func:`rigid_motion_forces`): the same
     link terms, so the controller's reference needs one assembly, not two. Returns a status.
     """
+    phi, v, data, mass_out, rhs_out = borrowed((phi, v, data, mass_out, rhs_out))
+    Lcols, Mdd_all, w_dense = borrowed((Lcols, Mdd_all, w_dense))
     r = data.num_dof
     structured = Lcols.shape[1] > 0
     forces = w_dense.shape[0] > 0
@@ -839,6 +847,7 @@ def _structured_solve(data, Lcols, Mdd_all, b, out):
     ``M''^-1 b = G^-1 b - G^-1 L (C^-1 + L^T G^-1 L)^-1 L^T G^-1 b`` with
     ``C^-1 = [[0, I, 0], [I, -M_dd, 0], [0, 0, -1/g0]]``.
     """
+    data, Lcols, Mdd_all, b, out = borrowed((data, Lcols, Mdd_all, b, out))
     r = data.num_dof
     g0 = 1.0 / data.G_inv[0, 0]
     k = 11
@@ -927,10 +936,7 @@ def torque_rhs(x, torque, data, out, structured):
     :func:`flexmech.integrators.dopri5.rhs_call` (``rhs=None``,
     :mod:`flexmech.mechanisms.fourbar.terms`), which passes the constant of the model's type."""
     r = data.num_dof
-    # The state and the output are held by the caller for the call; borrowed, the kernels
-    # called below take no reference to them (perf, B5 at 5 nodes: Numba's NRT_incref and
-    # NRT_decref 6 % -> 2 % of the right-hand side's samples).
-    x, out = borrowed(x), borrowed(out)
+    x, data, out = borrowed((x, data, out))      # held by the caller for the call
     phi = x[:r]
     v = x[r:]
     acc = _w1(data.memory, data.layout, W_V_DOT)
@@ -948,19 +954,20 @@ def torque_rhs(x, torque, data, out, structured):
 def _dense_torque_rhs(x, torque, fields, out):
     """:func:`torque_rhs` of a dense model from Python (:meth:`CompiledFourBar.torque_dynamics`;
     ``fields``: :attr:`CompiledFourBar.fields`)."""
-    return torque_rhs(x, torque, borrowed(MechanismData(*fields)), out, False)
+    return torque_rhs(x, torque, MechanismData(*fields), out, False)
 
 
 @kernel
 def _structured_torque_rhs(x, torque, fields, out):
     """:func:`torque_rhs` of a model with the Woodbury solve from Python."""
-    return torque_rhs(x, torque, borrowed(MechanismData(*fields)), out, True)
+    return torque_rhs(x, torque, MechanismData(*fields), out, True)
 
 
 @kernel(inline="always")
 def prescribed_rhs(x, theta2, rate, acc, data, out):
     """Elastic ``x_dot`` (``x = [q, q_dot]``) and the driving torque for a prescribed crank
     motion (as :meth:`FourBarModel.prescribed_accelerations`). Returns ``(status, torque)``."""
+    x, data, out = borrowed((x, data, out))
     r = data.num_dof
     ne = r - 1
     ws, meta = data.memory, data.layout
@@ -1005,6 +1012,7 @@ def noc_crank_column_kernel(phi, data, col):
     and the NOC, inlining it again in the step, and the step in the loop, cost 8.5 CPU-s of the
     cold closed loop; now that it calls :func:`_configure` it is small, and inlined it cost the
     loop as much as it saves (24.8 against 23.6 CPU-s, within the spread of one run each)."""
+    phi, data, col = borrowed((phi, data, col))
     status, theta, R, Dn, Jinv, ERr, rq_top = _configuration(phi, data)
     if status != 0:
         return status
@@ -1017,7 +1025,7 @@ def noc_crank_column_kernel(phi, data, col):
 @kernel
 def noc_crank_column(phi, data, col):
     """:func:`noc_crank_column_kernel` from Python (compiled code calls that one)."""
-    return noc_crank_column_kernel(phi, borrowed(data), col)
+    return noc_crank_column_kernel(phi, data, col)
 
 
 @kernel(inline="always")

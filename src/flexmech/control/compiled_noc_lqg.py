@@ -230,7 +230,7 @@ def reference_rows(rows, ctrl, plant):
     reference_rows_kernel(rows, ctrl, plant)
 
 
-@kernel(no_cpython_wrapper=True)
+@kernel(no_cpython_wrapper=True, inline="always")
 def reference_rows_kernel(rows, ctrl, plant):
     """Item 1 of the module notes for every row of ``rows`` (the references' ``[angle, rate,
     acc]`` in its first three columns), into its columns from :data:`ROW_STATUS` on: status
@@ -238,7 +238,10 @@ def reference_rows_kernel(rows, ctrl, plant):
     reference accelerations ``M''^-1 (rhs + tau_r e_0)`` of eq. (4.61) -- with the
     quasi-static reference (the row's elastic columns, ``ctrl.deformed_reference``) those of the
     coupled equations at the deformed reference state under ``tau_r`` (``torque_rhs``, the
-    plain ``reference_terms``)."""
+    plain ``reference_terms``).
+
+    Inlined into its two callers, the loop and :func:`reference_rows`: as a library of its own
+    it held the whole right-hand side once more (2.9-3.6 CPU-s of the cold NOC-LQG command)."""
     rows, ctrl, plant = borrowed((rows, ctrl, plant))
     work, mass = _v2(ctrl.memory, ctrl.layout, C_WORK), _v2(ctrl.memory, ctrl.layout, C_MASS)
     r = mass.shape[0]
@@ -427,7 +430,9 @@ def _etdrk4_predictor(table, x0, torque, T, steps, plant, ctrl, nearest, out):
                          ctrl.etd_scratch, ctrl.etd_stats)
 
 
-@overload(_nonlinear_predictor, jit_options=OVERLOAD_OPTIONS)
+# With an entry point's flags (a CPython wrapper), as the loop that inlines the step has: the
+# four-bar's rhs_call is then compiled once for both (compiled.py's notes, "Compile time").
+@overload(_nonlinear_predictor, jit_options={**OVERLOAD_OPTIONS, "no_cpython_wrapper": False})
 def _nonlinear_predictor_overload(table, x0, torque, T, steps, plant, ctrl, nearest, out):
     if isinstance(table, types.NoneType):
         return lambda table, x0, torque, T, steps, plant, ctrl, nearest, out: \

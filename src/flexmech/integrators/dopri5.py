@@ -65,13 +65,15 @@ _E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 52
 
 #: Status codes: 0 ok; 1-2 are left to the right-hand sides (the four-bar's: loop cannot close,
 #: singular configuration, :data:`flexmech.mechanisms.fourbar.terms.RHS_STATUS`); 3 step too
-#: small, 4 too many steps, 5 non-finite state.
-STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE = 3, 4, 5
+#: small, 4 too many steps, 5 non-finite state; 6 :func:`flexmech.integrators.etdrk4.advance`
+#: was given neither integrator's arrays.
+STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, NO_INTEGRATOR = 3, 4, 5, 6
 
 #: What each status of the integrator itself means, for the errors the Python wrappers raise.
 STATUS_MESSAGES = {STEP_TOO_SMALL: "the step size fell below the rounding level",
                    TOO_MANY_STEPS: "more than 100000 steps in one call",
-                   NOT_FINITE: "the state is not finite"}
+                   NOT_FINITE: "the state is not finite",
+                   NO_INTEGRATOR: "neither ETDRK4's operators nor DOPRI5's scratch was given"}
 
 
 def rhs_call(rhs, t, x, u, data, out):

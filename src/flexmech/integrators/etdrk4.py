@@ -63,11 +63,9 @@ import math
 
 import numpy as np
 import scipy.linalg
-from numba import types
-from numba.extending import overload
 
-from flexmech._kernels import OVERLOAD_OPTIONS, borrowed, kernel
-from flexmech.integrators.dopri5 import NOT_FINITE, dopri5_kernel, rhs_call
+from flexmech._kernels import borrowed, kernel
+from flexmech.integrators.dopri5 import NO_INTEGRATOR, NOT_FINITE, dopri5_kernel, rhs_call
 
 #: Layout of :func:`etdrk4_operators` (the order :func:`etdrk4_kernel` reads).
 ETDRK4_OPERATORS = ("A", "exp(hA/2)", "h/2 phi1(hA/2)", "exp(hA)", "F1", "F2", "F3")
@@ -270,30 +268,28 @@ def etdrk4_kernel(rhs, x, t, steps, h, u, plant, ops, scratch, stats):
     return 0
 
 
+@kernel(no_cpython_wrapper=True, inline="always")
 def advance(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work, etd_scratch,
             stats):
     """Integrate ``x`` in place from ``t`` to ``t1`` (``rhs``, ``u``, ``plant`` as for
     :func:`~flexmech.integrators.dopri5.dopri5`); returns ``(status, h)``.
 
-    ``table`` None: the adaptive DOPRI5 at ``rtol``/``atol`` from the step ``h`` (``h`` returns
-    its last accepted step). Else ETDRK4 steps of ``h_etd`` (``t1 - t`` a whole number of them)
-    with the operators of the table angle nearest ``angle`` [rad]. Which one is decided when
-    the caller is typed (the overload below), so that a DOPRI5 run never compiles ETDRK4 (and
-    the reverse): issue 6, B6, 36.9 -> 27.5 s of cold compilation for the NOC-LQG command."""
-    raise NotImplementedError("only callable from compiled code")
+    One of ``table`` and ``work`` is None. ``work`` (8, n) given: the adaptive DOPRI5 at
+    ``rtol``/``atol`` from the step ``h`` (``h`` returns its last accepted step), in that
+    scratch. ``table`` given: ETDRK4 steps of ``h_etd`` (``t1 - t`` a whole number of them)
+    with the operators of the table angle nearest ``angle`` [rad], in ``etd_scratch``.
 
-
-def _advance_etdrk4(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work,
-                    etd_scratch, stats):
-    steps = int(round((t1 - t) / h_etd))
-    ops = table[table_index(angle, table.shape[0])]
-    return etdrk4_kernel(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
-
-
-@overload(advance, jit_options=OVERLOAD_OPTIONS)
-def _advance_overload(table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work,
-                      etd_scratch, stats):
-    if isinstance(table, types.NoneType):
-        return lambda table, rhs, x, t, t1, u, angle, plant, rtol, atol, h, h_etd, work, \
-            etd_scratch, stats: dopri5_kernel(rhs, x, t, t1, u, plant, rtol, atol, h, work, stats)
-    return _advance_etdrk4
+    Which one runs is decided when the caller is typed, so that a DOPRI5 run never compiles
+    ETDRK4 and the reverse (B6, 36.9 -> 27.5 s of cold compilation for the NOC-LQG command):
+    each integrator is guarded by ``is not None`` on its own array, and Numba drops a branch on
+    ``is None`` of an argument whose type is None before typing it. For that the caller must
+    hand its own arguments on (not a variable it assigned): the test then reads the
+    caller's argument types. Inlined, this needs no library of its own, as the overload that
+    chose before did (3.9 CPU-s of the cold NOC-LQG command, ``bench/README.md``)."""
+    if table is not None:
+        steps = int(round((t1 - t) / h_etd))
+        ops = table[table_index(angle, table.shape[0])]
+        return etdrk4_kernel(rhs, x, t, steps, h_etd, u, plant, ops, etd_scratch, stats), h
+    if work is not None:
+        return dopri5_kernel(rhs, x, t, t1, u, plant, rtol, atol, h, work, stats)
+    return NO_INTEGRATOR, h

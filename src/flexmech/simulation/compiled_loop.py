@@ -205,8 +205,9 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     noisy = np.flatnonzero(std > 0)
     noise = np.zeros((steps, p))
     noise[:, noisy] = np.random.default_rng(seed).standard_normal((steps, noisy.size)) * std[noisy]
-    # None selects DOPRI5 when the loop is typed (exponential.advance), so that a DOPRI5 run
-    # does not compile ETDRK4 (B6 cold start).
+    # The plant's integrator is the one whose array is given, ETDRK4's table or DOPRI5's
+    # scratch (exponential.advance), chosen when the loop is typed: a DOPRI5 run does not
+    # compile ETDRK4 and the reverse (B6 cold start).
     table = (operator_table(plant, sample_time / substeps, operator_points)
              if integrator == "etdrk4" else None)
     x = np.array(x0, dtype=float)
@@ -219,8 +220,8 @@ def simulate_noc_lqg_compiled(plant: CompiledFourBar, x0: np.ndarray, controller
     inputs = np.full(steps, np.nan)          # a failure before the hold reports nan
     estimates = np.empty((steps, n_design))
     stats = np.zeros(4, dtype=np.int64)
-    work, scratch, etd_scratch = (np.zeros((8, n)), np.zeros((2, max(n, n_design, p))),
-                                  exponential.scratch(n))
+    work = np.zeros((8, n)) if table is None else None       # DOPRI5's scratch
+    scratch, etd_scratch = np.zeros((2, max(n, n_design, p))), exponential.scratch(n)
     # The samples in chunks of about CHUNK_WALL_TIME of wall time, so that Ctrl-C and SIGTERM
     # (seen by Python between two compiled calls) end a long run at once. The loop's whole
     # state is carried from one chunk to the next (x, xhat, the DOPRI5 step h, the arrays),
@@ -283,8 +284,10 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     ctrl, design, plant = borrowed((ctrl, design, plant))
     x, xhat, refs, noise, rows, offset, gain, resolution = borrowed(
         (x, xhat, refs, noise, rows, offset, gain, resolution))
-    states, measurements, inputs, estimates, work, scratch, stats, table, etd_scratch = borrowed(
-        (states, measurements, inputs, estimates, work, scratch, stats, table, etd_scratch))
+    # Not ``table`` and ``work``: exponential.advance chooses its integrator by which of the two
+    # is None, on the loop's own arguments.
+    states, measurements, inputs, estimates, scratch, stats, etd_scratch = borrowed(
+        (states, measurements, inputs, estimates, scratch, stats, etd_scratch))
     n = x.size
     r = n // 2
     p = rows.shape[0]

@@ -39,18 +39,19 @@ from flexmech.simulation.sampled_data import OPERATOR_POINTS, integrator_problem
 
 @kernel(error_model="python", boundscheck=None)   # Numba's defaults, in flexmech's cache
 def _run(x, times, drive, data, rtol, atol, states, torques, angles, residuals, stats, h_etd,
-         table, etd_work):
+         table, work, etd_work):
     """Integrate from ``t = 0`` through every ``times[k]``, storing the state, the torque, the
     frame angles ``[theta2, theta3, theta4]`` and the loop-closure residual there. Returns
     ``(status, k)``: 0 and ``times.size`` on success, else the status and the index of the
-    output interval that failed. ``table`` None: DOPRI5 at ``rtol``/``atol``; else ETDRK4
-    steps of ``h_etd`` with those operators (every output time a multiple of it) in the
-    scratch ``etd_work`` (:func:`~flexmech.integrators.etdrk4.scratch`)."""
-    x, times, data, states, torques, angles, residuals, stats, table, etd_work = borrowed(
-        (x, times, data, states, torques, angles, residuals, stats, table, etd_work))
+    output interval that failed. One of ``table`` and ``work`` is None
+    (:func:`~flexmech.integrators.etdrk4.advance`): ``work`` (8, n), DOPRI5 at
+    ``rtol``/``atol`` in that scratch; ``table``, ETDRK4 steps of ``h_etd`` with those
+    operators (every output time a multiple of it) in the scratch ``etd_work``
+    (:func:`~flexmech.integrators.etdrk4.scratch`)."""
+    x, times, data, states, torques, angles, residuals, stats, etd_work = borrowed(
+        (x, times, data, states, torques, angles, residuals, stats, etd_work))
     n = x.size
     r = data.num_dof
-    work = np.zeros((8, n))
     out = np.empty(n)
     phi = np.zeros(r)
     theta = np.zeros(3)
@@ -183,8 +184,9 @@ def simulate_prescribed(model: FourBarModel, *, crank: CrankTrajectory, duration
     drive = SpinUpDrive(float(profile.final_speed), float(profile.spin_up_time),
                         float(crank.initial_angle))
     table = operator_table(fast, h_etd, OPERATOR_POINTS, prescribed=True) if h_etd > 0 else None
+    work = np.zeros((8, x.size)) if table is None else None      # DOPRI5's scratch
     status, k = _run(x, times, drive, fast.data, float(rtol), float(atol), states, torques,
-                     angles, residuals, stats, h_etd, table, scratch(2 * ne))
+                     angles, residuals, stats, h_etd, table, work, scratch(2 * ne))
     if status != 0:
         start = 0.0 if k == 0 else times[k - 1]
         raise SimulationError(f"between t = {start:.6g} s and t = {times[k]:.6g} s: "

@@ -41,14 +41,16 @@ callee linked into it: the cold compile of a kernel costs about (levels above th
 The right-hand side's code (``_assemble`` and its inlined kernels, 9.4k LLVM instructions)
 is therefore in as few libraries as the closed loop allows: ``_assemble`` itself, the
 four-bar's implementation of ``rhs_call`` (:mod:`flexmech.mechanisms.fourbar.terms`, with
-:func:`torque_rhs` and the solve inlined), and above it the ETDRK4 ``advance``, the RK4
-predictor, ``reference_rows_kernel`` and the loop: six libraries, against eleven before
-(cold NOC-LQG command 46.7 -> 33.1-34.4 CPU-s, ``bench/startup.py --compile-profile
-noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What that takes:
+:func:`torque_rhs` and the solve inlined), and above it the RK4 predictor and the loop: four
+libraries, against eleven and then six before (cold NOC-LQG command 46.7 -> 33.1-34.4 CPU-s,
+then, back to back in a slow spell of the machine, 37.6 -> 33.1 and 32.6 -> 29.4 CPU-s when
+the ETDRK4 ``advance`` and ``reference_rows_kernel`` joined the loop; ``bench/startup.py
+--compile-profile noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``).
+What that takes:
 
 * thin kernels with one call site are inlined at Numba IR level (``inline="always"``: no
-  library of their own): :func:`torque_rhs`, :func:`prescribed_rhs`, the ETDRK4 step and its
-  remainder, the NOC-LQG step in the loop;
+  library of their own): :func:`torque_rhs`, :func:`prescribed_rhs`, the ETDRK4 step, its
+  remainder and ``advance``, the NOC-LQG step and its reference rows in the loop;
 * large kernels are not: Numba's inliner copies the callee block by block, each block with the
   whole variable scope, so a kernel that itself inlines others costs seconds to inline (the
   NOC-LQG step with :func:`noc_crank_column_kernel` inlined in it cost the loop 8.5 CPU-s of
@@ -56,10 +58,13 @@ noc-lqg-compiled``, which shows each kernel's share; ``bench/README.md``). What 
   for the kernel). Inlining ``_assemble`` was measured slower, and so was inlining every small kernel
   of the link terms and of ETDRK4 (cold NOC-LQG command 59 + 8 CPU-s against 44 + 3);
 * an ``@overload`` implementation is a library of its own even with ``inline="always"``
-  (Numba compiles it to type it), and is compiled again for every kind of caller (Numba keys
+  (Numba compiles it to type it), and is compiled again for every kind of caller: Numba keys
   it by the caller's flags, which differ in ``no_cpython_wrapper`` between an entry point
-  and a callee): the NOC-LQG reference rows and predictor reach the right-hand side through
-  ``rhs_call`` from kernels, never from the loop itself;
+  and a callee (an overload's own implementation is a callee by default). Everything that
+  calls ``rhs_call`` therefore has an entry point's flags: the loop itself (ETDRK4's stages
+  and the reference rows inlined in it) and the RK4 predictor, whose overload is compiled
+  with ``no_cpython_wrapper=False``; one implementation of the four-bar's ``rhs_call`` serves
+  them (a second one, when the loop called it beside callees, cost 2.2 CPU-s);
 * a choice by type that needs no library of its own is a constant argument of an inlined
   kernel (:func:`torque_rhs`'s ``structured``, the model's kind): Numba drops the branch not
   taken before typing it;

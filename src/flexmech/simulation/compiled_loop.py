@@ -279,8 +279,10 @@ def _noc_lqg_loop(x, xhat, refs, noise, rows, offset, gain, resolution, ctrl, de
     step to carry into the next call (0.0 at the start of a run). ``refs``:
     :meth:`CompiledNocLqg.references` without their terms, which the first call computes;
     ``design``, ``plant``: the controller's model's data and the simulated one's. ``stats``:
-    ``[rhs evaluations, accepted, rejected steps, saturated samples]``. ``table``: the ETDRK4 operators
-    (:func:`~flexmech.mechanisms.fourbar.terms.operator_table`), or None for DOPRI5."""
+    ``[rhs evaluations, accepted, rejected steps, saturated samples]``. One of ``table`` and
+    ``work`` is None, and it chooses the plant's integrator: ``table`` the ETDRK4 operators
+    (:func:`~flexmech.mechanisms.fourbar.terms.operator_table`) and ``work`` None, or ``work``
+    the DOPRI5 scratch and ``table`` None."""
     ctrl, design, plant = borrowed((ctrl, design, plant))
     x, xhat, refs, noise, rows, offset, gain, resolution = borrowed(
         (x, xhat, refs, noise, rows, offset, gain, resolution))

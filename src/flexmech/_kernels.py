@@ -32,16 +32,23 @@ examples): ``base[a:b].reshape(shape)`` calls Numba's C reshape helper for every
 closed loop of B1 (10 s, linear predictor, ETDRK4) took 219 ms that way against 110 ms with the
 intrinsic, same numbers (one measurement each, machine under load).
 
-What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``,
-the best of three alternated processes a version; ``bench/last_compiled_bench.txt``): the cold
-NOC-LQG ``flexmech simulate`` 1.56x the CPU seconds (30.3 against 19.4), the B1 closed loop
-6-9 % longer, the right-hand side 1.10x at 5 nodes, 1.05x at 9 and 0.89-1.01x at 17, a
-controller step called from Python 1.22x (RK4 predictor: 40 right-hand sides) and 1.09x
-(linear predictor: 3.3 against 3.0 us). The patches skipped the
-optimization and machine code of every callee on its own (compiled.py's module notes,
-"Compile time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a
-private option; :func:`borrowed` and the one flat memory of a mechanism's data recover most of
-it) and memoized the typing of each call's arguments.
+What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``, the
+best of three alternated processes a version; ``bench/last_compiled_bench.txt``, a 2-core AMD
+EPYC with AVX-512): the cold NOC-LQG ``flexmech simulate`` 1.56x the CPU seconds (13.3 against
+8.5), the B1 closed loop 2-3 % longer, a controller step called from Python 1.12x (RK4
+predictor: 40 right-hand sides) and 0.96x (linear predictor), the right-hand side 1.28x at 5
+nodes, 1.11x at 9, 1.16x at 17 (dense) and 0.98x with the Woodbury solve; on the machine of the
+earlier sessions (2-2.5x slower) 0.82-1.00x. At Numba's default level 3 the gap at 5-9 nodes is
+LLVM's loop vectorizer: for the short loops of the one inlined right-hand side it emits runtime
+overlap checks and spills (all views share one memory), and with ``NUMBA_LOOP_VECTORIZE=0`` the
+right-hand side is 0.98-1.09x the patched build's (the same setting) at every size. Numba has
+that switch only process-wide, so flexmech leaves it to the user. At level 1, which the
+``flexmech`` command uses, the vectorizer changes nothing and the right-hand side is 1.27x at 5
+nodes and 1.23x at 9 (cause not found; ``bench/README.md``). The patches skipped the
+optimization and machine code of every callee on its own (compiled.py's module notes, "Compile
+time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a private option;
+:func:`borrowed` and :func:`c_view`'s borrowed views let Numba's refprune pass erase the counts
+instead) and memoized the typing of each call's arguments.
 """
 
 from __future__ import annotations
@@ -63,7 +70,7 @@ OVERLOAD_OPTIONS = {"error_model": "numpy", "boundscheck": False}
 
 #: Shown once, on a terminal only, when the kernels are about to be compiled into an empty
 #: cache (the first run of a version of flexmech).
-COMPILING_NOTICE = ("flexmech: compiling its kernels (first run of this version: 25-35 CPU-seconds "
+COMPILING_NOTICE = ("flexmech: compiling its kernels (first run of this version: 13-35 CPU-seconds "
                     "for the compiled closed loop; cached afterwards)...")
 
 #: Held while ``numba.config.CACHE_DIR`` points at flexmech's folder (:func:`kernel`).

@@ -230,7 +230,7 @@ def simulate(system: FourBarSystem, *, duration: float | None = None,
         Sensor-noise seed (closed loop).
     backend : {"compiled", "plain"}, optional
         ``"compiled"``: the Numba kernels (the first run in a fresh cache compiles them,
-        25-35 CPU-seconds, once); ``"plain"``: the NumPy model under ``solve_ivp``.
+        13-35 CPU-seconds by the machine, once); ``"plain"``: the NumPy model under ``solve_ivp``.
     integrator : {"etdrk4", "dopri5"}, optional
         The compiled backend's integrator.
     substeps : int, optional

@@ -767,7 +767,7 @@ def run_fourbar_loop(model: FourBarModel, reference: CrankSpeedReference, *,
     x0[0] = initial_angle
     if compiled_loop:
         report(f"closed loop {controller}: simulating {duration:g} s (compiled"
-               + ("; compiling the kernels, first run: 25-35 s)" if not kernels_cached()
+               + ("; compiling the kernels, first run: 13-35 CPU-s)" if not kernels_cached()
                   else ")"))
         run = _run_compiled_noc_lqg(compiled_plant, control, x0, channels, check,
                                     sample_time=sample_time, duration=duration,

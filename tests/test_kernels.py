@@ -4,6 +4,7 @@ settings as they were after a kernel is defined (the rest of what a user's proce
 tests/test_environment.py)."""
 
 import gc
+import sys
 import weakref
 
 import numba
@@ -56,17 +57,18 @@ def test_views_share_the_memory_of_their_base():
     assert not base[:4].any() and not base[10:].any()
 
 
-def test_a_view_returned_to_python_holds_exactly_one_reference_to_its_base():
-    base = np.arange(12.0)
+def test_views_count_no_reference_to_their_base():
+    # c_view's views are borrowed (compiled code only): cutting and writing through them in
+    # many calls leaves the base's reference count as it was, and nothing keeps it alive.
+    base = np.zeros(30)
+    before = sys.getrefcount(base)
+    for _ in range(1000):
+        assert _fill_through_view(base, 4, 2, 3) == 0
+    assert sys.getrefcount(base) == before
     alive = weakref.ref(base)
-    view = _view_2d(base, 2, 2, 5)
     del base
     gc.collect()
-    assert alive() is not None                   # the view keeps its base
-    np.testing.assert_array_equal(view, np.arange(2.0, 12.0).reshape(2, 5))
-    del view
-    gc.collect()
-    assert alive() is None                       # and releases it (no reference leaked)
+    assert alive() is None
 
 
 def test_views_keep_the_base_read_only_and_take_any_integer_type():

@@ -108,7 +108,10 @@ def clamped_free_slope_rate_root(props: BeamProperties, guess: complex) -> compl
         # scaled so that the secant steps see an O(1) function
         return np.linalg.det(rows) / ((abs(a) ** 6 + abs(b) ** 6) * np.cosh(abs(a) * L))
 
-    return complex(newton(determinant, guess, tol=1e-14, maxiter=100))
+    # A step of 1e-14 relative: an absolute 1e-14 is below the spacing of doubles at |s| ~ 100,
+    # so the secant could only stop on two equal determinants, which SciPy reports as a failure
+    # (it did on an AVX-512 machine, whose libm rounds differently).
+    return complex(newton(determinant, guess, tol=1e-14 * abs(guess), maxiter=100))
 
 
 def clamped_free_reference(props: BeamProperties, count: int = 3) -> np.ndarray:

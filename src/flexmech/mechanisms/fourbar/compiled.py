@@ -216,13 +216,11 @@ T_UPSILON, T_TIP = range(LINK_ROWS, LINK_ROWS + 2)
 #: loop closure and NOC (eqs. 3.25-3.77) ...
 (W_THETA, W_ENDS, W_R, W_P3, W_N_DENSE, W_J_INV, W_ER_R, W_R_Q_TOP, W_Z_DOT, W_RR_DOT,
  W_RRQ_QDOT, W_NDOT_V,
- # ... one link's terms in the assembly of eq. (4.61) ...
- W_MN_LINK,
  # ... the Woodbury solve ...
  W_L, W_G_INV_L, W_COLUMN, W_G_INV_COLUMN, W_G_INV_B, W_CAPACITANCE, W_CAPACITANCE_RHS,
  # ... and the coupled equations (eq. 4.61) and their solves.
  W_RHS, W_L_COLS, W_M_DD, W_EMPTY, W_MASS, W_V_DOT, W_PHI, W_V, W_M0E, W_M_EE, W_B_E,
- W_Q_DDOT) = range(LINK_ROWS + 2, LINK_ROWS + 2 + 32)
+ W_Q_DDOT) = range(LINK_ROWS + 2, LINK_ROWS + 2 + 31)
 
 
 @dataclass(frozen=True)
@@ -320,7 +318,6 @@ def _scratch_shapes(L: int, r: int, nq_max: int) -> dict[int, tuple[int, ...]]:
         W_RR_DOT: (L, 2),               # d/dt (R r)
         W_RRQ_QDOT: (L, 2),             # (d/dt (R r_q)) q_dot
         W_NDOT_V: (L, 3),               # dense rows of N_dot v
-        W_MN_LINK: (3, r),              # M_dd D + M_dq P of one link
         W_L: (r, k),                    # low-rank factor of the Woodbury solve
         W_G_INV_L: (r, k),
         W_COLUMN: (r,),
@@ -679,7 +676,7 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
         if not structured:
             for b in range(r):
                 mass_out[a, b] = 0.0
-    Mi, hi, T1 = _w2(ws, meta, W_M_LINK), _w1(ws, meta, W_H_LINK), _w2(ws, meta, W_MN_LINK)
+    Mi, hi = _w2(ws, meta, W_M_LINK), _w1(ws, meta, W_H_LINK)
     off = np.int64(1)  # not Literal[int](1): see "Compile time"
     for i in range(data.num_links):
         n = data.link_ints[i, NQ]
@@ -722,21 +719,34 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
             # Only the coupler has three non-zero dense rows; crank and rocker have their angle
             # row alone (their pivots are fixed), so a0 skips the zero rows.
             a0 = 0 if i == 1 else 2
-            # T1 = M_dd D + M_dq P   (rows a0..2, r)
-            for a in range(a0, 3):
-                for b in range(r):
+            # mass += D^T T1 + (P^T M_qd D) + P^T M_qq P with T1 = M_dd D + M_dq P (rows
+            # a0..2), a column of T1 at a time in three scalars: written to a workspace view
+            # and read back, T1 cost a load and a store per product, which LLVM cannot keep in
+            # registers (every view may alias another), and B5 at 5 nodes 1.20-1.38 against
+            # 0.90-0.96 us this way (the same sums in the same order: results unchanged).
+            for e in range(r):
+                t0 = t1 = t2 = 0.0
+                for a in range(a0, 3):
                     acc = 0.0
                     for c in range(a0, 3):
-                        acc += Mi[a, c] * Dn[i, c, b]
-                    T1[a, b] = acc
-                for c in range(n):
-                    T1[a, off + c] += Mi[a, 3 + c]
-            # mass += D^T T1 + (P^T M_qd D) + P^T M_qq P
-            for b in range(r):
-                for e in range(r):
-                    acc = 0.0
-                    for a in range(a0, 3):
-                        acc += Dn[i, a, b] * T1[a, e]
+                        acc += Mi[a, c] * Dn[i, c, e]
+                    if off <= e < off + n:
+                        acc += Mi[a, 3 + e - off]
+                    if a == 0:
+                        t0 = acc
+                    elif a == 1:
+                        t1 = acc
+                    else:
+                        t2 = acc
+                for b in range(r):
+                    if a0 == 0:
+                        acc = 0.0
+                        acc += Dn[i, 0, b] * t0
+                        acc += Dn[i, 1, b] * t1
+                        acc += Dn[i, 2, b] * t2
+                    else:
+                        acc = 0.0
+                        acc += Dn[i, 2, b] * t2
                     mass_out[b, e] += acc
             for c in range(n):
                 for e in range(r):

@@ -34,21 +34,17 @@ intrinsic, same numbers (one measurement each, machine under load).
 
 What Numba as shipped costs against the former patched Numba (``bench/compiled_bench.py``, the
 best of three alternated processes a version; ``bench/last_compiled_bench.txt``, a 2-core AMD
-EPYC with AVX-512): the cold NOC-LQG ``flexmech simulate`` 1.56x the CPU seconds (13.3 against
-8.5), the B1 closed loop 2-3 % longer, a controller step called from Python 1.12x (RK4
-predictor: 40 right-hand sides) and 0.96x (linear predictor), the right-hand side 1.28x at 5
-nodes, 1.11x at 9, 1.16x at 17 (dense) and 0.98x with the Woodbury solve; on the machine of the
-earlier sessions (2-2.5x slower) 0.82-1.00x. At Numba's default level 3 the gap at 5-9 nodes is
-LLVM's loop vectorizer: for the short loops of the one inlined right-hand side it emits runtime
-overlap checks and spills (all views share one memory), and with ``NUMBA_LOOP_VECTORIZE=0`` the
-right-hand side is 0.98-1.09x the patched build's (the same setting) at every size. Numba has
-that switch only process-wide, so flexmech leaves it to the user. At level 1, which the
-``flexmech`` command uses, the vectorizer changes nothing and the right-hand side is 1.27x at 5
-nodes and 1.23x at 9 (cause not found; ``bench/README.md``). The patches skipped the
-optimization and machine code of every callee on its own (compiled.py's module notes, "Compile
-time"), dropped Numba's reference counting in the kernels (``_nrt=False`` is a private option;
-:func:`borrowed` and :func:`c_view`'s borrowed views let Numba's refprune pass erase the counts
-instead) and memoized the typing of each call's arguments.
+EPYC with AVX-512): the cold NOC-LQG ``flexmech simulate`` 1.51x the CPU seconds (13.9 against
+9.2), the B1 closed loop 0.99x, a controller step called from Python 0.99x (RK4 predictor: 40
+right-hand sides) and 0.97x (linear predictor), the right-hand side 0.98x at 5 and 9 nodes,
+1.03x at 17 (dense) and 0.97x with the Woodbury solve. Numba's optimizer sees every workspace
+view as possibly aliasing every other (they share one memory): a short intermediate kept in a
+view is stored and reloaded around each use, so the kernels keep such values in scalars
+(``_assemble``'s mass block, ``bench/README.md``). The patches skipped the optimization and
+machine code of every callee on its own (compiled.py's module notes, "Compile time"), dropped
+Numba's reference counting in the kernels (``_nrt=False`` is a private option; :func:`borrowed`
+and :func:`c_view`'s borrowed views let Numba's refprune pass erase the counts instead) and
+memoized the typing of each call's arguments.
 """
 
 from __future__ import annotations

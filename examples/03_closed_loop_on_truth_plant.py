@@ -3,7 +3,7 @@
 Both are designed (NOC-LQG) or tuned (PID) on the preset's 5-node design model and run at
 200 Hz on the 17-node truth plant of the preset's [plant] table (chord shortening, 0.5 %
 modal damping). A short run: 1.5 s, RMS values after 0.5 s. The first run in a fresh cache
-compiles the loop's kernels (25-35 CPU-seconds, once).
+compiles the loop's kernels (13-35 CPU-seconds by the machine, once).
 """
 
 import warnings

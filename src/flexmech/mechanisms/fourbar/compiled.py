@@ -725,12 +725,13 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
             # registers (every view may alias another), and B5 at 5 nodes 1.20-1.38 against
             # 0.90-0.96 us this way (the same sums in the same order: results unchanged).
             for e in range(r):
+                elastic = off <= e < off + n           # the M_dq P column of link i
                 t0 = t1 = t2 = 0.0
                 for a in range(a0, 3):
                     acc = 0.0
                     for c in range(a0, 3):
                         acc += Mi[a, c] * Dn[i, c, e]
-                    if off <= e < off + n:
+                    if elastic:
                         acc += Mi[a, 3 + e - off]
                     if a == 0:
                         t0 = acc
@@ -738,16 +739,12 @@ def _assemble(phi, v, data, mass_out, rhs_out, Lcols, Mdd_all, acc0, w_dense):
                         t1 = acc
                     else:
                         t2 = acc
-                for b in range(r):
-                    if a0 == 0:
-                        acc = 0.0
-                        acc += Dn[i, 0, b] * t0
-                        acc += Dn[i, 1, b] * t1
-                        acc += Dn[i, 2, b] * t2
-                    else:
-                        acc = 0.0
-                        acc += Dn[i, 2, b] * t2
-                    mass_out[b, e] += acc
+                if a0 == 0:
+                    for b in range(r):
+                        mass_out[b, e] += Dn[i, 0, b] * t0 + Dn[i, 1, b] * t1 + Dn[i, 2, b] * t2
+                else:
+                    for b in range(r):
+                        mass_out[b, e] += Dn[i, 2, b] * t2
             for c in range(n):
                 for e in range(r):
                     acc = 0.0
